@@ -1,0 +1,84 @@
+"""The fixed list of names the action language knows besides a chart's own data and functions."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from .ir import BOOL, DOUBLE, INT, VType
+
+# name -> (min args, max args)
+PURE: dict[str, tuple[int, int]] = {
+    "min": (1, 2), "max": (1, 2), "abs": (1, 1), "floor": (1, 1), "ceil": (1, 1),
+    "round": (1, 1), "sqrt": (1, 1), "exp": (1, 1), "log": (1, 1), "float": (1, 1),
+    "int": (1, 1), "sum": (1, 1), "any": (1, 1), "all": (1, 1), "argmax": (1, 1),
+    "argmin": (1, 1), "first": (1, 1), "count": (1, 1), "where": (3, 3), "size": (1, 1),
+}
+RANDOM: dict[str, tuple[int, int]] = {
+    "rand": (0, 0), "uniform": (2, 2), "exponential": (1, 1), "randint": (2, 2),
+    "normal": (2, 2),
+}
+TEMPORAL: tuple[str, ...] = ("after", "before", "at", "every")
+CONSTANTS: dict[str, tuple[float, VType]] = {
+    "inf": (float("inf"), DOUBLE), "pi": (3.141592653589793, DOUBLE),
+}
+RESERVED: frozenset[str] = frozenset(
+    set(PURE) | set(RANDOM) | set(TEMPORAL) | set(CONSTANTS)
+    | {"temporalCount", "tick", "sec", "t", "range", "True", "False"}
+)
+
+
+def _num(a: VType, b: VType) -> VType:
+    kind = "double" if "double" in (a.kind, b.kind) else "int"
+    return VType(kind, a.array or b.array)  # type: ignore[arg-type]
+
+
+def _same_kind(a: VType) -> VType:
+    return VType("int" if a.kind == "bool" else a.kind, a.array)
+
+
+def result_type(name: str, args: list[VType]) -> VType | str:
+    """The result type of a pure built-in, or an error message."""
+    rules: dict[str, Callable[[list[VType]], VType | str]] = {
+        "min": lambda a: _num(a[0], a[1]) if len(a) == 2 else _reduce(a[0], name),
+        "max": lambda a: _num(a[0], a[1]) if len(a) == 2 else _reduce(a[0], name),
+        "abs": lambda a: _same_kind(a[0]),
+        "floor": lambda a: VType("int", a[0].array),
+        "ceil": lambda a: VType("int", a[0].array),
+        "round": lambda a: VType("int", a[0].array),
+        "int": lambda a: VType("int", a[0].array),
+        "sqrt": lambda a: VType("double", a[0].array),
+        "exp": lambda a: VType("double", a[0].array),
+        "log": lambda a: VType("double", a[0].array),
+        "float": lambda a: VType("double", a[0].array),
+        "sum": lambda a: _reduce(_same_kind(a[0]), name),
+        "any": lambda a: BOOL if a[0].array else "any() takes an array",
+        "all": lambda a: BOOL if a[0].array else "all() takes an array",
+        "argmax": lambda a: INT if a[0].array else "argmax() takes an array",
+        "argmin": lambda a: INT if a[0].array else "argmin() takes an array",
+        "first": lambda a: INT if a[0] == VType("bool", True) else "first() takes a bool array",
+        "count": lambda a: INT if a[0] == VType("bool", True) else "count() takes a bool array",
+        "size": lambda a: INT if a[0].array else "size() takes an array",
+        "where": _where,
+    }
+    return rules[name](args)
+
+
+def _reduce(a: VType, name: str) -> VType | str:
+    if not a.array:
+        return f"{name}() of one argument takes an array"
+    return VType(a.kind, False)
+
+
+def _where(a: list[VType]) -> VType | str:
+    if a[0].kind != "bool":
+        return "where(cond, a, b): cond must be bool"
+    t = _num(a[1], a[2]) if "bool" not in (a[1].kind, a[2].kind) else a[1]
+    if a[1].kind == "bool" and a[2].kind == "bool":
+        t = BOOL
+    elif "bool" in (a[1].kind, a[2].kind):
+        return "where(cond, a, b): a and b must both be bool or both numeric"
+    return VType(t.kind, a[0].array or a[1].array or a[2].array)
+
+
+def random_type(name: str) -> VType:
+    return INT if name == "randint" else DOUBLE

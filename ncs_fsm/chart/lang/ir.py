@@ -1,0 +1,198 @@
+"""Typed intermediate form of the action language.
+
+The parser (:mod:`.parse`) turns action text into these frozen nodes after checking names, types
+and permissions; the engines compile them: :mod:`ncs_fsm.engine.interp` to Python closures over one
+instance, the batch engine to numpy over many lanes. Storage is addressed by *keys*: ``x`` for a
+scalar or array datum, ``p.value``/``p.stamp``/``p.seq``/``p.valid`` for the fields of a packet,
+``f::x`` for a local of function ``f``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+Kind = Literal["double", "int", "bool"]
+
+
+@dataclass(frozen=True)
+class VType:
+    kind: Kind
+    array: bool = False
+
+    def __str__(self) -> str:
+        return f"{self.kind}[]" if self.array else self.kind
+
+
+DOUBLE = VType("double")
+INT = VType("int")
+BOOL = VType("bool")
+
+
+# ---------------------------------------------------------------- expressions
+@dataclass(frozen=True)
+class Const:
+    value: float | int | bool
+    type: VType
+
+
+@dataclass(frozen=True)
+class Load:
+    key: str
+    type: VType
+
+
+@dataclass(frozen=True)
+class LoadIdx:
+    key: str
+    index: Expr
+    type: VType  # element type (scalar)
+
+
+@dataclass(frozen=True)
+class Unary:
+    op: Literal["neg", "pos", "not", "inv"]
+    x: Expr
+    type: VType
+
+
+@dataclass(frozen=True)
+class Bin:
+    op: str  # + - * / // % ** & |
+    a: Expr
+    b: Expr
+    type: VType
+
+
+@dataclass(frozen=True)
+class Cmp:
+    op: str  # < <= > >= == !=
+    a: Expr
+    b: Expr
+    type: VType
+
+
+@dataclass(frozen=True)
+class BoolOp:
+    op: Literal["and", "or"]
+    items: tuple[Expr, ...]
+    type: VType
+
+
+@dataclass(frozen=True)
+class IfExp:
+    test: Expr
+    a: Expr
+    b: Expr
+    type: VType
+
+
+@dataclass(frozen=True)
+class Call:
+    """A pure built-in (min, max, abs, floor, where, any, ...)."""
+
+    name: str
+    args: tuple[Expr, ...]
+    type: VType
+
+
+@dataclass(frozen=True)
+class Rand:
+    """A draw from the instance's counter-based stream; ``site`` is unique in the chart."""
+
+    kind: str  # rand uniform exponential randint normal
+    args: tuple[Expr, ...]
+    site: int
+    type: VType
+
+
+@dataclass(frozen=True)
+class FCall:
+    """A call of one of the chart's own functions."""
+
+    func: str
+    args: tuple[Expr, ...]
+    type: VType | None  # None: the function has no output
+
+
+@dataclass(frozen=True)
+class Temporal:
+    """after/before/at/every(n, tick|sec), relative to entry of ``state``."""
+
+    op: Literal["after", "before", "at", "every"]
+    n: Expr
+    unit: Literal["tick", "sec"]
+    state: str
+    type: VType
+
+
+@dataclass(frozen=True)
+class TCount:
+    unit: Literal["tick", "sec"]
+    state: str
+    type: VType
+
+
+@dataclass(frozen=True)
+class Now:
+    """Chart time ``t`` in seconds, from the integer tick counter."""
+
+    type: VType
+
+
+Expr = (
+    Const | Load | LoadIdx | Unary | Bin | Cmp | BoolOp | IfExp | Call | Rand | FCall
+    | Temporal | TCount | Now
+)
+
+
+# ----------------------------------------------------------------- statements
+@dataclass(frozen=True)
+class Assign:
+    key: str
+    index: Expr | None
+    value: Expr
+    line: int
+    cast: Kind  # the target's kind: the value is converted to it
+
+
+@dataclass(frozen=True)
+class If:
+    test: Expr
+    body: tuple[Stmt, ...]
+    orelse: tuple[Stmt, ...]
+    line: int
+
+
+@dataclass(frozen=True)
+class For:
+    var: str
+    start: Expr
+    stop: Expr
+    step: Expr
+    body: tuple[Stmt, ...]
+    line: int
+
+
+@dataclass(frozen=True)
+class ExprStmt:
+    value: Expr
+    line: int
+
+
+@dataclass(frozen=True)
+class Return:
+    line: int
+
+
+Stmt = Assign | If | For | ExprStmt | Return
+
+
+@dataclass(frozen=True)
+class Block:
+    """A compiled action: statements plus the text and line it came from."""
+
+    stmts: tuple[Stmt, ...]
+    source: str
+    line: int
+    label: str

@@ -1,0 +1,500 @@
+"""Chart files (YAML) to :class:`~ncs_fsm.chart.model.ChartModel`, with errors a user can act on.
+
+Every problem is reported as ``file:line: place: message``; as many as can be found in one pass
+are collected before :class:`~ncs_fsm.errors.LoadError` is raised.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+from typing import Any
+
+from ..errors import Diagnostic, LoadError, did_you_mean
+from .lang import builtins as bi
+from .lang.ir import Block, VType
+from .lang.parse import ChartScope, FuncSig, parse_block, parse_condition, parse_temporal_when
+from .model import (
+    PACKET_FIELDS,
+    ChartModel,
+    DataDecl,
+    DefaultTransition,
+    FunctionDef,
+    OnAction,
+    StateDef,
+    TransitionDef,
+)
+from .spec import SECTIONS
+from .yamlio import Node, read_yaml, read_yaml_file
+
+
+class _Loader:
+    def __init__(self, file: str):
+        self.file = file
+        self.diags: list[Diagnostic] = []
+        self.warnings: list[Diagnostic] = []
+
+    # ------------------------------------------------------------------ helpers
+    def err(self, node: Node | None, place: str, msg: str) -> None:
+        self.diags.append(Diagnostic(self.file, node.line if node else 0, place, msg))
+
+    def warn(self, node: Node | None, place: str, msg: str) -> None:
+        self.warnings.append(Diagnostic(self.file, node.line if node else 0, place, msg,
+                                        "warning"))
+
+    def keys(self, node: Node, section: str, place: str) -> dict[str, Node] | None:
+        """Check a mapping against its section of the spec: unknown keys, missing keys, types."""
+        if not isinstance(node.value, dict):
+            self.err(node, place, f"expected a mapping, got {_kind(node.value)}")
+            return None
+        spec = {k.name: k for k in SECTIONS[section]}
+        good: dict[str, Node] = {}
+        for name, value in node.value.items():
+            sub = f"{place}.{name}" if place else name
+            if name not in spec:
+                self.err(value, sub, f"unknown key '{name}'" + _suggest(name, list(spec)))
+                continue
+            if self.type_ok(value, spec[name], sub):
+                good[name] = value
+        for k in spec.values():
+            if k.required and k.name not in node.value:
+                where = f"{place}.{k.name}" if place else k.name
+                self.err(node, where, f"missing required key '{k.name}'")
+        return good
+
+    def type_ok(self, node: Node, key: Any, place: str) -> bool:
+        v = node.value
+        kind = key.kind
+        ok = {
+            "str": isinstance(v, str),
+            "code": isinstance(v, str),
+            "number": isinstance(v, int | float) and not isinstance(v, bool),
+            "int_or_name": (isinstance(v, int) and not isinstance(v, bool)) or isinstance(v, str),
+            "any": True,
+            "map": isinstance(v, dict),
+            "list": isinstance(v, list),
+            "type_map": isinstance(v, list | dict | str),
+            "default": isinstance(v, str | dict),
+        }[kind]
+        if not ok:
+            want = {"str": "a string", "code": "action text (a string)", "number": "a number",
+                    "int_or_name": "an integer or a parameter name", "map": "a mapping",
+                    "list": "a list", "type_map": "a list or a mapping of names to types",
+                    "default": "a state name or a mapping with 'to'"}[kind]
+            self.err(node, place, f"expected {want}, got {_kind(v)}")
+            return False
+        if key.choices and v not in key.choices:
+            self.err(node, place, f"'{v}' is not allowed" + _suggest(str(v), list(key.choices)))
+            return False
+        return True
+
+    def ident(self, node: Node, name: str, place: str, what: str) -> bool:
+        if not name.isidentifier() or keyword.iskeyword(name):
+            self.err(node, place, f"{what} name '{name}' must be an identifier")
+            return False
+        if name.startswith("__"):
+            self.err(node, place, f"dunder names like '{name}' are not allowed in charts")
+            return False
+        if name in bi.RESERVED:
+            self.err(node, place, f"'{name}' is a reserved name of the action language")
+            return False
+        return True
+
+    # --------------------------------------------------------------------- data
+    def data(self, node: Node | None) -> dict[str, DataDecl]:
+        out: dict[str, DataDecl] = {}
+        if node is None:
+            return out
+        assert isinstance(node.value, dict)
+        for name, dnode in node.value.items():
+            place = f"data.{name}"
+            if not self.ident(dnode, name, place, "data"):
+                continue
+            keys = self.keys(dnode, "data", place)
+            if keys is None or "scope" not in keys or "type" not in keys:
+                continue
+            decl = self.datum(name, keys, dnode, place)
+            if decl is not None:
+                out[name] = decl
+        for d in out.values():  # sizes named after parameters
+            if isinstance(d.size, str):
+                p = out.get(d.size)
+                if p is None or p.scope != "parameter" or p.dtype != "int":
+                    self.err(node.value[d.name].get("size"), f"data.{d.name}.size",
+                             f"size '{d.size}' must be an int or the name of an int parameter"
+                             + _suggest(d.size, [x.name for x in out.values()
+                                                 if x.scope == "parameter" and x.dtype == "int"]))
+        return out
+
+    def datum(self, name: str, keys: dict[str, Node], dnode: Node, place: str) -> DataDecl | None:
+        scope, dtype = keys["scope"].value, keys["type"].value
+        values: tuple[str, ...] = ()
+        if "values" in keys:
+            if dtype != "enum":
+                self.err(keys["values"], f"{place}.values", "'values' is only for type enum")
+                return None
+            values = tuple(str(v.value) for v in keys["values"].value)
+            if not values or len(set(values)) != len(values):
+                self.err(keys["values"], f"{place}.values", "enum values must be distinct and "
+                                                            "at least one")
+                return None
+        elif dtype == "enum":
+            self.err(dnode, place, "an enum needs 'values: [a, b, ...]'")
+            return None
+        size: int | str | None = None
+        if "size" in keys:
+            size = keys["size"].value
+            if isinstance(size, int) and size < 1:
+                self.err(keys["size"], f"{place}.size", "size must be at least 1")
+                return None
+            if scope == "parameter":
+                self.err(keys["size"], f"{place}.size", "parameters are scalars")
+                return None
+        init_node = keys.get("initial")
+        initial = self.initial(dtype, values, init_node, f"{place}.initial")
+        if initial is _BAD:
+            return None
+        desc = keys["description"].value if "description" in keys else ""
+        return DataDecl(name, scope, dtype, size, initial, values, desc, dnode.line)
+
+    def initial(self, dtype: str, values: tuple[str, ...], node: Node | None, place: str) -> Any:
+        if node is None:
+            return {"double": 0.0, "int": 0, "bool": False, "enum": values[:1] and values[0],
+                    "packet": None}[dtype]
+        v = node.value
+        if dtype == "packet":
+            if v is not None:
+                self.err(node, place, "a packet starts empty (all fields zero, valid false); "
+                                      "remove 'initial'")
+                return _BAD
+            return None
+        if dtype == "enum":
+            if v not in values:
+                self.err(node, place, f"'{v}' is not one of the enum's values"
+                         + _suggest(str(v), list(values)))
+                return _BAD
+            return v
+        if dtype == "bool":
+            if not isinstance(v, bool):
+                self.err(node, place, f"expected true or false, got {v!r}")
+                return _BAD
+            return v
+        if isinstance(v, str) and v.strip() in ("inf", "-inf"):
+            v = float(v)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            self.err(node, place, f"expected a number, got {_kind(v)}")
+            return _BAD
+        if dtype == "int":
+            if isinstance(v, float) and not v.is_integer():
+                self.err(node, place, f"expected an integer, got {v!r}")
+                return _BAD
+            return int(v)
+        return float(v)
+
+    # ---------------------------------------------------------------- functions
+    def signature(self, name: str, node: Node, keys: dict[str, Node], place: str,
+                  data: dict[str, DataDecl]) -> FuncSig | None:
+        ins = self.typed_names(keys.get("inputs"), f"{place}.inputs", data)
+        outs = self.typed_names(keys.get("outputs"), f"{place}.outputs", data)
+        if ins is None or outs is None:
+            return None
+        if len(outs) > 1:
+            self.err(keys["outputs"], f"{place}.outputs", "a function has at most one output")
+            return None
+        clash = {n for n, _ in ins} & {n for n, _ in outs}
+        if clash:
+            self.err(node, place, f"'{sorted(clash)[0]}' is both an input and an output")
+            return None
+        return FuncSig(name, tuple(ins), outs[0] if outs else None)
+
+    def typed_names(self, node: Node | None, place: str,
+                    data: dict[str, DataDecl]) -> list[tuple[str, VType]] | None:
+        if node is None:
+            return []
+        items: list[tuple[str, Any, Node]]
+        if isinstance(node.value, str):
+            items = [(node.value, "double", node)]
+        elif isinstance(node.value, list):
+            items = [(str(v.value), "double", v) for v in node.value]
+        else:
+            items = [(k, v.value, v) for k, v in node.value.items()]
+        out = []
+        for name, tname, n in items:
+            if not self.ident(n, name, place, "argument"):
+                return None
+            if name in data:
+                self.err(n, place, f"'{name}' is also chart data; rename the argument")
+                return None
+            if tname not in ("double", "int", "bool"):
+                self.err(n, f"{place}.{name}", f"type '{tname}' is not allowed; use double, "
+                                               "int or bool")
+                return None
+            out.append((name, VType(tname)))
+        return out
+
+    def functions(self, node: Node | None, scope: ChartScope) -> list[FunctionDef]:
+        if node is None:
+            return []
+        assert isinstance(node.value, dict)
+        parsed: list[tuple[str, dict[str, Node], Node]] = []
+        for name, fnode in node.value.items():
+            place = f"functions.{name}"
+            if not self.ident(fnode, name, place, "function"):
+                continue
+            if name in scope.data:
+                self.err(fnode, place, f"function '{name}' has the name of chart data")
+                continue
+            keys = self.keys(fnode, "function", place)
+            if keys is None:
+                continue
+            sig = self.signature(name, fnode, keys, place, scope.data)
+            if sig is not None and "body" in keys:
+                scope.funcs[name] = sig
+                parsed.append((name, keys, fnode))
+        out = []
+        for name, keys, fnode in parsed:
+            sig = scope.funcs[name]
+            local_types = dict(sig.inputs)
+            if sig.output:
+                local_types[sig.output[0]] = sig.output[1]
+            body = keys["body"]
+            block = parse_block(scope, body.value, place=f"functions.{name}.body",
+                                line=body.code_line, label=f"{name}()", func=name,
+                                local_types=local_types)
+            kinds = tuple((f"{name}::{n}", t.kind, t.array) for n, t in local_types.items())
+            desc = keys["description"].value if "description" in keys else ""
+            out.append(FunctionDef(name, tuple(n for n, _ in sig.inputs),
+                                   (sig.output[0],) if sig.output else (), block, fnode.line,
+                                   desc, kinds))
+        self.check_recursion(out, node)
+        return out
+
+    def check_recursion(self, funcs: list[FunctionDef], node: Node) -> None:
+        calls = {f.name: _called(f.body.stmts) for f in funcs}
+        state: dict[str, int] = {}
+
+        def visit(n: str, path: list[str]) -> None:
+            state[n] = 1
+            for m in sorted(calls.get(n, ())):
+                if state.get(m) == 1:
+                    cyc = " -> ".join([*path[path.index(m):], m]) if m in path else m
+                    self.err(node.value[n], f"functions.{n}",
+                             f"recursive calls are not allowed ({cyc})")
+                elif state.get(m) is None:
+                    visit(m, [*path, m])
+            state[n] = 2
+
+        for f in funcs:
+            if state.get(f.name) is None:
+                visit(f.name, [f.name])
+
+    # ------------------------------------------------------------------- states
+    def code(self, scope: ChartScope, node: Node | None, place: str, label: str,
+             state: str | None) -> Block | None:
+        if node is None or not str(node.value).strip():
+            return None
+        return parse_block(scope, node.value, place=place, line=node.code_line, label=label,
+                           state=state)
+
+    def states(self, node: Node | None, scope: ChartScope) -> list[StateDef]:
+        out: list[StateDef] = []
+        if node is None or not isinstance(node.value, dict):
+            return out
+        names = list(node.value)
+        for name, snode in node.value.items():
+            place = f"states.{name}"
+            if not self.ident(snode, name, place, "state"):
+                continue
+            if snode.value is None:
+                snode = Node({}, snode.line, snode.line)
+            keys = self.keys(snode, "state", place)
+            if keys is None:
+                continue
+            on = self.on_actions(keys.get("on"), scope, place, name)
+            trs = self.transitions(keys.get("transitions"), scope, place, name, names)
+            out.append(StateDef(
+                name,
+                self.code(scope, keys.get("entry"), f"{place}.entry", f"{name}.entry", name),
+                self.code(scope, keys.get("during"), f"{place}.during", f"{name}.during", name),
+                self.code(scope, keys.get("exit"), f"{place}.exit", f"{name}.exit", name),
+                tuple(on), tuple(trs),
+                keys["description"].value if "description" in keys else "",
+                snode.line,
+            ))
+        return out
+
+    def on_actions(self, node: Node | None, scope: ChartScope, place: str,
+                   state: str) -> list[OnAction]:
+        out: list[OnAction] = []
+        for i, item in enumerate(node.value if node is not None else []):
+            p = f"{place}.on[{i}]"
+            keys = self.keys(item, "on", p)
+            if keys is None or "when" not in keys or "do" not in keys:
+                continue
+            when = parse_temporal_when(scope, keys["when"].value, place=f"{p}.when",
+                                       line=keys["when"].code_line, state=state)
+            body = self.code(scope, keys["do"], f"{p}.do", f"{state}.on[{i}]", state)
+            if when is not None and body is not None:
+                out.append(OnAction(when, body, keys["when"].value, item.line))
+        return out
+
+    def transitions(self, node: Node | None, scope: ChartScope, place: str, source: str,
+                    names: list[str]) -> list[TransitionDef]:
+        out: list[TransitionDef] = []
+        for i, item in enumerate(node.value if node is not None else []):
+            p = f"{place}.transitions[{i}]"
+            keys = self.keys(item, "transition", p)
+            if keys is None or "to" not in keys:
+                continue
+            target = keys["to"].value
+            if target not in names:
+                self.err(keys["to"], f"{p}.to",
+                         f"unknown state '{target}'" + did_you_mean(target, names))
+                continue
+            event = keys["event"].value if "event" in keys else None
+            if event is not None and event not in scope.events:
+                self.err(keys["event"], f"{p}.event", f"unknown event '{event}'"
+                         + (did_you_mean(event, list(scope.events)) if scope.events
+                            else "; declare it under 'events:'"))
+                continue
+            cond_node = keys.get("condition")
+            cond = None
+            if cond_node is not None:
+                cond = parse_condition(scope, str(cond_node.value), place=f"{p}.condition",
+                                       line=cond_node.code_line, state=source)
+            out.append(TransitionDef(
+                i, source, target, event, cond,
+                str(cond_node.value).strip() if cond_node else "",
+                self.code(scope, keys.get("condition_action"), f"{p}.condition_action",
+                          f"{source}->{target}.condition_action", source),
+                self.code(scope, keys.get("action"), f"{p}.action",
+                          f"{source}->{target}.action", source),
+                item.line,
+            ))
+        return out
+
+    def default(self, node: Node | None, scope: ChartScope, names: list[str],
+                root: Node) -> DefaultTransition | None:
+        if node is None:
+            return None  # reported as a missing required key
+        if isinstance(node.value, str):
+            node = Node({"to": node}, node.line, node.line)
+        keys = self.keys(node, "default", "default")
+        if keys is None or "to" not in keys:
+            return None
+        target = keys["to"].value
+        if target not in names:
+            self.err(keys["to"], "default.to", f"unknown state '{target}'"
+                     + did_you_mean(target, names))
+            return None
+        action = self.code(scope, keys.get("action"), "default.action", "default.action", None)
+        return DefaultTransition(target, action, node.line)
+
+    # --------------------------------------------------------------------- chart
+    def chart(self, root: Node) -> ChartModel:
+        keys = self.keys(root, "chart", "")
+        if keys is None:
+            raise LoadError(self.diags)
+        st = keys.get("sample_time")
+        if st is not None and not (st.value > 0 and math.isfinite(st.value)):
+            self.err(st, "sample_time", "sample_time must be a positive number of seconds")
+        events: tuple[str, ...] = ()
+        if "events" in keys:
+            events = tuple(str(e.value) for e in keys["events"].value)
+        data = self.data(keys.get("data"))
+        scope = ChartScope(self.file, data, {}, events)
+        funcs = self.functions(keys.get("functions"), scope)
+        states_node = keys.get("states")
+        names = list(states_node.value) if states_node and isinstance(states_node.value, dict) \
+            else []
+        if states_node is not None and not names:
+            self.err(states_node, "states", "a chart needs at least one state")
+        states = self.states(states_node, scope)
+        default = self.default(keys.get("default"), scope, names, root)
+        self.diags.extend(scope.diags)
+        if self.diags:
+            raise LoadError(sorted(self.diags, key=lambda d: d.line))
+        assert default is not None and st is not None
+        self.reachability(states, default, states_node)
+        return ChartModel(
+            name=keys["chart"].value,
+            description=keys["description"].value if "description" in keys else "",
+            sample_time=float(st.value),
+            data=tuple(data.values()),
+            functions=tuple(funcs),
+            states=tuple(states),
+            default=default,
+            events=events,
+            file=self.file,
+            rand_sites=scope.next_site,
+            warnings=tuple(str(w) for w in self.warnings),
+            temp_kinds=tuple((k, kind, arr) for k, (kind, arr) in scope.temps.items()),
+        )
+
+    def reachability(self, states: list[StateDef], default: DefaultTransition,
+                     node: Node | None) -> None:
+        seen = {default.target}
+        todo = [default.target]
+        by_name = {s.name: s for s in states}
+        while todo:
+            for tr in by_name[todo.pop()].transitions:
+                if tr.target not in seen:
+                    seen.add(tr.target)
+                    todo.append(tr.target)
+        for s in states:
+            if s.name not in seen:
+                self.warn(node.value[s.name] if node else None, f"states.{s.name}",
+                          f"state '{s.name}' is unreachable (no transition leads to it)")
+
+
+class _Bad:
+    pass
+
+
+_BAD = _Bad()
+
+
+def _called(stmts: tuple[Any, ...]) -> set[str]:
+    """Names of chart functions called anywhere in a tree of IR nodes."""
+    from .lang import ir
+
+    found: set[str] = set()
+
+    def walk(x: Any) -> None:
+        if isinstance(x, ir.FCall):
+            found.add(x.func)
+        if isinstance(x, tuple):
+            for y in x:
+                walk(y)
+        elif hasattr(x, "__dataclass_fields__"):
+            for f in x.__dataclass_fields__:
+                walk(getattr(x, f))
+
+    walk(stmts)
+    return found
+
+
+def _kind(v: Any) -> str:
+    if v is None:
+        return "nothing"
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            dict: "a mapping", list: "a list"}.get(type(v), type(v).__name__)
+
+
+def _suggest(word: str, allowed: list[str]) -> str:
+    hint = did_you_mean(word, allowed)
+    if hint.startswith("; did you mean"):
+        return hint + " (allowed: " + ", ".join(allowed) + ")"
+    return "; allowed: " + ", ".join(allowed)
+
+
+def load_chart_text(text: str, file: str = "<chart>") -> ChartModel:
+    return _Loader(file).chart(read_yaml(text, file))
+
+
+def load_chart(path: str) -> ChartModel:
+    """Load and check a chart file; raises :class:`LoadError` listing every problem found."""
+    return _Loader(path).chart(read_yaml_file(path))
+
+
+__all__ = ["load_chart", "load_chart_text", "PACKET_FIELDS"]

@@ -1,0 +1,132 @@
+"""The one description of the chart file's keys: the loader checks files against it and the JSON
+Schema shipped for editors (``ncs_fsm/chart/schema.json``) is generated from it, so they cannot
+drift apart (``tests/test_schema.py`` checks the shipped file is the generated one)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from .model import DTYPES, SCOPES
+
+
+@dataclass(frozen=True)
+class Key:
+    name: str
+    kind: str  # str | number | int_or_name | any | map | list | code | type_map
+    required: bool = False
+    doc: str = ""
+    choices: tuple[str, ...] = ()
+    item: str | None = None  # the section name of items (map values / list items)
+
+
+SECTIONS: dict[str, tuple[Key, ...]] = {
+    "chart": (
+        Key("chart", "str", True, "Name of the chart."),
+        Key("description", "str", False, "What the chart models."),
+        Key("sample_time", "number", True, "Seconds between two ticks of the chart."),
+        Key("events", "list", False, "Names of input events a transition may wait for.", item="str"),
+        Key("data", "map", False, "Inputs, outputs, locals and parameters, by name.", item="data"),
+        Key("functions", "map", False, "The chart's functions, by name.", item="function"),
+        Key("default", "default", True, "The default transition: the state entered first."),
+        Key("states", "map", True, "The states, by name.", item="state"),
+    ),
+    "data": (
+        Key("scope", "str", True, "Who reads and writes the datum.", SCOPES),
+        Key("type", "str", True, "Element type; a packet is (value, stamp, seq, valid).", DTYPES),
+        Key("size", "int_or_name", False, "Array length: an integer or an int parameter's name."),
+        Key("initial", "any", False, "Initial value (arrays are filled with it)."),
+        Key("values", "list", False, "The members of an enum, in order.", item="str"),
+        Key("description", "str", False, "Free text."),
+    ),
+    "function": (
+        Key("inputs", "type_map", False, "Arguments: a list of names (double) or name: type."),
+        Key("outputs", "type_map", False, "At most one result: a name (double) or name: type."),
+        Key("body", "code", True, "Statements in the action language."),
+        Key("description", "str", False, "Free text."),
+    ),
+    "state": (
+        Key("description", "str", False, "Free text."),
+        Key("entry", "code", False, "Runs when the state is entered."),
+        Key("during", "code", False, "Runs at each tick the state stays active."),
+        Key("exit", "code", False, "Runs when the state is left."),
+        Key("on", "list", False, "Temporal actions: 'when: every(n, tick)' and 'do: ...'.",
+            item="on"),
+        Key("transitions", "list", False, "Outgoing transitions, tested in this order.",
+            item="transition"),
+    ),
+    "on": (
+        Key("when", "str", True, "every/after/at/before(n, tick|sec)."),
+        Key("do", "code", True, "Statements to run when it holds."),
+    ),
+    "transition": (
+        Key("to", "str", True, "Target state."),
+        Key("event", "str", False, "Fire only at a tick where this input event is present."),
+        Key("condition", "str", False, "Fire only when this expression holds."),
+        Key("condition_action", "code", False, "Runs as soon as the condition holds."),
+        Key("action", "code", False, "Runs between the source's exit and the target's entry."),
+    ),
+    "default": (
+        Key("to", "str", True, "The state entered at the first tick."),
+        Key("action", "code", False, "Runs before that state's entry action."),
+    ),
+}
+
+_TYPE_NAMES = ("double", "int", "bool")
+
+
+def _json(key: Key) -> dict[str, Any]:
+    out: dict[str, Any]
+    if key.kind == "str":
+        out = {"type": "string"}
+        if key.choices:
+            out["enum"] = list(key.choices)
+    elif key.kind == "code":
+        out = {"type": "string"}
+    elif key.kind == "number":
+        out = {"type": "number", "exclusiveMinimum": 0}
+    elif key.kind == "int_or_name":
+        out = {"anyOf": [{"type": "integer", "minimum": 1}, {"type": "string"}]}
+    elif key.kind == "any":
+        out = {}
+    elif key.kind == "map":
+        out = {"type": "object", "additionalProperties": {"$ref": f"#/$defs/{key.item}"}}
+    elif key.kind == "list":
+        ref = {"type": "string"} if key.item == "str" else {"$ref": f"#/$defs/{key.item}"}
+        out = {"type": "array", "items": ref}
+    elif key.kind == "type_map":
+        out = {"anyOf": [
+            {"type": "array", "items": {"type": "string"}},
+            {"type": "object", "additionalProperties": {"enum": list(_TYPE_NAMES)}},
+        ]}
+    elif key.kind == "default":
+        out = {"anyOf": [{"type": "string"}, {"$ref": "#/$defs/default"}]}
+    else:  # pragma: no cover - a typo in SECTIONS
+        raise ValueError(key.kind)
+    if key.doc:
+        out["description"] = key.doc
+    return out
+
+
+def _object(section: str) -> dict[str, Any]:
+    keys = SECTIONS[section]
+    return {
+        "type": "object",
+        "properties": {k.name: _json(k) for k in keys},
+        "required": [k.name for k in keys if k.required],
+        "additionalProperties": False,
+    }
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a chart file."""
+    schema = _object("chart")
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "ncs_fsm chart"
+    schema["$defs"] = {name: _object(name) for name in SECTIONS if name != "chart"}
+    return schema
+
+
+def json_schema_text() -> str:
+    return json.dumps(json_schema(), indent=2, sort_keys=True) + "\n"

@@ -1,0 +1,448 @@
+"""Compile action-language IR into Python closures over one instance's storage list ``s``.
+
+Scalars live in ``s`` as Python values, arrays as numpy arrays (one per packet field). A
+statement closure returns True when a ``return`` ran (so enclosing blocks stop), else None.
+Transcendental functions go through numpy so the batch engine gives the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..chart.lang import ir
+from ..errors import NcsError
+from .random import u01
+
+Fn = Callable[[list[Any]], Any]
+StmtFn = Callable[[list[Any]], Any]
+
+
+class ChartRuntimeError(NcsError, RuntimeError):
+    """An action failed while the chart ran (index out of range, log of a negative, ...)."""
+
+
+@dataclass(frozen=True)
+class Slots:
+    """Where each storage key lives in ``s``, plus the engine's own slots."""
+
+    index: dict[str, int]
+    tick: int  # chart tick counter k
+    key: int  # random stream key
+    occ: int  # per-site [last tick, occurrences] table
+    sample_time: float
+    offset: int  # chart time offset slot (seconds)
+
+    def __getitem__(self, key: str) -> int:
+        return self.index[key]
+
+
+def _np1(f: Callable[[Any], Any]) -> Callable[[Any], float]:
+    def g(x: Any) -> float:
+        with np.errstate(all="ignore"):
+            return float(f(np.float64(x)))
+    return g
+
+
+_SCALAR_MATH: dict[str, Callable[[Any], Any]] = {
+    "sqrt": _np1(np.sqrt), "exp": _np1(np.exp), "log": _np1(np.log),
+}
+
+
+def _div(a: Any, b: Any) -> Any:
+    try:
+        return a / b
+    except ZeroDivisionError:
+        with np.errstate(all="ignore"):
+            return float(np.float64(a) / np.float64(b))
+
+
+def _floordiv(a: Any, b: Any) -> Any:
+    try:
+        return a // b
+    except ZeroDivisionError:
+        raise ChartRuntimeError("integer division by zero") from None
+
+
+def _mod(a: Any, b: Any) -> Any:
+    try:
+        return a % b
+    except ZeroDivisionError:
+        raise ChartRuntimeError("modulo by zero") from None
+
+
+def _pow(a: Any, b: Any) -> Any:
+    with np.errstate(all="ignore"):
+        return float(np.power(np.float64(a), np.float64(b)))
+
+
+def _minimum(a: Any, b: Any) -> Any:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.minimum(a, b)
+    return a if (a <= b or a != a) else b
+
+
+def _maximum(a: Any, b: Any) -> Any:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.maximum(a, b)
+    return a if (a >= b or a != a) else b
+
+
+def _to_int(f: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    def g(x: Any) -> Any:
+        if isinstance(x, np.ndarray):
+            return f(x).astype(np.int64)
+        try:
+            return int(f(x))
+        except (OverflowError, ValueError):
+            raise ChartRuntimeError(f"cannot convert {x!r} to an integer") from None
+    return g
+
+
+def _first(m: np.ndarray) -> int:
+    return int(np.argmax(m)) if m.any() else -1
+
+
+_PURE: dict[str, Callable[..., Any]] = {
+    "abs": lambda x: np.abs(x) if isinstance(x, np.ndarray) else abs(x),
+    "floor": _to_int(np.floor), "ceil": _to_int(np.ceil), "round": _to_int(np.rint),
+    "int": _to_int(np.trunc),
+    "float": lambda x: x.astype(np.float64) if isinstance(x, np.ndarray) else float(x),
+    "sum": lambda x: x.sum().item(), "any": lambda x: bool(x.any()),
+    "all": lambda x: bool(x.all()), "argmax": lambda x: int(np.argmax(x)),
+    "argmin": lambda x: int(np.argmin(x)), "first": _first,
+    "count": lambda x: int(np.count_nonzero(x)), "size": lambda x: int(x.shape[-1]),
+    "where": lambda c, a, b: np.where(c, a, b) if isinstance(c, np.ndarray) else (a if c else b),
+}
+
+_BIN: dict[str, Callable[[Any, Any], Any]] = {
+    "+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b,
+    "/": _div, "//": _floordiv, "%": _mod, "**": _pow,
+    "&": lambda a, b: a & b, "|": lambda a, b: a | b,
+}
+_CMP: dict[str, Callable[[Any, Any], Any]] = {
+    "<": lambda a, b: a < b, "<=": lambda a, b: a <= b, ">": lambda a, b: a > b,
+    ">=": lambda a, b: a >= b, "==": lambda a, b: a == b, "!=": lambda a, b: a != b,
+}
+
+
+class Compiler:
+    """Turns IR of one chart into closures; ``counts`` maps state name -> counter slot."""
+
+    def __init__(self, slots: Slots, counts: dict[str, int], funcs: dict[str, Any]):
+        self.slots = slots
+        self.counts = counts
+        self.funcs = funcs  # name -> (arg slots, output slot or None, body closure holder)
+
+    # ------------------------------------------------------------ expressions
+    def expr(self, e: ir.Expr) -> Fn:
+        m = getattr(self, "_" + type(e).__name__)
+        return m(e)  # type: ignore[no-any-return]
+
+    def _Const(self, e: ir.Const) -> Fn:
+        v = float(e.value) if e.type.kind == "double" else e.value
+        return lambda s: v
+
+    def _Load(self, e: ir.Load) -> Fn:
+        i = self.slots[e.key]
+        return lambda s: s[i]
+
+    def _LoadIdx(self, e: ir.LoadIdx) -> Fn:
+        i = self.slots[e.key]
+        fi = self.expr(e.index)
+        conv: Callable[[Any], Any] = {"double": float, "int": int, "bool": bool}[e.type.kind]
+
+        def load(s: list[Any]) -> Any:
+            a = s[i]
+            j = fi(s)
+            if not 0 <= j < a.shape[0]:
+                raise ChartRuntimeError(f"index {j} out of range for '{e.key}' "
+                                        f"(size {a.shape[0]})")
+            return conv(a[j])
+        return load
+
+    def _Unary(self, e: ir.Unary) -> Fn:
+        fx = self.expr(e.x)
+        if e.op == "neg":
+            return lambda s: -fx(s)
+        if e.op == "pos":
+            return fx
+        if e.op == "not":
+            return lambda s: not fx(s)
+        return lambda s: ~fx(s) if isinstance(v := fx(s), np.ndarray) else not v
+
+    def _Bin(self, e: ir.Bin) -> Fn:
+        fa, fb = self.expr(e.a), self.expr(e.b)
+        op = _BIN[e.op]
+        if e.type.array and e.op in ("/", "**", "//", "%"):
+            nop = {"/": np.divide, "**": np.power, "//": np.floor_divide, "%": np.remainder}[e.op]
+
+            def arr(s: list[Any]) -> Any:
+                with np.errstate(all="ignore"):
+                    return nop(fa(s), fb(s))
+            return arr
+        if e.op in ("&", "|") and not e.type.array:
+            return (lambda s: bool(fa(s)) and bool(fb(s))) if e.op == "&" else \
+                (lambda s: bool(fa(s)) or bool(fb(s)))
+        if e.op == "+":
+            return lambda s: fa(s) + fb(s)
+        if e.op == "-":
+            return lambda s: fa(s) - fb(s)
+        if e.op == "*":
+            return lambda s: fa(s) * fb(s)
+        return lambda s: op(fa(s), fb(s))
+
+    def _Cmp(self, e: ir.Cmp) -> Fn:
+        fa, fb = self.expr(e.a), self.expr(e.b)
+        op = _CMP[e.op]
+        if e.op == "<":
+            return lambda s: fa(s) < fb(s)
+        if e.op == "<=":
+            return lambda s: fa(s) <= fb(s)
+        return lambda s: op(fa(s), fb(s))
+
+    def _BoolOp(self, e: ir.BoolOp) -> Fn:
+        fs = [self.expr(x) for x in e.items]
+        if e.op == "and":
+            return lambda s: all(f(s) for f in fs)
+        return lambda s: any(f(s) for f in fs)
+
+    def _IfExp(self, e: ir.IfExp) -> Fn:
+        ft, fa, fb = self.expr(e.test), self.expr(e.a), self.expr(e.b)
+        conv = self._conv(e.type)
+        return lambda s: conv(fa(s) if ft(s) else fb(s))
+
+    @staticmethod
+    def _conv(t: ir.VType) -> Callable[[Any], Any]:
+        if t.array:
+            dtype = {"double": np.float64, "int": np.int64, "bool": np.bool_}[t.kind]
+            return lambda v: np.asarray(v, dtype=dtype)
+        return {"double": float, "int": int, "bool": bool}[t.kind]
+
+    def _Call(self, e: ir.Call) -> Fn:
+        fs = [self.expr(a) for a in e.args]
+        conv = self._conv(e.type)
+        if e.name in ("min", "max") and len(fs) == 2:
+            pair = _minimum if e.name == "min" else _maximum
+            fa, fb = fs
+            return lambda s: conv(pair(fa(s), fb(s)))
+        if e.name in ("min", "max"):
+            red = np.min if e.name == "min" else np.max
+            fa = fs[0]
+            return lambda s: conv(red(fa(s)))
+        if e.name in _SCALAR_MATH:
+            sm = _SCALAR_MATH[e.name]
+            nf = {"sqrt": np.sqrt, "exp": np.exp, "log": np.log}[e.name]
+            fa = fs[0]
+
+            def math_fn(s: list[Any]) -> Any:
+                x = fa(s)
+                if isinstance(x, np.ndarray):
+                    with np.errstate(all="ignore"):
+                        return nf(x.astype(np.float64))
+                return sm(x)
+            return math_fn
+        f = _PURE[e.name]
+        if len(fs) == 1:
+            fa = fs[0]
+            return lambda s: f(fa(s))
+        if e.name == "where":
+            fc, fa, fb = fs
+            return lambda s: conv(f(fc(s), fa(s), fb(s)))
+        return lambda s: f(*[g(s) for g in fs])
+
+    def _Rand(self, e: ir.Rand) -> Fn:
+        site = e.site
+        k_slot, key_slot, occ_slot = self.slots.tick, self.slots.key, self.slots.occ
+        args = [self.expr(a) for a in e.args]
+
+        def draw(s: list[Any], sub: int = 0) -> float:
+            k = s[k_slot]
+            tbl = s[occ_slot]
+            if tbl[2 * site] != k:
+                tbl[2 * site] = k
+                tbl[2 * site + 1] = 0
+            occ = tbl[2 * site + 1]
+            if sub == 0:
+                tbl[2 * site + 1] = occ + 1
+            else:
+                occ -= 1
+            return u01(s[key_slot], k, site, occ, sub)
+
+        kind = e.kind
+        if kind == "rand":
+            return draw
+        if kind == "uniform":
+            fa, fb = args
+            return lambda s: (a := float(fa(s))) + (float(fb(s)) - a) * draw(s)
+        if kind == "exponential":
+            fm = args[0]
+            log1p = _np1(np.log1p)
+            return lambda s: -float(fm(s)) * log1p(-draw(s))
+        if kind == "randint":
+            fa, fb = args
+
+            def randint(s: list[Any]) -> int:
+                lo, hi = int(fa(s)), int(fb(s))
+                return lo + math.floor(draw(s) * (hi - lo))
+            return randint
+        fmu, fsd = args
+        sq, lg, cs = _np1(np.sqrt), _np1(np.log1p), _np1(np.cos)
+
+        def normal(s: list[Any]) -> float:
+            u1 = draw(s)
+            u2 = draw(s, 1)
+            r = sq(-2.0 * lg(-u1))
+            return float(fmu(s)) + float(fsd(s)) * (r * cs(2.0 * math.pi * u2))
+        return normal
+
+    def _FCall(self, e: ir.FCall) -> Fn:
+        arg_slots, out_slot, holder = self.funcs[e.func]
+        fs = [self.expr(a) for a in e.args]
+        pairs = list(zip(arg_slots, fs, strict=True))
+
+        def call(s: list[Any]) -> Any:
+            for slot, f in pairs:
+                s[slot] = f(s)
+            holder[0](s)
+            return s[out_slot] if out_slot is not None else None
+        return call
+
+    def _ticks(self, n: Any, unit: str, exact: bool) -> int:
+        if unit == "tick":
+            return int(n)
+        x = float(n) / self.slots.sample_time
+        r = round(x)
+        if abs(x - r) <= 1e-9 * max(1.0, abs(x)):
+            return int(r)
+        if exact:
+            raise ChartRuntimeError(f"{n} s is not a whole number of chart steps "
+                                    f"({self.slots.sample_time} s)")
+        return math.ceil(x)
+
+    def _Temporal(self, e: ir.Temporal) -> Fn:
+        c = self.counts[e.state]
+        fn = self.expr(e.n)
+        unit, op = e.unit, e.op
+        exact = op in ("every", "at")
+        if isinstance(e.n, ir.Const):
+            n0 = self._ticks(e.n.value, unit, exact)
+            if op == "after":
+                return lambda s: s[c] >= n0
+            if op == "before":
+                return lambda s: s[c] < n0
+            if op == "at":
+                return lambda s: s[c] == n0
+            return lambda s: s[c] > 0 and s[c] % n0 == 0 if n0 > 0 else False
+
+        def temporal(s: list[Any]) -> bool:
+            n = self._ticks(fn(s), unit, exact)
+            cnt = s[c]
+            if op == "after":
+                return bool(cnt >= n)
+            if op == "before":
+                return bool(cnt < n)
+            if op == "at":
+                return bool(cnt == n)
+            return bool(n > 0 and cnt > 0 and cnt % n == 0)
+        return temporal
+
+    def _TCount(self, e: ir.TCount) -> Fn:
+        c = self.counts[e.state]
+        if e.unit == "tick":
+            return lambda s: s[c]
+        ts = self.slots.sample_time
+        return lambda s: s[c] * ts
+
+    def _Now(self, e: ir.Now) -> Fn:
+        k, off, ts = self.slots.tick, self.slots.offset, self.slots.sample_time
+        return lambda s: s[k] * ts + s[off]
+
+    # ------------------------------------------------------------- statements
+    def block(self, stmts: tuple[ir.Stmt, ...]) -> StmtFn:
+        fs = [self.stmt(x) for x in stmts]
+        if not fs:
+            return lambda s: None
+        if len(fs) == 1:
+            return fs[0]
+
+        def run(s: list[Any]) -> Any:
+            for f in fs:
+                if f(s):
+                    return True
+            return None
+        return run
+
+    def stmt(self, x: ir.Stmt) -> StmtFn:
+        if isinstance(x, ir.Assign):
+            return self.assign(x)
+        if isinstance(x, ir.If):
+            ft, fb, fe = self.expr(x.test), self.block(x.body), self.block(x.orelse)
+            return lambda s: fb(s) if ft(s) else fe(s)
+        if isinstance(x, ir.For):
+            return self.for_loop(x)
+        if isinstance(x, ir.ExprStmt):
+            f = self.expr(x.value)
+
+            def call(s: list[Any]) -> None:
+                f(s)
+            return call
+        return lambda s: True  # Return
+
+    def for_loop(self, x: ir.For) -> StmtFn:
+        v = self.slots[x.var]
+        f0, f1, f2 = self.expr(x.start), self.expr(x.stop), self.expr(x.step)
+        body = self.block(x.body)
+
+        def loop(s: list[Any]) -> Any:
+            for i in range(f0(s), f1(s), f2(s)):
+                s[v] = i
+                if body(s):
+                    return True
+            return None
+        return loop
+
+    def assign(self, x: ir.Assign) -> StmtFn:
+        i = self.slots[x.key]
+        fv = self.expr(x.value)
+        if x.cast != x.value.type.kind and not x.value.type.array:
+            conv = {"double": float, "int": int, "bool": bool}[x.cast]
+            raw = fv
+            fv = lambda s: conv(raw(s))  # noqa: E731
+        if x.index is None:
+            if self._is_array_slot(x.key):
+                def fill(s: list[Any]) -> None:
+                    s[i][...] = fv(s)
+                return fill
+            if x.value.type.array:  # an array local holds its own copy
+                dtype = {"double": np.float64, "int": np.int64, "bool": np.bool_}[x.cast]
+
+                def copy(s: list[Any]) -> None:
+                    s[i] = np.array(fv(s), dtype=dtype)
+                return copy
+            return self._set(i, fv)
+        fi = self.expr(x.index)
+        key = x.key
+
+        def store(s: list[Any]) -> None:
+            a = s[i]
+            j = fi(s)
+            if not 0 <= j < a.shape[0]:
+                raise ChartRuntimeError(f"index {j} out of range for '{key}' (size {a.shape[0]})")
+            a[j] = fv(s)
+        return store
+
+    def _is_array_slot(self, key: str) -> bool:
+        return key in self.array_keys
+
+    array_keys: frozenset[str] = frozenset()
+
+    @staticmethod
+    def _set(i: int, fv: Fn) -> StmtFn:
+        def set_(s: list[Any]) -> None:
+            s[i] = fv(s)
+        return set_
