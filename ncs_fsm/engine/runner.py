@@ -1,0 +1,124 @@
+"""Run one chart on its own (``ncs-fsm chart run``): input sources, and rows of results.
+
+Inputs come from a CSV file (one row per tick; a column per scalar input, ``name.field`` per packet
+field) or from a built-in source: a scalar packet input receives a packet every ``every`` ticks
+(value = its sequence number, stamp = chart time); a packet-array input receives that packet in
+slot 0; numeric inputs stay at their initial value.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..chart.model import PACKET_FIELDS, ChartModel, DataDecl
+from ..errors import NcsError
+from ..packets import Packet, PacketFrame
+from .instance import ChartInstance, TickRecord
+
+
+class InputError(NcsError, ValueError):
+    """The input CSV does not fit the chart."""
+
+
+@dataclass(frozen=True)
+class RunRow:
+    record: TickRecord
+
+    def flat(self, outputs: tuple[DataDecl, ...]) -> dict[str, Any]:
+        row: dict[str, Any] = {"tick": self.record.tick, "t": round(self.record.time, 12),
+                               "state": self.record.state_after}
+        for d in outputs:
+            v = self.record.outputs[d.name]
+            if d.dtype == "packet" and d.is_array:
+                row[f"{d.name}.n"] = int(np.count_nonzero(v.valid))
+                row[f"{d.name}.seq"] = ";".join(str(p.seq) for p in v.packets())
+            elif d.dtype == "packet":
+                for f in PACKET_FIELDS:
+                    row[f"{d.name}.{f}"] = getattr(v, f) if v.valid or f == "valid" else ""
+            elif d.is_array:
+                row[d.name] = ";".join(str(x) for x in v.tolist())
+            else:
+                row[d.name] = v
+        return row
+
+
+def default_every(model: ChartModel, period: float = 0.1) -> int:
+    return max(1, round(period / model.sample_time))
+
+
+def builtin_inputs(model: ChartModel, inst: ChartInstance, ticks: int,
+                   every: int) -> Iterator[dict[str, Any]]:
+    seq = 0
+    for k in range(ticks):
+        row: dict[str, Any] = {}
+        new = k % every == 0
+        pkt = Packet(float(seq), k * model.sample_time, seq, True) if new else Packet()
+        for d in model.inputs:
+            if d.dtype != "packet":
+                continue
+            if d.is_array:
+                n = int(inst.params[d.size]) if isinstance(d.size, str) else int(d.size or 1)
+                frame = PacketFrame.empty(n)
+                if new:
+                    frame.value[0], frame.stamp[0], frame.seq[0] = pkt.value, pkt.stamp, seq
+                    frame.valid[0] = True
+                row[d.name] = frame
+            else:
+                row[d.name] = pkt
+        if new:
+            seq += 1
+        yield row
+
+
+def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[dict[str, Any]]:
+    try:
+        fh = open(path, newline="", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+    with fh:
+        reader = csv.DictReader(fh)
+        cols = set(reader.fieldnames or [])
+        for d in model.inputs:
+            if d.is_array:
+                raise InputError(f"{path}: input '{d.name}' is an array; CSV input supports "
+                                 "scalar inputs and scalar packets only")
+        known = {f"{d.name}.{f}" for d in model.inputs if d.dtype == "packet"
+                 for f in PACKET_FIELDS} | {d.name for d in model.inputs if d.dtype != "packet"}
+        unknown = sorted(cols - known)
+        if unknown:
+            raise InputError(f"{path}:1: unknown column '{unknown[0]}'; the chart's inputs are: "
+                             + ", ".join(sorted(known)))
+        for lineno, line in enumerate(reader, start=2):
+            if lineno - 2 >= ticks:
+                return
+            yield _parse_row(model, line, path, lineno)
+
+
+def _parse_row(model: ChartModel, line: dict[str, str], path: str, lineno: int) -> dict[str, Any]:
+    row: dict[str, Any] = {}
+    try:
+        for d in model.inputs:
+            if d.dtype == "packet":
+                vals = {f: line.get(f"{d.name}.{f}") for f in PACKET_FIELDS}
+                if all(v in (None, "") for v in vals.values()):
+                    continue
+                row[d.name] = Packet(float(vals["value"] or 0), float(vals["stamp"] or 0),
+                                     int(vals["seq"] or 0),
+                                     (vals["valid"] or "").strip().lower() in ("1", "true"))
+            elif line.get(d.name) not in (None, ""):
+                text = line[d.name]
+                row[d.name] = text.strip().lower() in ("1", "true") if d.dtype == "bool" \
+                    else (int(text) if d.dtype == "int" else float(text))
+    except ValueError as exc:
+        raise InputError(f"{path}:{lineno}: {exc}") from None
+    return row
+
+
+def run_chart(inst: ChartInstance, inputs: Iterator[dict[str, Any]]) -> Iterator[RunRow]:
+    for row in inputs:
+        yield RunRow(inst.step_record(row))
