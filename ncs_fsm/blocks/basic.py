@@ -1,0 +1,174 @@
+"""Small signal blocks: step reference, sum, packetiser, unpack + hold, collector, wire."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..packets import PacketFrame
+from .base import Block, Port, RunContext, SampleTime
+
+
+def _frame(lanes: int, width: int | None = None) -> PacketFrame:
+    shape: tuple[int, ...] = (lanes,) if width is None else (lanes, width)
+    return PacketFrame(np.zeros(shape), np.zeros(shape), np.zeros(shape, dtype=np.int64),
+                       np.zeros(shape, dtype=bool))
+
+
+class Step(Block):
+    """r(t) = initial for t < time, final from then on; ``time`` is a whole number of ticks."""
+
+    type_name = "step"
+    outputs = (Port("out", "value"),)
+
+    def __init__(self, name: str, tick: int, initial: float = 0.0, final: float = 1.0):
+        self.name, self.tick, self.initial, self.final = name, tick, initial, final
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        sig[self.out_ids[0]] = np.full(ctx.lanes, self.initial)
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        if k == self.tick:
+            sig[self.out_ids[0]][:] = self.final
+
+
+class Sum(Block):
+    """out = sum of signs[i] * in{i+1}; ``signs`` like "+-"."""
+
+    type_name = "sum"
+    outputs = (Port("out", "value"),)
+
+    def __init__(self, name: str, signs: str):
+        self.name = name
+        self.signs = tuple(1.0 if c == "+" else -1.0 for c in signs)
+        self.inputs = tuple(Port(f"in{i + 1}", "value") for i in range(len(signs)))
+        self.feedthrough = frozenset(p.name for p in self.inputs)
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        sig[self.out_ids[0]] = np.zeros(ctx.lanes)
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        out = sig[self.out_ids[0]]
+        if len(self.signs) == 2 and self.signs == (1.0, -1.0):
+            np.subtract(sig[self.in_ids[0]], sig[self.in_ids[1]], out=out)
+            return
+        out[:] = 0.0
+        for sgn, i in zip(self.signs, self.in_ids, strict=True):
+            out += sgn * sig[i]
+
+
+class Packetize(Block):
+    """Samples its input every ``period`` ticks into a packet (value, stamp, seq, valid), held."""
+
+    type_name = "packetize"
+    inputs = (Port("in", "value"),)
+    outputs = (Port("out", "packet"),)
+    feedthrough = frozenset({"in"})
+
+    def __init__(self, name: str, period: int, offset: int = 0):
+        self.name = name
+        self.sample = SampleTime(period, offset)
+        self.base_step = 0.0
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        sig[self.out_ids[0]] = _frame(ctx.lanes)
+        self.base_step = ctx.base_step
+        self.count = 0
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        out = sig[self.out_ids[0]]
+        out.value[:] = sig[self.in_ids[0]]
+        out.stamp[:] = k * self.base_step
+        out.seq[:] = self.count
+        out.valid[:] = True
+        self.count += 1
+
+
+class Unpack(Block):
+    """The value of the last valid packet received, held (zero-order hold); ``initial`` before."""
+
+    type_name = "unpack"
+    inputs = (Port("in", "packet"),)
+    outputs = (Port("out", "value"),)
+    feedthrough = frozenset({"in"})
+
+    def __init__(self, name: str, initial: float = 0.0):
+        self.name, self.initial = name, initial
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        sig[self.out_ids[0]] = np.full(ctx.lanes, self.initial)
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        p = sig[self.in_ids[0]]
+        out = sig[self.out_ids[0]]
+        np.copyto(out, p.value, where=p.valid)
+
+
+class Wire(Block):
+    """A packet passed on unchanged: a link without network emulation."""
+
+    type_name = "wire"
+    inputs = (Port("in", "packet"),)
+    outputs = (Port("out", "packet"),)
+    feedthrough = frozenset({"in"})
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        sig[self.out_ids[0]] = _frame(ctx.lanes)
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        src, dst = sig[self.in_ids[0]], sig[self.out_ids[0]]
+        for a, b in zip(src, dst, strict=True):
+            b[...] = a
+
+
+class Collect(Block):
+    """Rate transition for packets: gathers every valid packet a faster block emits into a frame
+    of ``width`` slots read by a slower block (period ``every`` ticks, ``phase`` offset), then
+    starts a new frame after that block's step. Packets beyond the width are counted as overflow.
+    """
+
+    type_name = "collect"
+    outputs: tuple[Port, ...] = ()
+    feedthrough = frozenset({"in"})
+
+    def __init__(self, name: str, in_kind: str, in_width: int, width: int, period: int | None,
+                 offset: int, every: int, phase: int):
+        self.name = name
+        self.inputs = (Port("in", "frame" if in_kind == "frame" else "packet", in_width),)
+        self.outputs = (Port("out", "frame", width),)
+        self.width, self.in_width = width, in_width
+        self.sample = SampleTime(period, offset)
+        self.every, self.phase = every, phase
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        self.frame = _frame(ctx.lanes, self.width)
+        sig[self.out_ids[0]] = self.frame
+        self.count = np.zeros(ctx.lanes, dtype=np.int64)
+        self.overflow = np.zeros(ctx.lanes, dtype=np.int64)
+        self.lanes = np.arange(ctx.lanes)
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        src = sig[self.in_ids[0]]
+        valid = src.valid if src.valid.ndim == 2 else src.valid[:, None]
+        if not valid.any():
+            return
+        cols = [f if f.ndim == 2 else f[:, None] for f in src]
+        for j in range(valid.shape[1]):
+            m = valid[:, j]
+            if not m.any():
+                continue
+            room = m & (self.count < self.width)
+            self.overflow += m & ~room
+            rows, slot = self.lanes[room], self.count[room]
+            for dst, col in zip(self.frame, cols, strict=True):
+                dst[rows, slot] = col[room, j]
+            self.count += room
+
+    def update(self, k: int, sig: list[Any]) -> None:
+        if k >= self.phase and (k - self.phase) % self.every == 0:
+            self.frame.valid[:] = False
+            self.count[:] = 0

@@ -1,0 +1,144 @@
+"""A YAML chart as a diagram block, at its own sample time.
+
+The interpreted variant holds one :class:`~ncs_fsm.engine.instance.ChartInstance` per lane (lane i
+seeded with the run's i-th seed), and copies signals in and out of each instance's storage. The
+batch variant (``engine="batch"``) holds one :class:`~ncs_fsm.engine.batch.BatchChart` over all
+lanes. A chart reads its inputs and writes its outputs in the same tick: every input is
+direct feedthrough.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ..chart.model import ChartModel, DataDecl
+from ..engine.instance import ChartInstance, CompiledChart
+from ..packets import PacketFrame
+from .base import Block, Port, RunContext, SampleTime
+
+
+def chart_ports(model: ChartModel, params: Mapping[str, Any],
+                decls: tuple[DataDecl, ...]) -> tuple[Port, ...]:
+    ports = []
+    for d in decls:
+        if d.dtype == "packet":
+            width = int(params[d.size]) if isinstance(d.size, str) else int(d.size or 1)
+            ports.append(Port(d.name, "frame" if d.is_array else "packet", width))
+        elif d.is_array:
+            raise ValueError(f"chart '{model.name}': array port '{d.name}' of type {d.dtype} "
+                             "cannot be wired in a diagram (only packet arrays can)")
+        else:
+            ports.append(Port(d.name, "value"))
+    return tuple(ports)
+
+
+def _zeros(port: Port, lanes: int, dtype: Any) -> Any:
+    if port.kind == "value":
+        return np.zeros(lanes, dtype=dtype)
+    shape: tuple[int, ...] = (lanes,) if port.kind == "packet" else (lanes, port.width)
+    return PacketFrame(np.zeros(shape), np.zeros(shape), np.zeros(shape, dtype=np.int64),
+                       np.zeros(shape, dtype=bool))
+
+
+_DTYPE = {"double": np.float64, "int": np.int64, "bool": np.bool_, "enum": np.int64,
+          "packet": np.float64}
+
+
+class ChartBlock(Block):
+    """Interpreted: L chart instances, one per lane."""
+
+    type_name = "chart"
+
+    def __init__(self, name: str, compiled: CompiledChart, params: Mapping[str, Any],
+                 period: int, offset: int = 0, engine: str = "interpreted"):
+        self.name = name
+        self.compiled = compiled
+        self.model = compiled.model
+        self.params = dict(params)
+        resolved = compiled.resolve_params(params)
+        self.inputs = chart_ports(self.model, resolved, self.model.inputs)
+        self.outputs = chart_ports(self.model, resolved, self.model.outputs)
+        self.feedthrough = frozenset(p.name for p in self.inputs)
+        self.sample = SampleTime(period, offset)
+        self.engine = engine
+        self.offset_s = 0.0
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        offset = self.sample.offset * ctx.base_step
+        if self.engine == "batch":
+            from ..engine.batch import BatchChart
+
+            self.batch = BatchChart(self.compiled, ctx.lanes, self.params, list(ctx.seeds),
+                                    name=self.name, offset=offset)
+            self.insts: list[ChartInstance] = []
+        else:
+            self.insts = [ChartInstance(self.compiled, self.params, seed=s, name=self.name,
+                                        offset=offset) for s in ctx.seeds]
+        for port, oid in zip(self.outputs, self.out_ids, strict=True):
+            d = self.model.datum(port.name)
+            sig[oid] = _zeros(port, ctx.lanes, _DTYPE[d.dtype])
+        self._plan()
+        if self.engine != "batch":
+            for i in range(ctx.lanes):
+                self._read(i, sig)
+
+    def _plan(self) -> None:
+        slots = self.compiled.slots
+        self.in_plan = []
+        for port, iid in zip(self.inputs, self.in_ids, strict=True):
+            d = self.model.datum(port.name)
+            kind = d.kind_of(port.name) if d.dtype != "packet" else "packet"
+            self.in_plan.append((port.kind, iid, [slots[k] for k in d.keys()], kind))
+        self.out_plan = []
+        for port, oid in zip(self.outputs, self.out_ids, strict=True):
+            d = self.model.datum(port.name)
+            self.out_plan.append((port.kind, oid, [slots[k] for k in d.keys()]))
+
+    def _read(self, i: int, sig: list[Any]) -> None:
+        s = self.insts[i].s
+        for kind, oid, idx in self.out_plan:
+            dst = sig[oid]
+            if kind == "value":
+                dst[i] = s[idx[0]]
+            elif kind == "packet":
+                dst.value[i], dst.stamp[i], dst.seq[i], dst.valid[i] = (
+                    s[idx[0]], s[idx[1]], s[idx[2]], s[idx[3]])
+            else:
+                for arr, j in zip(dst, idx, strict=True):
+                    arr[i] = s[j]
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        if self.engine == "batch":
+            self.batch.set_inputs({p.name: sig[i] for p, i in zip(self.inputs, self.in_ids,
+                                                                   strict=True)})
+            self.batch.tick()
+            for port, oid in zip(self.outputs, self.out_ids, strict=True):
+                v = self.batch.get(port.name)
+                dst = sig[oid]
+                if port.kind == "value":
+                    dst[:] = v
+                else:
+                    for a, b in zip(dst, v, strict=True):
+                        a[...] = b
+            return
+        for i, inst in enumerate(self.insts):
+            s = inst.s
+            for kind, iid, idx, vkind in self.in_plan:
+                src = sig[iid]
+                if kind == "value":
+                    v = src[i]
+                    s[idx[0]] = float(v) if vkind == "double" else (
+                        bool(v) if vkind == "bool" else int(v))
+                elif kind == "packet":
+                    s[idx[0]] = float(src.value[i])
+                    s[idx[1]] = float(src.stamp[i])
+                    s[idx[2]] = int(src.seq[i])
+                    s[idx[3]] = bool(src.valid[i])
+                else:
+                    for arr, j in zip(src, idx, strict=True):
+                        s[j][...] = arr[i]
+            inst.tick()
+            self._read(i, sig)

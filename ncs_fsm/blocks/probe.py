@@ -1,0 +1,84 @@
+"""Follows every packet through a link: the tick it was sent and the first tick it appeared at the
+output of each stage of the chain. Chart-agnostic: it only reads the packet signals between
+stages, so a user's own chain is traced the same way as the paper's."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .base import Block, Port, RunContext
+
+
+@dataclass(frozen=True, eq=False)
+class PacketTrace:
+    """Per lane and packet (seq): the tick it was sent and first seen after each stage (-1: never).
+
+    ``seen`` has shape (stages, L, n). For the paper's chain (drop, delay, out-of-order removal):
+    dropped = sent and never after stage 0; delay = after stage 1 - sent; discarded = after
+    stage 1 but never after stage 2.
+    """
+
+    stages: tuple[str, ...]
+    sent: np.ndarray  # (L, n) int ticks
+    seen: np.ndarray  # (S, L, n)
+    base_step: float
+
+    def sent_mask(self) -> np.ndarray:
+        return self.sent >= 0
+
+    def reached(self, stage: int) -> np.ndarray:
+        return self.seen[stage] >= 0
+
+    def delivered(self) -> np.ndarray:
+        return self.reached(len(self.stages) - 1)
+
+    def lane(self, i: int) -> PacketTrace:
+        return PacketTrace(self.stages, self.sent[i:i + 1], self.seen[:, i:i + 1], self.base_step)
+
+
+class LinkProbe(Block):
+    type_name = "probe"
+    outputs: tuple[Port, ...] = ()
+
+    def __init__(self, name: str, stages: tuple[str, ...], kinds: tuple[str, ...],
+                 widths: tuple[int, ...], max_packets: int):
+        self.name = name
+        self.stages = stages
+        self.inputs = (Port("src", "packet"),) + tuple(
+            Port(f"s{i}", kind, w) for i, (kind, w) in enumerate(zip(kinds, widths, strict=True))
+        )  # type: ignore[arg-type]
+        self.feedthrough = frozenset(p.name for p in self.inputs)
+        self.n = max_packets
+
+    def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        self.base_step = ctx.base_step
+        self.sent = np.full((ctx.lanes, self.n), -1, dtype=np.int64)
+        self.seen = np.full((len(self.stages), ctx.lanes, self.n), -1, dtype=np.int64)
+        self.rows = np.arange(ctx.lanes)
+
+    def _mark(self, table: np.ndarray, pkt: Any, k: int) -> None:
+        valid, seq = pkt.valid, pkt.seq
+        if valid.ndim == 1:
+            m = valid & (seq >= 0) & (seq < self.n)
+            if not m.any():
+                return
+            rows, cols = self.rows[m], seq[m]
+        else:
+            m = valid & (seq >= 0) & (seq < self.n)
+            if not m.any():
+                return
+            rows = np.broadcast_to(self.rows[:, None], m.shape)[m]
+            cols = seq[m]
+        cur = table[rows, cols]
+        table[rows, cols] = np.where(cur < 0, k, cur)
+
+    def output(self, k: int, sig: list[Any]) -> None:
+        self._mark(self.sent, sig[self.in_ids[0]], k)
+        for i, iid in enumerate(self.in_ids[1:]):
+            self._mark(self.seen[i], sig[iid], k)
+
+    def trace(self) -> PacketTrace:
+        return PacketTrace(self.stages, self.sent.copy(), self.seen.copy(), self.base_step)

@@ -1,0 +1,487 @@
+"""From a :class:`DiagramSpec` to runnable blocks: parameters resolved, links expanded into their
+chain of chart blocks (with a rate-transition collector where the rate drops), every wire and
+port checked, and the execution order sorted from direct-feedthrough dependencies."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from ..blocks.base import Block, SampleTime, check_protocol
+from ..blocks.basic import Collect, Packetize, Step, Sum, Unpack, Wire
+from ..blocks.chartblock import ChartBlock
+from ..blocks.control import CostBlock, PIBlock, PlantBlock
+from ..blocks.lti import TransferFunction
+from ..blocks.probe import LinkProbe
+from ..chart.loader import load_chart
+from ..engine.instance import CompiledChart
+from ..errors import Diagnostic, LoadError, ParameterError, did_you_mean
+from .file import BLOCK_TYPES, BlockSpec, DiagramSpec, StageSpec
+
+TOL = 1e-9
+
+
+@dataclass
+class Diagram:
+    """A built diagram: blocks in execution order and the signal table layout."""
+
+    spec: DiagramSpec
+    base_step: float
+    horizon: float
+    ticks: int
+    blocks: list[Block]
+    n_signals: int
+    log: list[tuple[str, int, str]]  # (name, signal id, port kind)
+    probes: dict[str, LinkProbe]
+    links: dict[str, tuple[str, ...]]  # link -> its chart block names
+    cost: CostBlock | None
+    params: dict[str, Any]
+    engine: str
+    network: bool
+    charts: dict[str, ChartBlock] = field(default_factory=dict)
+
+
+class _Builder:
+    def __init__(self, spec: DiagramSpec, params: dict[str, Any], block_sets: dict[str, Any],
+                 network: bool, engine: str):
+        self.spec, self.params, self.block_sets = spec, params, block_sets
+        self.network, self.engine = network, engine
+        self.diags: list[Diagnostic] = []
+        self.blocks: dict[str, Block] = {}
+        self.order_hint: list[str] = []
+        self.inputs_of: dict[tuple[str, str], list[tuple[str, str]]] = {}  # external -> internal
+        self.output_of: dict[tuple[str, str], tuple[str, str]] = {}  # external -> internal
+        self.bind: dict[tuple[str, str], tuple[str, str]] = {}  # (dst, port) <- (src, port)
+        self.bind_line: dict[tuple[str, str], int] = {}
+        self.compiled: dict[str, CompiledChart] = {}
+        self.probes: dict[str, LinkProbe] = {}
+        self.links: dict[str, tuple[str, ...]] = {}
+
+    def err(self, line: int, place: str, msg: str) -> None:
+        self.diags.append(Diagnostic(self.spec.file, line, place, msg))
+
+    # ----------------------------------------------------------- parameters
+    def value(self, v: Any, line: int, place: str) -> Any:
+        if isinstance(v, str) and v.startswith("$"):
+            name = v[1:]
+            if name not in self.params:
+                self.err(line, place, f"unknown diagram parameter '{name}'"
+                         + did_you_mean(name, list(self.params)))
+                return None
+            return self.params[name]
+        if isinstance(v, list):
+            return [self.value(x, line, place) for x in v]
+        if isinstance(v, dict):
+            return {k: self.value(x, line, f"{place}.{k}") for k, x in v.items()}
+        return v
+
+    def bparams(self, b: BlockSpec) -> dict[str, Any]:
+        out = {}
+        for k, v in b.params:
+            key = f"{b.name}.{k}"
+            raw = self.block_sets.pop(key) if key in self.block_sets else v
+            out[k] = self.value(raw, b.line_of(k), f"blocks.{b.name}.{k}")
+        return out
+
+    def ticks_of(self, seconds: Any, h: float, line: int, place: str, zero_ok: bool) -> int:
+        try:
+            x = float(seconds) / h
+        except (TypeError, ValueError):
+            self.err(line, place, f"expected a time in seconds, got {seconds!r}")
+            return 1
+        n = round(x)
+        if abs(x - n) > TOL * max(1.0, abs(x)) or n < (0 if zero_ok else 1):
+            self.err(line, place, f"rate mismatch: {seconds} s is not a whole number of base "
+                                  f"steps ({h:g} s)")
+            return max(1, n)
+        return int(n)
+
+    # -------------------------------------------------------------- blocks
+    def make(self, b: BlockSpec, h: float) -> None:
+        p = self.bparams(b)
+        place = f"blocks.{b.name}"
+        try:
+            if b.type == "step":
+                self.add(Step(b.name, self.ticks_of(p["time"], h, b.line_of("time"),
+                                                    f"{place}.time", True),
+                              float(p["initial"]), float(p["final"])))
+            elif b.type == "sum":
+                signs = str(p["signs"])
+                if not signs or set(signs) - {"+", "-"}:
+                    self.err(b.line_of("signs"), f"{place}.signs", "signs must be like '+-'")
+                    return
+                self.add(Sum(b.name, signs))
+            elif b.type == "pi":
+                form = p["form"]
+                if form not in ("continuous", "discrete"):
+                    self.err(b.line_of("form"), f"{place}.form", f"form '{form}' is not "
+                             "allowed; allowed: continuous, discrete")
+                    return
+                self.add(PIBlock(b.name, float(p["kp"]), float(p["ki"]), form,
+                                 float(p["period"])))
+            elif b.type == "plant":
+                tf = TransferFunction(tuple(float(x) for x in p["num"]),
+                                      tuple(float(x) for x in p["den"]), float(p["dead_time"]))
+                blk = PlantBlock(b.name, tf, bool(p["allow_rounding"]))
+                try:
+                    blk.prepare(h)
+                except ValueError as exc:
+                    self.err(b.line_of("dead_time"), f"{place}.dead_time",
+                             f"{exc}; set allow_rounding: true to round it")
+                    return
+                self.add(blk)
+            elif b.type == "packetize":
+                self.add(Packetize(b.name, self.ticks_of(p["period"], h, b.line_of("period"),
+                                                         f"{place}.period", False),
+                                   self.ticks_of(p["offset"], h, b.line_of("offset"),
+                                                 f"{place}.offset", True)))
+            elif b.type == "unpack":
+                self.add(Unpack(b.name, float(p["initial"])))
+            elif b.type == "cost":
+                self.add(CostBlock(b.name, float(p["w1"]), float(p["w2"]), self.horizon))
+            elif b.type == "chart":
+                self.chart_block(b.name, p["file"], p["set"], p["sample_time"], b.line, place, h)
+            elif b.type == "link":
+                self.link(b, p, h)
+        except (TypeError, ValueError) as exc:
+            self.err(b.line, place, f"bad parameter: {exc}")
+
+    def add(self, block: Block) -> None:
+        self.blocks[block.name] = block
+        self.order_hint.append(block.name)
+
+    def chart(self, path: str) -> CompiledChart:
+        if path not in self.compiled:
+            self.compiled[path] = CompiledChart(load_chart(path))
+        return self.compiled[path]
+
+    def chart_block(self, name: str, path: str, sets: Mapping[str, Any], sample_time: Any,
+                    line: int, place: str, h: float) -> ChartBlock | None:
+        try:
+            compiled = self.chart(path)
+        except LoadError as exc:
+            self.diags.extend(exc.diagnostics)
+            return None
+        prefix = f"{name}."
+        sets = dict(sets)
+        for key in [k for k in self.block_sets if k.startswith(prefix)]:
+            sets[key[len(prefix):]] = self.block_sets.pop(key)
+        sets = {k: self.value(v, line, f"{place}.set.{k}") for k, v in sets.items()}
+        st = compiled.model.sample_time if sample_time is None else \
+            self.value(sample_time, line, f"{place}.sample_time")
+        if sample_time is not None:
+            from dataclasses import replace
+            compiled = CompiledChart(replace(compiled.model, sample_time=float(st)))
+        period = self.ticks_of(st, h, line, f"{place}.sample_time", False)
+        try:
+            blk = ChartBlock(name, compiled, sets, period, engine=self.engine)
+        except ParameterError as exc:
+            self.err(line, f"{place}.set", str(exc))
+            return None
+        except ValueError as exc:
+            self.err(line, place, str(exc))
+            return None
+        self.add(blk)
+        return blk
+
+    def link(self, b: BlockSpec, p: dict[str, Any], h: float) -> None:
+        place = f"blocks.{b.name}"
+        if not (self.network and bool(p["network"])):
+            self.add(Wire(b.name))
+            self.inputs_of[(b.name, "in")] = [(b.name, "in")]
+            self.output_of[(b.name, "out")] = (b.name, "out")
+            return
+        stages: list[tuple[StageSpec, ChartBlock]] = []
+        for i, st in enumerate(b.stages):
+            blk = self.chart_block(f"{b.name}.{st.name}", st.chart, dict(st.sets),
+                                   st.sample_time, st.line, f"{place}.charts[{i}]", h)
+            if blk is None:
+                return
+            for port, out in ((st.input, False), (st.output, True)):
+                pt = blk.port(port, out)
+                if pt is None or pt.kind not in ("packet", "frame"):
+                    what = "output" if out else "input"
+                    names = [q.name for q in (blk.outputs if out else blk.inputs)
+                             if q.kind in ("packet", "frame")]
+                    self.err(st.line, f"{place}.charts[{i}]", f"chart '{st.name}' has no packet "
+                             f"{what} '{port}'" + did_you_mean(port, names))
+                    return
+            stages.append((st, blk))
+        self.links[b.name] = tuple(blk.name for _, blk in stages)
+        first_st, first = stages[0]
+        self.inputs_of[(b.name, "in")] = [(first.name, first_st.input)]
+        for (st_a, a), (st_b, bb) in zip(stages, stages[1:], strict=False):
+            self.chain(a, st_a.output, bb, st_b.input, int(p["frame_width"]), st_b.line, place)
+        last_st, last = stages[-1]
+        self.output_of[(b.name, "out")] = (last.name, last_st.output)
+        kinds, widths = [], []
+        for st, blk in stages:
+            port = blk.port(st.output, True)
+            assert port is not None
+            kinds.append(port.kind)
+            widths.append(port.width)
+        probe = LinkProbe(f"{b.name}.probe", tuple(st.name for st, _ in stages), tuple(kinds),
+                          tuple(widths), self.ticks + 2)
+        self.add(probe)
+        self.probes[b.name] = probe
+        self.inputs_of[(b.name, "in")].append((probe.name, "src"))
+        for i, (st, blk) in enumerate(stages):
+            self.bind[(probe.name, f"s{i}")] = (blk.name, st.output)
+
+    def chain(self, a: ChartBlock, a_port: str, b: ChartBlock, b_port: str, width: int,
+              line: int, place: str) -> None:
+        pa, pb = a.port(a_port, True), b.port(b_port, False)
+        assert pa is not None and pb is not None
+        ta, tb = a.sample.period or 1, b.sample.period or 1
+        if tb == ta and pa.kind == pb.kind and pa.width == pb.width:
+            self.bind[(b.name, b_port)] = (a.name, a_port)
+            return
+        if tb < ta or tb % ta or pb.kind != "frame":
+            self.err(line, place, f"rate mismatch: '{a.name}.{a_port}' ({pa.kind}, every {ta} "
+                     f"ticks) cannot feed '{b.name}.{b_port}' ({pb.kind}, every {tb} ticks): a "
+                     "slower stage needs a packet-array (frame) input")
+            return
+        col = Collect(f"{b.name}.collect", pa.kind, pa.width, pb.width, a.sample.period,
+                      a.sample.offset, tb, b.sample.offset)
+        self.add(col)
+        self.bind[(col.name, "in")] = (a.name, a_port)
+        self.bind[(b.name, b_port)] = (col.name, "out")
+
+    # --------------------------------------------------------------- wires
+    def wire_all(self) -> None:
+        names = sorted(set(b.name for b in self.spec.blocks))
+        for w in self.spec.wires:
+            place = f"wires: {w.src}.{w.src_port} -> {w.dst}.{w.dst_port}"
+            src = self.resolve_out(w.src, w.src_port, w.line, place, names)
+            dsts = self.resolve_in(w.dst, w.dst_port, w.line, place, names)
+            if src is None or dsts is None:
+                continue
+            for d in dsts:
+                if d in self.bind:
+                    self.err(w.line, place, f"input '{w.dst}.{w.dst_port}' is wired twice "
+                             f"(first at line {self.bind_line.get(d, 0)})")
+                    continue
+                self.bind[d] = src
+                self.bind_line[d] = w.line
+
+    def spec_block(self, name: str, line: int, place: str, names: list[str]) -> bool:
+        if name not in names:
+            self.err(line, place, f"unknown block '{name}'" + did_you_mean(name, names))
+            return False
+        return True
+
+    def resolve_out(self, blk: str, port: str, line: int, place: str,
+                    names: list[str]) -> tuple[str, str] | None:
+        if not self.spec_block(blk, line, place, names):
+            return None
+        if (blk, port) in self.output_of:
+            return self.output_of[(blk, port)]
+        b = self.blocks.get(blk)
+        if b is None:
+            return None  # its own error was reported
+        if b.port(port, True) is None:
+            outs = [p.name for p in b.outputs] or ["(none)"]
+            self.err(line, place, f"block '{blk}' has no output '{port}'" + did_you_mean(port, outs))
+            return None
+        return (blk, port)
+
+    def resolve_in(self, blk: str, port: str, line: int, place: str,
+                   names: list[str]) -> list[tuple[str, str]] | None:
+        if not self.spec_block(blk, line, place, names):
+            return None
+        if (blk, port) in self.inputs_of:
+            return self.inputs_of[(blk, port)]
+        b = self.blocks.get(blk)
+        if b is None:
+            return None
+        if b.port(port, False) is None:
+            ins = [p.name for p in b.inputs] or ["(none)"]
+            self.err(line, place, f"block '{blk}' has no input '{port}'" + did_you_mean(port, ins))
+            return None
+        return [(blk, port)]
+
+    def check_ports(self) -> None:
+        for b in self.blocks.values():
+            for p in b.inputs:
+                src = self.bind.get((b.name, p.name))
+                ext = b.name.split(".")[0]
+                line = self.spec.block(ext).line if ext in {s.name for s in self.spec.blocks} \
+                    else 0
+                if src is None:
+                    self.err(line, f"blocks.{ext}", f"input '{b.name}.{p.name}' is not connected")
+                    continue
+                sb = self.blocks[src[0]]
+                sp = sb.port(src[1], True)
+                assert sp is not None
+                if sp.kind != p.kind or (p.kind == "frame" and sp.width != p.width):
+                    self.err(self.bind_line.get((b.name, p.name), line), f"blocks.{ext}",
+                             f"'{src[0]}.{src[1]}' is a {sp.kind} signal but "
+                             f"'{b.name}.{p.name}' takes a {p.kind}"
+                             + (f" of width {p.width}" if p.kind == "frame" else ""))
+                elif p.kind in ("packet", "frame") and isinstance(b, ChartBlock) and \
+                        isinstance(sb, ChartBlock) and (b.sample.period or 1) > \
+                        (sb.sample.period or 1):
+                    self.err(self.bind_line.get((b.name, p.name), line), f"blocks.{ext}",
+                             f"rate mismatch: '{src[0]}.{src[1]}' is faster than "
+                             f"'{b.name}.{p.name}'; packets between its steps would be lost "
+                             "(put both in a link, which adds a collector)")
+
+    # --------------------------------------------------------------- order
+    def sort(self) -> list[Block]:
+        deps: dict[str, set[str]] = {n: set() for n in self.blocks}
+        for (dst, port), (src, _) in self.bind.items():
+            if port in self.blocks[dst].feedthrough:
+                deps[dst].add(src)
+        order: list[str] = []
+        done: set[str] = set()
+        pending = list(self.order_hint)
+        while pending:
+            for n in pending:
+                if deps[n] <= done:
+                    order.append(n)
+                    done.add(n)
+                    pending.remove(n)
+                    break
+            else:
+                cycle = _find_cycle({n: deps[n] - done for n in pending})
+                self.err(0, "wires", "algebraic loop: " + " -> ".join(cycle) + "; break it with "
+                         "a block that has no direct feedthrough (a plant with dead time, a "
+                         "packetizer, ...)")
+                return []
+        return [self.blocks[n] for n in order]
+
+    horizon: float = 30.0
+    ticks: int = 0
+
+
+def _find_cycle(deps: dict[str, set[str]]) -> list[str]:
+    start = sorted(deps)[0]
+    path, seen = [start], {start}
+    while True:
+        nxt = sorted(deps[path[-1]])[0]
+        if nxt in seen:
+            return path[path.index(nxt):] + [nxt]
+        path.append(nxt)
+        seen.add(nxt)
+
+
+def base_step_of(spec: DiagramSpec, times: list[float]) -> float:
+    if spec.base_step is not None:
+        return spec.base_step
+    fr = [Fraction(t).limit_denominator(10**9) for t in times if t and t > 0]
+    if not fr:
+        return 0.01
+    g = fr[0]
+    for f in fr[1:]:
+        g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator),
+                     g.denominator * f.denominator)
+    return float(g)
+
+
+def _sample_times(spec: DiagramSpec, params: dict[str, Any]) -> list[float]:
+    out: list[float] = []
+    for b in spec.blocks:
+        p = dict(b.params)
+        vals: list[Any] = []
+        if b.type == "packetize":
+            vals = [p.get("period")]
+        elif b.type == "pi" and p.get("form") == "discrete":
+            vals = [p.get("period")]
+        elif b.type == "link":
+            for st in b.stages:
+                if st.sample_time is not None:
+                    vals.append(st.sample_time)
+                else:
+                    try:
+                        vals.append(load_chart(st.chart).sample_time)
+                    except LoadError:
+                        pass
+        for v in vals:
+            if isinstance(v, str) and v.startswith("$"):
+                v = params.get(v[1:])
+            if isinstance(v, int | float):
+                out.append(float(v))
+    return out
+
+
+def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
+          network: bool = True, engine: str = "interpreted", base_step: float | None = None,
+          horizon: float | None = None) -> Diagram:
+    """Build a diagram; ``overrides`` set diagram parameters (``kp``) or block parameters
+    (``plant.dead_time``, ``sc.packet_drop.p``)."""
+    params = dict(spec.parameters)
+    block_sets: dict[str, Any] = {}
+    for k, v in (overrides or {}).items():
+        if "." in k:
+            block_sets[k] = v
+        elif k in params:
+            params[k] = _like(params[k], v, k)
+        else:
+            raise ParameterError(f"diagram '{spec.name}' has no parameter '{k}'"
+                                 + did_you_mean(k, list(params)))
+    h = base_step or base_step_of(spec, _sample_times(spec, params))
+    bld = _Builder(spec, params, block_sets, network, engine)
+    bld.horizon = float(horizon if horizon is not None else spec.horizon)
+    bld.ticks = int(round(bld.horizon / h))
+    if abs(bld.ticks * h - bld.horizon) > TOL * bld.horizon:
+        bld.ticks = math.ceil(bld.horizon / h)
+    for b in spec.blocks:
+        bld.make(b, h)
+    if bld.block_sets:
+        key = sorted(bld.block_sets)[0]
+        raise ParameterError(f"--set {key}: no such block parameter" + did_you_mean(
+            key, [f"{b.name}.{k}" for b in spec.blocks for k in BLOCK_TYPES[b.type]]))
+    if not bld.diags:
+        bld.wire_all()
+    if not bld.diags:
+        bld.check_ports()
+    order = bld.sort() if not bld.diags else []
+    if bld.diags:
+        raise LoadError(sorted(bld.diags, key=lambda d: d.line))
+    sids: dict[tuple[str, str], int] = {}
+    for blk in order:
+        check_protocol(blk)
+        for p in blk.outputs:
+            sids[(blk.name, p.name)] = len(sids)
+    for blk in order:
+        blk.out_ids = tuple(sids[(blk.name, p.name)] for p in blk.outputs)
+        blk.in_ids = tuple(sids[bld.bind[(blk.name, p.name)]] for p in blk.inputs)
+    log = []
+    for name, blk_name, port, line in spec.log:
+        src = bld.output_of.get((blk_name, port), (blk_name, port))
+        if src not in sids:
+            raise LoadError([Diagnostic(spec.file, line, f"log.{name}",
+                                        f"no output '{blk_name}.{port}' to log")])
+        kind = bld.blocks[src[0]].port(src[1], True)
+        assert kind is not None
+        log.append((name, sids[src], kind.kind))
+    costs = [b for b in order if isinstance(b, CostBlock)]
+    return Diagram(spec, h, bld.horizon, bld.ticks, order, len(sids), log, bld.probes,
+                   bld.links, costs[0] if costs else None, params, engine, network,
+                   {b.name: b for b in order if isinstance(b, ChartBlock)})
+
+
+def _like(old: Any, new: Any, name: str) -> Any:
+    """Convert an override to the type of the parameter's default."""
+    if isinstance(new, str) and not isinstance(old, str):
+        try:
+            if isinstance(old, bool):
+                if new.lower() not in ("true", "false"):
+                    raise ValueError
+                return new.lower() == "true"
+            return int(new) if isinstance(old, int) and new.strip().lstrip("-").isdigit() \
+                else float(new)
+        except ValueError:
+            raise ParameterError(f"parameter '{name}' expects a {type(old).__name__}, "
+                                 f"got {new!r}") from None
+    return new
+
+
+def sample_summary(d: Diagram) -> list[tuple[str, str]]:
+    return [(b.name, b.sample.describe(d.base_step)) for b in d.blocks]
+
+
+__all__ = ["Diagram", "build", "SampleTime"]
