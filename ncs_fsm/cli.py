@@ -5,9 +5,14 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
+import math
 import sys
-from collections.abc import Sequence
-from typing import NoReturn
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
+
+import numpy as np
 
 from .chart import render
 from .chart.loader import load_chart
@@ -119,6 +124,156 @@ def cmd_chart_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class Progress:
+    """A one-line progress bar on stderr, shown only once a run has taken over 2 s."""
+
+    def __init__(self, label: str, extra: Callable[[], str] | None = None):
+        self.label, self.extra = label, extra
+        self.t0 = time.perf_counter()
+        self.shown = False
+        self.enabled = sys.stderr.isatty()
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled or time.perf_counter() - self.t0 < 2.0:
+            return
+        frac = done / total if total else 1.0
+        bar = "#" * int(frac * 30)
+        more = f" {self.extra()}" if self.extra else ""
+        print(f"\r{self.label} [{bar:<30}] {frac:6.1%}{more}", end="", file=sys.stderr)
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            print(file=sys.stderr)
+
+
+def _scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {"kp": args.kp, "ki": args.ki, "p_drop": args.p_drop, "delay_max": args.delay_max,
+            "delay_law": args.delay_law, "horizon": args.horizon, "seed": args.seed,
+            "sets": parse_sets(args.set)}
+
+
+def _fmt_summary(res: Any) -> str:
+    from .simulate import PAPER_J
+
+    sm = res.summary()
+    sc = sm.scenario
+    head = (f"{sc['diagram']}: {sm.runs} run(s), Kp={sm.kp:g} Ki={sm.ki:g}, "
+            f"horizon {sc['horizon']:g} s, {sc['engine']} engine")
+    if sc.get("network"):
+        head += (f"; network p_drop={sc.get('p_drop')}, delay <= {sc.get('delay_max')} s "
+                 f"({sc.get('delay_law')})")
+    else:
+        head += "; no network (wires instead of links)"
+    lines = [head]
+    m = sm.means
+    if sm.runs > 1:
+        lines.append(f"J = {sm.J_mean:.4f} +- {sm.J_std:.4f} (mean +- std; 95 % CI "
+                     f"[{sm.J_ci95[0]:.4f}, {sm.J_ci95[1]:.4f}])   paper J_min {PAPER_J}")
+    else:
+        lines.append(f"J = {sm.J_mean:.4f}   paper J_min {PAPER_J}")
+    lines.append(f"ITAE {m['ITAE']:.4f}, ISCO {m['ISCO']:.4f}, IAE {m['IAE']:.4f}, "
+                 f"ISE {m['ISE']:.4f}")
+    lines.append(f"overshoot {m['overshoot_pct']:.2f} %, rise time {m['rise_time']:.3f} s, "
+                 f"settling time (2 %) {m['settling_time']:.3f} s" + (" (means)" if sm.runs > 1
+                                                                      else ""))
+    for name, st in sm.links.items():
+        lines.append(f"link {name}: {st['sent']:.1f} sent, {st['dropped']:.1f} dropped, "
+                     f"{st['discarded']:.1f} discarded out of order, {st['received']:.1f} "
+                     f"received, mean delay {st['delay_mean_s']:.4f} s"
+                     + (" (per run)" if sm.runs > 1 else ""))
+    lines.append(f"({sm.seconds:.2f} s)")
+    return "\n".join(lines)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .analysis.export import write_outputs
+    from .analysis.plots import all_figures
+    from .simulate import PAPER_J, simulate
+
+    bar = Progress("simulate")
+    try:
+        res = simulate(args.diagram, runs=args.runs, network=not args.no_network,
+                       engine=args.engine, base_step=args.base_step, chunk=args.chunk,
+                       progress=bar, **_scenario_kwargs(args))
+    finally:
+        bar.close()
+    if args.out:
+        meta = res.summary().as_dict()
+        meta.pop("links")
+        write_outputs(args.out, res.t, res.signals, res.traces, res.per_run, meta)
+        all_figures(args.out, res.t, res.signals, res.traces, res.J, PAPER_J,
+                    title=f"Kp={res.scenario['kp']:g}, Ki={res.scenario['ki']:g}")
+    if args.json:
+        print(json.dumps(json_clean(res.summary().as_dict()), allow_nan=False))
+    else:
+        print(_fmt_summary(res))
+        if args.out:
+            print(f"logs and figures written to {args.out}")
+    return EXIT_OK
+
+
+def json_clean(x: Any) -> Any:
+    """Plain JSON: numpy scalars become Python numbers, NaN and infinities become null."""
+    if isinstance(x, dict):
+        return {str(k): json_clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _probability(text: str) -> float:
+    v = _number(text)
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"a probability is between 0 and 1, got {v}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _number(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {v}")
+    return v
+
+
+def _nonneg(text: str) -> float:
+    v = _number(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {v}")
+    return v
+
+
+def add_scenario_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("diagram", nargs="?", default=None, metavar="DIAGRAM",
+                   help="diagram file (default: the shipped paper loop)")
+    p.add_argument("--kp", type=_number, help="proportional gain (diagram parameter kp)")
+    p.add_argument("--ki", type=_number, help="integral gain (diagram parameter ki)")
+    p.add_argument("--p-drop", type=_probability, help="packet drop probability, both links")
+    p.add_argument("--delay-max", type=_nonneg, help="upper bound of the random delay (s)")
+    p.add_argument("--delay-law", choices=("uniform", "exponential", "constant"))
+    p.add_argument("--horizon", type=_positive, help="simulated time (s), default 30")
+    p.add_argument("--seed", type=int, default=0, help="seed of the realisations")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="diagram parameter (kp=0.2) or block parameter (plant.dead_time=0.5, "
+                        "sc.packet_drop.p=0.2); repeatable")
+    p.add_argument("--out", metavar="DIR", help="write logs (CSV, .mat) and figures here")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
 # --------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ncs-fsm", description="Networked control over unreliable networks: "
@@ -151,6 +306,19 @@ def build_parser() -> argparse.ArgumentParser:
     sc = csub.add_parser("schema", help="print the JSON Schema of chart files")
     sc.set_defaults(func=cmd_chart_schema)
 
+    sim = sub.add_parser("simulate", help="simulate the networked loop (the paper scenario "
+                                          "by default)")
+    add_scenario_options(sim)
+    sim.add_argument("--runs", type=_positive_int, default=1, help="Monte Carlo realisations")
+    sim.add_argument("--no-network", action="store_true",
+                     help="the same loop with wires instead of links (no drop, delay, reorder)")
+    sim.add_argument("--engine", choices=("interpreted", "batch"), default=None,
+                     help="chart engine (default: batch for --runs > 1, else interpreted)")
+    sim.add_argument("--chunk", type=_positive_int, default=1000,
+                     help="realisations run side by side at most (bounds memory)")
+    sim.add_argument("--base-step", type=_positive, default=None,
+                     help="base step (s); default: the gcd of the sample times")
+    sim.set_defaults(func=cmd_simulate)
     return p
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import Block, Port, RunContext
+from .base import Block, Port, RunContext, SampleTime
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,8 +44,12 @@ class LinkProbe(Block):
     outputs: tuple[Port, ...] = ()
 
     def __init__(self, name: str, stages: tuple[str, ...], kinds: tuple[str, ...],
-                 widths: tuple[int, ...], max_packets: int):
+                 widths: tuple[int, ...], max_packets: int,
+                 rates: tuple[SampleTime, ...] = ()):
+        """``rates``: the sample times of the producers of src and of each stage's output; an
+        input is only examined at its producer's hits (it cannot change in between)."""
         self.name = name
+        self.rates = rates or tuple(SampleTime() for _ in range(len(stages) + 1))
         self.stages = stages
         self.inputs = (Port("src", "packet"),) + tuple(
             Port(f"s{i}", kind, w) for i, (kind, w) in enumerate(zip(kinds, widths, strict=True))
@@ -61,6 +65,8 @@ class LinkProbe(Block):
 
     def _mark(self, table: np.ndarray, pkt: Any, k: int) -> None:
         valid, seq = pkt.valid, pkt.seq
+        if not valid.any():
+            return
         if valid.ndim == 1:
             m = valid & (seq >= 0) & (seq < self.n)
             if not m.any():
@@ -76,9 +82,12 @@ class LinkProbe(Block):
         table[rows, cols] = np.where(cur < 0, k, cur)
 
     def output(self, k: int, sig: list[Any]) -> None:
-        self._mark(self.sent, sig[self.in_ids[0]], k)
+        rates = self.rates
+        if rates[0].hit(k):
+            self._mark(self.sent, sig[self.in_ids[0]], k)
         for i, iid in enumerate(self.in_ids[1:]):
-            self._mark(self.seen[i], sig[iid], k)
+            if rates[i + 1].hit(k):
+                self._mark(self.seen[i], sig[iid], k)
 
     def trace(self) -> PacketTrace:
         return PacketTrace(self.stages, self.sent.copy(), self.seen.copy(), self.base_step)

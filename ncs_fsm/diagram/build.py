@@ -59,6 +59,7 @@ class _Builder:
         self.compiled: dict[str, CompiledChart] = {}
         self.probes: dict[str, LinkProbe] = {}
         self.links: dict[str, tuple[str, ...]] = {}
+        self.probe_stages: dict[str, list[str]] = {}
 
     def err(self, line: int, place: str, msg: str) -> None:
         self.diags.append(Diagnostic(self.spec.file, line, place, msg))
@@ -226,6 +227,7 @@ class _Builder:
         probe = LinkProbe(f"{b.name}.probe", tuple(st.name for st, _ in stages), tuple(kinds),
                           tuple(widths), self.ticks + 2)
         self.add(probe)
+        self.probe_stages[probe.name] = [blk.name for _, blk in stages]
         self.probes[b.name] = probe
         self.inputs_of[(b.name, "in")].append((probe.name, "src"))
         for i, (st, blk) in enumerate(stages):
@@ -438,6 +440,11 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
         bld.wire_all()
     if not bld.diags:
         bld.check_ports()
+    if not bld.diags:
+        for probe in bld.probes.values():
+            src = bld.bind[(probe.name, "src")][0]
+            producers = [src, *bld.probe_stages[probe.name]]
+            probe.rates = tuple(bld.blocks[n].sample for n in producers)
     order = bld.sort() if not bld.diags else []
     if bld.diags:
         raise LoadError(sorted(bld.diags, key=lambda d: d.line))

@@ -26,7 +26,7 @@ class RawRun:
     """What one scheduler run produced, for L lanes (logs only for the first ``kept`` lanes)."""
 
     t: np.ndarray  # (ticks,)
-    logs: dict[str, np.ndarray]  # name -> (kept, ticks)
+    logs: dict[str, np.ndarray]  # name -> (kept, ticks); (lanes, ticks) for the ``full`` ones
     cost: CostResult | None
     traces: dict[str, PacketTrace]
     lanes: int
@@ -43,9 +43,10 @@ def _due_lists(blocks: list[Block], ticks: int) -> tuple[int, int, list[list[Blo
     return hyper, start, lists
 
 
-def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
+def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1, full: tuple[str, ...] = (),
         progress: Callable[[int, int], None] | None = None) -> RawRun:
-    """Run ``len(seeds)`` lanes over the diagram's horizon."""
+    """Run ``len(seeds)`` lanes over the diagram's horizon; log the first ``keep`` lanes of every
+    logged signal, and every lane of the signals named in ``full``."""
     lanes = len(seeds)
     ticks = diagram.ticks
     ctx = RunContext(diagram.base_step, lanes, tuple(int(s) for s in seeds), ticks)
@@ -53,9 +54,10 @@ def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     blocks = diagram.blocks
     for b in blocks:
         b.start(ctx, sig)
-    keep = min(keep, lanes)
-    logs = {name: np.zeros((keep, ticks)) for name, _, _ in diagram.log}
-    plan = [(logs[name], sid, kind) for name, sid, kind in diagram.log]
+    keep = max(0, min(keep, lanes))
+    rows = {name: lanes if name in full else keep for name, _, _ in diagram.log}
+    logs = {name: np.zeros((rows[name], ticks)) for name, _, _ in diagram.log}
+    plan = [(logs[name], sid, kind, rows[name]) for name, sid, kind in diagram.log]
     hyper, start, lists = _due_lists(blocks, ticks)
     updaters = [[b for b in lst if type(b).update is not Block.update] for lst in lists]
     every = max(1, ticks // 100)
@@ -68,9 +70,9 @@ def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
             upd = due
         for b in due:
             b.output(k, sig)
-        for arr, sid, kind in plan:
+        for arr, sid, kind, n in plan:
             v = sig[sid]
-            arr[:, k] = v[:keep] if kind == "value" else v.value[:keep]
+            arr[:, k] = v[:n] if kind == "value" else v.value[:n]
         for b in upd:
             b.update(k, sig)
         if progress is not None and (k % every == 0 or k == ticks - 1):
