@@ -86,7 +86,7 @@ def cmd_chart_run(args: argparse.Namespace) -> int:
     every = args.every or default_every(model)
     inputs = csv_inputs(model, args.input, args.ticks) if args.input else \
         builtin_inputs(model, inst, args.ticks, every)
-    out = open(args.out, "w", newline="", encoding="utf-8") if args.out else sys.stdout
+    out = open(args.out, "w", newline="", encoding="utf-8") if args.out else sys.stdout  # noqa: SIM115
     writer: csv.DictWriter[str] | None = None
     try:
         for row in run_chart(inst, inputs):

@@ -403,6 +403,8 @@ class _Loader:
             events = tuple(str(e.value) for e in keys["events"].value)
         data = self.data(keys.get("data"))
         scope = ChartScope(self.file, data, {}, events)
+        if st is not None and isinstance(st.value, int | float) and st.value > 0:
+            scope.sample_time = float(st.value)
         funcs = self.functions(keys.get("functions"), scope)
         states_node = keys.get("states")
         names = list(states_node.value) if states_node and isinstance(states_node.value, dict) \

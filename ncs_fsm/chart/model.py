@@ -12,7 +12,9 @@ DType = Literal["double", "int", "bool", "enum", "packet"]
 
 SCOPES: tuple[str, ...] = ("input", "output", "local", "parameter")
 DTYPES: tuple[str, ...] = ("double", "int", "bool", "enum", "packet")
-PACKET_FIELDS: dict[str, str] = {"value": "double", "stamp": "double", "seq": "int", "valid": "bool"}
+PACKET_FIELDS: dict[str, str] = {
+    "value": "double", "stamp": "double", "seq": "int", "valid": "bool",
+}
 
 
 @dataclass(frozen=True)

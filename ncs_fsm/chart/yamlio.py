@@ -53,7 +53,7 @@ class Node:
         return self.value
 
 
-def _convert(node: yaml.Node, loader: _Loader, file: str) -> Node:
+def _convert(node: yaml.Node, loader: _Loader, file: str, path: str = "") -> Node:
     line = node.start_mark.line + 1
     if isinstance(node, yaml.MappingNode):
         out: dict[str, Node] = {}
@@ -63,14 +63,16 @@ def _convert(node: yaml.Node, loader: _Loader, file: str) -> Node:
             kline = key_node.start_mark.line + 1
             if not isinstance(key, str):
                 raise LoadError([Diagnostic(file, kline, "", f"key {key!r} must be a string")])
+            place = f"{path}.{key}" if path else key
             if key in out:
                 raise LoadError([Diagnostic(
-                    file, kline, key, f"'{key}' is declared twice (first at line {first[key]})")])
+                    file, kline, place, f"'{key}' is declared twice (first at line {first[key]})")])
             first[key] = kline
-            out[key] = _convert(value_node, loader, file)
+            out[key] = _convert(value_node, loader, file, place)
         return Node(out, line, line)
     if isinstance(node, yaml.SequenceNode):
-        return Node([_convert(v, loader, file) for v in node.value], line, line)
+        return Node([_convert(v, loader, file, f"{path}[{i}]") for i, v in enumerate(node.value)],
+                    line, line)
     value = loader.construct_object(node, deep=True)
     code_line = line + 1 if getattr(node, "style", None) in ("|", ">") else line
     return Node(value, line, code_line)

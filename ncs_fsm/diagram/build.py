@@ -4,6 +4,7 @@ port checked, and the execution order sorted from direct-feedthrough dependencie
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -286,7 +287,8 @@ class _Builder:
             return None  # its own error was reported
         if b.port(port, True) is None:
             outs = [p.name for p in b.outputs] or ["(none)"]
-            self.err(line, place, f"block '{blk}' has no output '{port}'" + did_you_mean(port, outs))
+            self.err(line, place,
+                     f"block '{blk}' has no output '{port}'" + did_you_mean(port, outs))
             return None
         return (blk, port)
 
@@ -388,19 +390,15 @@ def _sample_times(spec: DiagramSpec, params: dict[str, Any]) -> list[float]:
     for b in spec.blocks:
         p = dict(b.params)
         vals: list[Any] = []
-        if b.type == "packetize":
-            vals = [p.get("period")]
-        elif b.type == "pi" and p.get("form") == "discrete":
+        if b.type == "packetize" or (b.type == "pi" and p.get("form") == "discrete"):
             vals = [p.get("period")]
         elif b.type == "link":
             for st in b.stages:
                 if st.sample_time is not None:
                     vals.append(st.sample_time)
                 else:
-                    try:
+                    with contextlib.suppress(LoadError):  # reported when the link is built
                         vals.append(load_chart(st.chart).sample_time)
-                    except LoadError:
-                        pass
         for v in vals:
             if isinstance(v, str) and v.startswith("$"):
                 v = params.get(v[1:])

@@ -43,41 +43,71 @@ def _due_lists(blocks: list[Block], ticks: int) -> tuple[int, int, list[list[Blo
     return hyper, start, lists
 
 
+class Runner:
+    """Steps a built diagram tick by tick (``run`` drives it to the horizon; the real-time
+    test-bed drives it from a wall clock). ``t_k = k * h`` from the integer tick counter."""
+
+    def __init__(self, diagram: Diagram, seeds: Sequence[int], keep: int = 1,
+                 full: tuple[str, ...] = ()):
+        self.diagram = diagram
+        self.lanes = len(seeds)
+        self.ticks = diagram.ticks
+        self.ctx = RunContext(diagram.base_step, self.lanes, tuple(int(s) for s in seeds),
+                              self.ticks)
+        self.sig: list[Any] = [None] * diagram.n_signals
+        self.blocks = diagram.blocks
+        for b in self.blocks:
+            b.start(self.ctx, self.sig)
+        keep = max(0, min(keep, self.lanes))
+        rows = {name: self.lanes if name in full else keep for name, _, _ in diagram.log}
+        self.logs = {name: np.zeros((rows[name], self.ticks)) for name, _, _ in diagram.log}
+        self.plan = [(self.logs[name], sid, kind, rows[name]) for name, sid, kind in diagram.log]
+        self.hyper, self.start, self.lists = _due_lists(self.blocks, self.ticks)
+        self.updaters = [[b for b in lst if type(b).update is not Block.update]
+                         for lst in self.lists]
+        self.k = 0
+
+    def step(self) -> int:
+        """Run tick k (outputs in sorted order, log, updates); returns k."""
+        k = self.k
+        sig = self.sig
+        if k >= self.start:
+            j = (k - self.start) % self.hyper
+            due, upd = self.lists[j], self.updaters[j]
+        else:
+            due = [b for b in self.blocks if b.sample.hit(k)]
+            upd = due
+        for b in due:
+            b.output(k, sig)
+        if k < self.ticks:
+            for arr, sid, kind, n in self.plan:
+                v = sig[sid]
+                arr[:, k] = v[:n] if kind == "value" else v.value[:n]
+        for b in upd:
+            b.update(k, sig)
+        self.k = k + 1
+        return k
+
+    def finish(self) -> RawRun:
+        d = self.diagram
+        n = min(self.k, self.ticks)
+        t = np.arange(n) * d.base_step
+        cost = d.cost.result() if d.cost is not None else None
+        traces = {name: p.trace() for name, p in d.probes.items()}
+        logs = {k: v[:, :n] for k, v in self.logs.items()}
+        return RawRun(t, logs, cost, traces, self.lanes, self.ctx.seeds)
+
+
 def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1, full: tuple[str, ...] = (),
         progress: Callable[[int, int], None] | None = None) -> RawRun:
     """Run ``len(seeds)`` lanes over the diagram's horizon; log the first ``keep`` lanes of every
     logged signal, and every lane of the signals named in ``full``."""
-    lanes = len(seeds)
-    ticks = diagram.ticks
-    ctx = RunContext(diagram.base_step, lanes, tuple(int(s) for s in seeds), ticks)
-    sig: list[Any] = [None] * diagram.n_signals
-    blocks = diagram.blocks
-    for b in blocks:
-        b.start(ctx, sig)
-    keep = max(0, min(keep, lanes))
-    rows = {name: lanes if name in full else keep for name, _, _ in diagram.log}
-    logs = {name: np.zeros((rows[name], ticks)) for name, _, _ in diagram.log}
-    plan = [(logs[name], sid, kind, rows[name]) for name, sid, kind in diagram.log]
-    hyper, start, lists = _due_lists(blocks, ticks)
-    updaters = [[b for b in lst if type(b).update is not Block.update] for lst in lists]
+    runner = Runner(diagram, seeds, keep, full)
+    ticks = runner.ticks
     every = max(1, ticks // 100)
+    step = runner.step
     for k in range(ticks):
-        if k >= start:
-            j = (k - start) % hyper
-            due, upd = lists[j], updaters[j]
-        else:
-            due = [b for b in blocks if b.sample.hit(k)]
-            upd = due
-        for b in due:
-            b.output(k, sig)
-        for arr, sid, kind, n in plan:
-            v = sig[sid]
-            arr[:, k] = v[:n] if kind == "value" else v.value[:n]
-        for b in upd:
-            b.update(k, sig)
+        step()
         if progress is not None and (k % every == 0 or k == ticks - 1):
             progress(k + 1, ticks)
-    t = np.arange(ticks) * diagram.base_step
-    cost = diagram.cost.result() if diagram.cost is not None else None
-    traces = {name: p.trace() for name, p in diagram.probes.items()}
-    return RawRun(t, logs, cost, traces, lanes, ctx.seeds)
+    return runner.finish()

@@ -77,7 +77,7 @@ def builtin_inputs(model: ChartModel, inst: ChartInstance, ticks: int,
 
 def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[dict[str, Any]]:
     try:
-        fh = open(path, newline="", encoding="utf-8")
+        fh = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - closed by the with below
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     with fh:

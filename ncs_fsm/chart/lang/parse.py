@@ -87,6 +87,7 @@ class ChartScope:
     next_site: int = 0
     next_temp: int = 0
     temps: dict[str, tuple[str, bool]] = field(default_factory=dict)
+    sample_time: float = 0.0  # 0: unknown (no check of sec operands)
 
 
 @dataclass
@@ -337,6 +338,8 @@ class _Checker:
             if isinstance(node.func, ast.Attribute):
                 raise self.err(node, "attribute access is only allowed on packet data; "
                                      "methods cannot be called")
+            if isinstance(node.func, ast.Lambda):
+                raise self.err(node.func, "lambdas are not allowed in charts")
             raise self.err(node, "only named functions can be called")
         name = node.func.id
         self._check_name(node.func, name)
@@ -403,6 +406,12 @@ class _Checker:
             raise self.err(node.args[0], f"{name}(n, {unit}): n must be a number")
         if unit == "tick" and n.type.kind != "int":
             raise self.err(node.args[0], f"{name}(n, tick): n must be an int")
+        ts = self.c.scope.sample_time
+        if unit == "sec" and name in ("every", "at") and isinstance(n, Const) and ts > 0:
+            x = float(n.value) / ts
+            if abs(x - round(x)) > 1e-9 * max(1.0, abs(x)):
+                raise self.err(node.args[0], f"{name}({n.value}, sec): {n.value} s is not a "
+                                             f"whole number of chart steps ({ts} s)")
         return Temporal(name, n, unit, self.c.state, BOOL)  # type: ignore[arg-type]
 
     # --------------------------------------------------------------- statements
@@ -482,6 +491,9 @@ class _Checker:
             raise self.err(it, "range() step must not be zero")
         var = node.target.id
         self._check_name(node.target, var)
+        if self.c.func is None:
+            raise self.err(node, "'for' loops are only allowed in function bodies; move the "
+                                 "loop into a function under 'functions:'")
         if var in self.c.scope.data:
             raise self.err(node.target, f"the loop variable '{var}' clashes with chart data")
         key = self.local_key(node.target, var, INT)
