@@ -1,0 +1,374 @@
+"""Versioned binary wire format for the real-time test-bed (paper section III-B).
+
+Two message kinds travel between the plant node (master) and the controller node
+(slave):
+
+* ``DATA``: one sample on a link -- link id, sequence number, time stamp as an
+  integer tick, and the value as an IEEE-754 float64.
+* ``SYNC``: the synchronisation pulse of step ``k`` (the paper's parallel-port
+  interrupt), plus a stop flag that asks the slave to shut down.
+
+Layout (network byte order, ``struct`` format in brackets)::
+
+    header  (10 bytes)  magic "NCSF" [4s] | version [B] | kind [B] | flags [B]
+                        | reserved = 0 [B] | sender node id [H]
+    DATA body (26 bytes) link id [H] | seq [Q] | tick [q] | value [d]
+    SYNC body  (9 bytes) step k [Q] | sync flags [B]   (bit 0 = stop)
+    tag     (16 bytes, only when header flag bit 0 is set)
+
+The optional tag is HMAC-SHA256 over header + body with a shared key, truncated
+to the first 16 bytes (128 bits, the same truncation RFC 4868 uses for
+HMAC-SHA-256-128 in IPsec).  Because the header, including the sender id and the
+"tagged" flag, is covered by the tag, a tag cannot be moved to another sender or
+stripped without detection when the receiver requires authentication.
+
+:func:`decode` never raises on bytes coming from the network: it returns a
+:class:`Decoded` carrying either the message or a :class:`Reject` reason.
+Receivers that hold no key accept tagged frames without checking the tag
+(``Decoded.verified`` is then False); a receiver with a key requires a valid tag
+unless ``require_auth=False`` is given explicitly.
+
+:class:`ReplayGuard` is the receiver-side duplicate/replay filter; see its
+docstring for why it does *not* drop out-of-order packets.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import math
+import struct
+from collections.abc import Hashable
+from dataclasses import dataclass, fields
+from enum import Enum, IntEnum
+
+MAGIC = b"NCSF"
+VERSION = 1
+TAG_LEN = 16
+MIN_KEY_LEN = 16
+
+_HEADER = struct.Struct("!4sBBBBH")
+_DATA = struct.Struct("!HQqd")
+_SYNC = struct.Struct("!QB")
+HEADER_LEN = _HEADER.size
+
+_FLAG_TAGGED = 0x01
+_SYNC_STOP = 0x01
+
+_U16_MAX = 0xFFFF
+_U64_MAX = 0xFFFF_FFFF_FFFF_FFFF
+_I64_MIN = -(2**63)
+_I64_MAX = 2**63 - 1
+
+
+class Kind(IntEnum):
+    """Message kind byte."""
+
+    DATA = 1
+    SYNC = 2
+
+
+class Reject(str, Enum):
+    """Why a received datagram was discarded.
+
+    The first six come from :func:`decode`; ``REPLAY`` from :class:`ReplayGuard`;
+    ``UNEXPECTED_SENDER`` and ``UNEXPECTED_KIND`` from the transport layer.
+    """
+
+    MALFORMED = "malformed"
+    TRUNCATED = "truncated"
+    BAD_MAGIC = "bad_magic"
+    WRONG_VERSION = "wrong_version"
+    BAD_TAG = "bad_tag"
+    UNAUTHENTICATED = "unauthenticated"
+    REPLAY = "replay"
+    UNEXPECTED_SENDER = "unexpected_sender"
+    UNEXPECTED_KIND = "unexpected_kind"
+
+
+def _check_uint(name: str, value: int, maximum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= maximum:
+        raise ValueError(f"{name} must be an int in [0, {maximum}], got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class DataMsg:
+    """One sample on a link: ``tick`` is the integer time stamp, ``value`` a finite float."""
+
+    sender: int
+    link: int
+    seq: int
+    tick: int
+    value: float
+
+    def __post_init__(self) -> None:
+        _check_uint("sender", self.sender, _U16_MAX)
+        _check_uint("link", self.link, _U16_MAX)
+        _check_uint("seq", self.seq, _U64_MAX)
+        if isinstance(self.tick, bool) or not isinstance(self.tick, int):
+            raise ValueError(f"tick must be an int, got {self.tick!r}")
+        if not _I64_MIN <= self.tick <= _I64_MAX:
+            raise ValueError(f"tick out of int64 range: {self.tick}")
+        if not isinstance(self.value, (int, float)) or not math.isfinite(self.value):
+            raise ValueError(f"value must be a finite float, got {self.value!r}")
+        object.__setattr__(self, "value", float(self.value))
+
+    @property
+    def kind(self) -> Kind:
+        return Kind.DATA
+
+
+@dataclass(frozen=True, slots=True)
+class SyncMsg:
+    """Synchronisation pulse for step ``k``; ``stop`` asks the slave to shut down."""
+
+    sender: int
+    k: int
+    stop: bool = False
+
+    def __post_init__(self) -> None:
+        _check_uint("sender", self.sender, _U16_MAX)
+        _check_uint("k", self.k, _U64_MAX)
+        if not isinstance(self.stop, bool):
+            raise ValueError(f"stop must be a bool, got {self.stop!r}")
+
+    @property
+    def kind(self) -> Kind:
+        return Kind.SYNC
+
+
+Message = DataMsg | SyncMsg
+
+
+@dataclass(frozen=True, slots=True)
+class Decoded:
+    """Outcome of :func:`decode`: exactly one of ``message`` / ``reason`` is set."""
+
+    message: Message | None
+    reason: Reject | None
+    verified: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return self.message is not None
+
+
+def _check_key(key: bytes | None) -> None:
+    if key is not None and (not isinstance(key, (bytes, bytearray)) or len(key) < MIN_KEY_LEN):
+        raise ValueError(f"HMAC key must be bytes of length >= {MIN_KEY_LEN}")
+
+
+def _tag(key: bytes, payload: bytes) -> bytes:
+    return hmac.new(key, payload, hashlib.sha256).digest()[:TAG_LEN]
+
+
+def encode(msg: Message, key: bytes | None = None) -> bytes:
+    """Serialise ``msg``; append a truncated HMAC-SHA256 tag when ``key`` is given."""
+    _check_key(key)
+    flags = _FLAG_TAGGED if key is not None else 0
+    if isinstance(msg, DataMsg):
+        body = _DATA.pack(msg.link, msg.seq, msg.tick, float(msg.value))
+        kind = Kind.DATA
+    elif isinstance(msg, SyncMsg):
+        body = _SYNC.pack(msg.k, _SYNC_STOP if msg.stop else 0)
+        kind = Kind.SYNC
+    else:
+        raise TypeError(f"cannot encode {type(msg).__name__}")
+    payload = _HEADER.pack(MAGIC, VERSION, int(kind), flags, 0, msg.sender) + body
+    if key is None:
+        return payload
+    return payload + _tag(bytes(key), payload)
+
+
+def _reject(reason: Reject) -> Decoded:
+    return Decoded(None, reason)
+
+
+def decode(
+    data: bytes | bytearray | memoryview,
+    key: bytes | None = None,
+    require_auth: bool | None = None,
+) -> Decoded:
+    """Parse one datagram.  Never raises on network input; see the module docstring.
+
+    ``require_auth`` defaults to ``key is not None``.  Checks run in this order:
+    length of header, magic, version, kind / flags / reserved byte, exact length,
+    authentication, then body semantics (finite value, known sync flags).
+    """
+    _check_key(key)
+    if require_auth is None:
+        require_auth = key is not None
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        return _reject(Reject.MALFORMED)
+    raw = bytes(data)
+    try:
+        return _decode(raw, key, require_auth)
+    except (struct.error, ValueError, TypeError):  # pragma: no cover - safety net
+        return _reject(Reject.MALFORMED)
+
+
+def _decode(raw: bytes, key: bytes | None, require_auth: bool) -> Decoded:
+    if len(raw) < HEADER_LEN:
+        head = raw[: len(MAGIC)]
+        return _reject(Reject.TRUNCATED if MAGIC.startswith(head) else Reject.BAD_MAGIC)
+    magic, version, kind_b, flags, reserved, sender = _HEADER.unpack_from(raw)
+    if magic != MAGIC:
+        return _reject(Reject.BAD_MAGIC)
+    if version != VERSION:
+        return _reject(Reject.WRONG_VERSION)
+    if kind_b == Kind.DATA:
+        body_len = _DATA.size
+    elif kind_b == Kind.SYNC:
+        body_len = _SYNC.size
+    else:
+        return _reject(Reject.MALFORMED)
+    if flags & ~_FLAG_TAGGED or reserved != 0:
+        return _reject(Reject.MALFORMED)
+    tagged = bool(flags & _FLAG_TAGGED)
+    expected = HEADER_LEN + body_len + (TAG_LEN if tagged else 0)
+    if len(raw) < expected:
+        return _reject(Reject.TRUNCATED)
+    if len(raw) > expected:
+        return _reject(Reject.MALFORMED)
+    payload_end = HEADER_LEN + body_len
+    verified = False
+    if key is not None and tagged:
+        if not hmac.compare_digest(_tag(bytes(key), raw[:payload_end]), raw[payload_end:]):
+            return _reject(Reject.BAD_TAG)
+        verified = True
+    elif require_auth:
+        return _reject(Reject.UNAUTHENTICATED)
+    msg: Message
+    if kind_b == Kind.DATA:
+        link, seq, tick, value = _DATA.unpack_from(raw, HEADER_LEN)
+        if not math.isfinite(value):
+            return _reject(Reject.MALFORMED)
+        msg = DataMsg(sender=sender, link=link, seq=seq, tick=tick, value=value)
+    else:
+        k, sflags = _SYNC.unpack_from(raw, HEADER_LEN)
+        if sflags & ~_SYNC_STOP:
+            return _reject(Reject.MALFORMED)
+        msg = SyncMsg(sender=sender, k=k, stop=bool(sflags & _SYNC_STOP))
+    return Decoded(msg, None, verified)
+
+
+@dataclass(frozen=True, slots=True)
+class RejectionStats:
+    """Snapshot of how many datagrams were discarded, per reason."""
+
+    malformed: int = 0
+    truncated: int = 0
+    bad_magic: int = 0
+    wrong_version: int = 0
+    bad_tag: int = 0
+    unauthenticated: int = 0
+    replay: int = 0
+    unexpected_sender: int = 0
+    unexpected_kind: int = 0
+
+    @property
+    def total(self) -> int:
+        return sum(getattr(self, f.name) for f in fields(self))
+
+    def count(self, reason: Reject) -> int:
+        return int(getattr(self, reason.value))
+
+
+class RejectionCounter:
+    """Mutable per-reason counter; :meth:`snapshot` gives a frozen :class:`RejectionStats`."""
+
+    def __init__(self) -> None:
+        self._counts: dict[Reject, int] = dict.fromkeys(Reject, 0)
+
+    def add(self, reason: Reject, n: int = 1) -> None:
+        self._counts[reason] += n
+
+    def snapshot(self) -> RejectionStats:
+        return RejectionStats(**{r.value: n for r, n in self._counts.items()})
+
+
+@dataclass(frozen=True, slots=True)
+class ReplayStats:
+    accepted: int
+    duplicates: int
+    too_old: int
+
+
+class ReplayGuard:
+    """Sliding-window anti-replay filter per stream key (RFC 4303 style).
+
+    A stream is identified by a hashable key, typically ``(sender, link)`` for DATA
+    and ``(sender, "sync")`` for SYNC (see :meth:`key_of`).  For each stream the
+    guard remembers the newest accepted sequence number ``top`` and a bitmap of
+    the ``window`` numbers below it.  A number is
+
+    * accepted if it is newer than ``top`` (the window slides forward),
+    * accepted if it lies inside the window and was not seen yet -- so packets
+      that arrive *out of order* pass: reordering is part of the network being
+      emulated, and discarding late packets is the job of the out-of-order
+      removal chart (paper Fig. 5), not of the transport;
+    * rejected as a duplicate if it lies inside the window and was seen already;
+    * rejected as too old if it is ``window`` or more below ``top`` (a replay, or
+      a packet so late no window can vouch that it is not a replay).
+
+    The first number seen on a stream is always accepted.  A peer that restarts
+    its numbering needs :meth:`reset` on its stream (new session).
+    """
+
+    def __init__(self, window: int = 64) -> None:
+        if window < 1:
+            raise ValueError("window must be >= 1")
+        self.window = window
+        self._mask = (1 << window) - 1
+        self._state: dict[Hashable, tuple[int, int]] = {}
+        self._accepted = 0
+        self._duplicates = 0
+        self._too_old = 0
+
+    @staticmethod
+    def key_of(msg: Message) -> tuple[int, int | str]:
+        if isinstance(msg, DataMsg):
+            return (msg.sender, msg.link)
+        return (msg.sender, "sync")
+
+    @staticmethod
+    def seq_of(msg: Message) -> int:
+        return msg.seq if isinstance(msg, DataMsg) else msg.k
+
+    def check(self, key: Hashable, seq: int) -> bool:
+        """Return True and record ``seq`` if acceptable, False if a duplicate/replay."""
+        state = self._state.get(key)
+        if state is None:
+            self._state[key] = (seq, 1)
+            self._accepted += 1
+            return True
+        top, bits = state
+        if seq > top:
+            shift = seq - top
+            bits = ((bits << shift) | 1) & self._mask if shift < self.window else 1
+            self._state[key] = (seq, bits)
+            self._accepted += 1
+            return True
+        offset = top - seq
+        if offset >= self.window:
+            self._too_old += 1
+            return False
+        if bits >> offset & 1:
+            self._duplicates += 1
+            return False
+        self._state[key] = (top, bits | (1 << offset))
+        self._accepted += 1
+        return True
+
+    def check_message(self, msg: Message) -> bool:
+        return self.check(self.key_of(msg), self.seq_of(msg))
+
+    def reset(self, key: Hashable | None = None) -> None:
+        """Forget one stream (or all streams when ``key`` is None)."""
+        if key is None:
+            self._state.clear()
+        else:
+            self._state.pop(key, None)
+
+    def stats(self) -> ReplayStats:
+        return ReplayStats(self._accepted, self._duplicates, self._too_old)
