@@ -10,7 +10,7 @@ data:
   inp:          {scope: input, type: packet, size: in_width, description: packets arrived since the last step}
   out:          {scope: output, type: packet, description: the newest packet passed (held)}
   fresh:        {scope: output, type: bool, initial: false, description: out changed at this step}
-  in_width:     {scope: parameter, type: int, initial: 16}
+  in_width:     {scope: parameter, type: int, initial: 8, description: frame slots per step}
   buffer_size:  {scope: parameter, type: int, initial: 1000}
   buf:          {scope: local, type: packet, size: buffer_size}
   head:         {scope: local, type: int, initial: 0}
@@ -30,19 +30,23 @@ functions:
     description: store the packets that arrived, overwriting the oldest when the buffer is full
     body: |
       arrived = 0
-      for j in range(in_width):
-          if inp[j].valid:
-              buf[head] = inp[j]
-              head = (head + 1) % buffer_size
-              arrived += 1
+      if any(inp.valid):
+          for j in range(in_width):
+              if inp[j].valid:
+                  buf[head] = inp[j]
+                  head = (head + 1) % buffer_size
+                  arrived += 1
       received += arrived
-      stored = count(buf.valid)
+      stored = min(received, buffer_size)
   sel_q:
     outputs: {n: int}
-    description: index of the newest buffered packet, or -1 if it is not newer than the last passed
+    description: >
+      index of the buffered packet with the highest time stamp, or -1 when it is not newer than
+      the last one passed. Only searched when packets arrived: every packet already in the buffer
+      was at most last_stamp when it came, and last_stamp never decreases.
     body: |
       n = -1
-      if stored > 0:
+      if arrived > 0:
           n = argmax(where(buf.valid, buf.stamp, -inf))
           if buf[n].stamp <= last_stamp:
               n = -1

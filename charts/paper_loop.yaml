@@ -68,3 +68,8 @@ log:
   e: track.out
   y_rx: y_rx.out
   u_rx: u_rx.out
+# Real-time test-bed (ncs-fsm testbed): which blocks run in which node. Each link's charts run
+# on the receiving side of the link, as in the paper; wires between nodes become UDP packets.
+nodes:
+  plant: [ref, plant, sensor, ca, u_rx, track, cost]
+  controller: [ref, ctrl_err, pi, actuator, sc, y_rx]

@@ -56,14 +56,27 @@ def _positive_int(text: str) -> int:
 
 # ------------------------------------------------------------------- commands
 def cmd_validate(args: argparse.Namespace) -> int:
+    from .diagram.build import build
+    from .diagram.file import is_diagram_file, load_diagram_spec
+
     bad = 0
     for path in args.files:
         try:
+            if is_diagram_file(path):
+                d = build(load_diagram_spec(path))
+                links = ", ".join(f"{k}: {len(v)} charts" for k, v in d.links.items())
+                print(f"{path}: ok (diagram '{d.spec.name}', {len(d.blocks)} blocks, base step "
+                      f"{d.base_step:g} s" + (f"; links {links}" if links else "") + ")")
+                continue
             model = load_chart(path)
         except LoadError as exc:
             bad += 1
             for d in exc.diagnostics:
                 print(d, file=sys.stderr)
+            continue
+        except ParameterError as exc:
+            bad += 1
+            print(f"{path}: {exc}", file=sys.stderr)
             continue
         for w in model.warnings:
             print(w, file=sys.stderr)

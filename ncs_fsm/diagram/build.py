@@ -254,8 +254,10 @@ class _Builder:
         self.bind[(b.name, b_port)] = (col.name, "out")
 
     # --------------------------------------------------------------- wires
+    extra_names: set[str] = set()
+
     def wire_all(self) -> None:
-        names = sorted(set(b.name for b in self.spec.blocks))
+        names = sorted({b.name for b in self.spec.blocks} | self.extra_names)
         for w in self.spec.wires:
             place = f"wires: {w.src}.{w.src_port} -> {w.dst}.{w.dst_port}"
             src = self.resolve_out(w.src, w.src_port, w.line, place, names)
@@ -311,7 +313,7 @@ class _Builder:
         for b in self.blocks.values():
             for p in b.inputs:
                 src = self.bind.get((b.name, p.name))
-                ext = b.name.split(".")[0]
+                ext = b.name.split(".")[0] if b.name not in self.extra_names else b.name
                 line = self.spec.block(ext).line if ext in {s.name for s in self.spec.blocks} \
                     else 0
                 if src is None:
@@ -409,9 +411,10 @@ def _sample_times(spec: DiagramSpec, params: dict[str, Any]) -> list[float]:
 
 def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
           network: bool = True, engine: str = "interpreted", base_step: float | None = None,
-          horizon: float | None = None) -> Diagram:
+          horizon: float | None = None, extra: Mapping[str, Block] | None = None) -> Diagram:
     """Build a diagram; ``overrides`` set diagram parameters (``kp``) or block parameters
-    (``plant.dead_time``, ``sc.packet_drop.p``)."""
+    (``plant.dead_time``, ``sc.packet_drop.p``). ``extra`` adds ready-made blocks by name (the
+    test-bed's network endpoints); wires of the spec may name them like any other block."""
     params = dict(spec.parameters)
     block_sets: dict[str, Any] = {}
     for k, v in (overrides or {}).items():
@@ -430,6 +433,9 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
         bld.ticks = math.ceil(bld.horizon / h)
     for b in spec.blocks:
         bld.make(b, h)
+    for name, blk in (extra or {}).items():
+        bld.add(blk)
+    bld.extra_names = set(extra or ())
     if bld.block_sets:
         key = sorted(bld.block_sets)[0]
         raise ParameterError(f"--set {key}: no such block parameter" + did_you_mean(

@@ -28,7 +28,7 @@ BLOCK_TYPES: dict[str, dict[str, Any]] = {
 }
 STAGE_KEYS = ("chart", "name", "set", "sample_time", "input", "output")
 TOP_KEYS = ("diagram", "description", "base_step", "horizon", "parameters", "blocks", "wires",
-            "log")
+            "log", "nodes")
 _WIRE = re.compile(r"^\s*([A-Za-z_]\w*)\.([A-Za-z_]\w*)\s*->\s*([A-Za-z_]\w*)\.([A-Za-z_]\w*)\s*$")
 
 
@@ -80,6 +80,7 @@ class DiagramSpec:
     blocks: tuple[BlockSpec, ...]
     wires: tuple[WireSpec, ...]
     log: tuple[tuple[str, str, str, int], ...]  # (name, block, port, line)
+    nodes: tuple[tuple[str, tuple[str, ...], int], ...] = ()  # real-time test-bed: node -> blocks
 
     def block(self, name: str) -> BlockSpec:
         for b in self.blocks:
@@ -119,6 +120,7 @@ class _DiagramLoader:
         blocks = self.blocks(top.get("blocks"))
         wires = self.wires(top.get("wires"))
         log = self.logs(top.get("log"))
+        nodes = self.nodes(top.get("nodes"), {b.name for b in blocks})
         base = top.get("base_step")
         if base is not None and not (isinstance(base.value, int | float) and base.value > 0):
             self.err(base, "base_step", "base_step must be a positive number of seconds")
@@ -132,7 +134,8 @@ class _DiagramLoader:
             description=str(top["description"].value) if "description" in top else "",
             base_step=float(base.value) if base is not None else None,
             horizon=float(hz.value) if hz is not None else 30.0,
-            parameters=params, parameter_lines=plines, blocks=blocks, wires=wires, log=log)
+            parameters=params, parameter_lines=plines, blocks=blocks, wires=wires, log=log,
+            nodes=nodes)
 
     def parameters(self, node: Node | None) -> tuple[tuple[tuple[str, Any], ...],
                                                      tuple[tuple[str, int], ...]]:
@@ -241,6 +244,26 @@ class _DiagramLoader:
                 self.err(w, f"wires[{i}]", f"expected 'block.port -> block.port', got {w.value!r}")
                 continue
             out.append(WireSpec(m[1], m[2], m[3], m[4], w.line))
+        return tuple(out)
+
+    def nodes(self, node: Node | None, names: set[str]) -> tuple[tuple[str, tuple[str, ...], int],
+                                                                 ...]:
+        """``nodes: {plant: [blocks...], controller: [...]}`` for the real-time test-bed."""
+        if node is None:
+            return ()
+        out = []
+        for name, v in self.mapping(node, "nodes", None).items():
+            if not isinstance(v.value, list) or not v.value:
+                self.err(v, f"nodes.{name}", "expected a non-empty list of block names")
+                continue
+            blocks = []
+            for item in v.value:
+                b = str(item.value)
+                if b not in names:
+                    self.err(item, f"nodes.{name}", f"unknown block '{b}'"
+                             + did_you_mean(b, sorted(names)))
+                blocks.append(b)
+            out.append((name, tuple(blocks), v.line))
         return tuple(out)
 
     def logs(self, node: Node | None) -> tuple[tuple[str, str, str, int], ...]:
