@@ -104,3 +104,53 @@ def all_figures(out_dir: str, t: np.ndarray, signals: dict[str, np.ndarray],
         paths.append(cost_distribution(os.path.join(out_dir, "cost_distribution.png"), J,
                                        reference))
     return paths
+
+
+def convergence(path: str, best: np.ndarray, mean: np.ndarray, title: str = "") -> str:
+    """Best and mean E[J] (search seeds) per generation."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    gens = np.arange(best.size)
+    ax.plot(gens, best, "b-o", ms=3, label="best candidate")
+    finite = np.isfinite(mean)
+    ax.plot(gens[finite], mean[finite], "g--", label="population mean (stable candidates)")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("mean J on the search seeds")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title(title or "convergence")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def landscape(path: str, kp: np.ndarray, ki: np.ndarray, j: np.ndarray,
+              best: tuple[float, float], paper: tuple[float, float] | None,
+              title: str = "") -> str:
+    """E[J] over a Kp-Ki grid (log colour scale), with the optimum and the paper's gains."""
+    plt = _plt()
+    from matplotlib.colors import LogNorm
+
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    jj = np.where(np.isfinite(j), j, np.nan)
+    vmax = float(np.nanpercentile(jj, 90))
+    vmin = float(np.nanmin(jj))
+    mesh = ax.pcolormesh(kp, ki, np.minimum(jj, vmax), shading="auto", cmap="viridis",
+                         norm=LogNorm(vmin=vmin, vmax=max(vmax, vmin * 1.01)))
+    fig.colorbar(mesh, ax=ax, label="E[J] (clipped at the 90th percentile)")
+    levels = vmin * np.array([1.05, 1.2, 1.5, 2.0, 3.0])
+    ax.contour(kp, ki, jj, levels=levels[levels < vmax], colors="w", linewidths=0.6)
+    ax.plot(*best, "r*", ms=14, label=f"optimum ({best[0]:.4f}, {best[1]:.4f})")
+    if paper is not None:
+        ax.plot(*paper, "wo", mfc="none", ms=10, mew=2,
+                label=f"paper ({paper[0]}, {paper[1]})")
+    ax.set_xlabel("Kp")
+    ax.set_ylabel("Ki")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or "E[J] landscape")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
