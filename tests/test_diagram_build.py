@@ -1,0 +1,352 @@
+"""Building a diagram: links expanded into chart blocks, wires and ports checked, rates, dead
+time, parameters and overrides; every problem a located error (``file:line: place: message``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from ncs_fsm.blocks.basic import Collect, Packetize, Wire
+from ncs_fsm.blocks.chartblock import ChartBlock
+from ncs_fsm.blocks.control import PIBlock, PlantBlock
+from ncs_fsm.blocks.probe import LinkProbe
+from ncs_fsm.diagram.build import Diagram, build
+from ncs_fsm.diagram.file import load_diagram_spec
+from ncs_fsm.errors import Diagnostic, LoadError, ParameterError
+
+ROOT = Path(__file__).resolve().parent.parent
+CHARTS = ROOT / "charts"
+SMALL = Path(__file__).resolve().parent / "data" / "small_loop.yaml"
+PAPER = CHARTS / "paper_loop.yaml"
+
+
+def small_text() -> str:
+    return SMALL.read_text(encoding="utf-8").replace("../../charts/", f"{CHARTS}/")
+
+
+def line_of(text: str, needle: str, nth: int = 1) -> int:
+    hits = [i + 1 for i, line in enumerate(text.splitlines()) if needle in line]
+    assert len(hits) >= nth, f"{needle!r} not in the text"
+    return hits[nth - 1]
+
+
+def write(tmp_path: Path, text: str) -> str:
+    path = tmp_path / "d.yaml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+def build_text(tmp_path: Path, text: str, overrides: dict[str, Any] | None = None,
+               **kw: Any) -> Diagram:
+    return build(load_diagram_spec(write(tmp_path, text)), overrides, **kw)
+
+
+def build_errors(tmp_path: Path, text: str, overrides: dict[str, Any] | None = None,
+                 **kw: Any) -> tuple[str, list[Diagnostic]]:
+    path = write(tmp_path, text)
+    with pytest.raises(LoadError) as info:
+        build(load_diagram_spec(path), overrides, **kw)
+    return path, info.value.diagnostics
+
+
+def only(diags: list[Diagnostic]) -> Diagnostic:
+    assert len(diags) == 1, [str(d) for d in diags]
+    return diags[0]
+
+
+# ------------------------------------------------------------------ good diagrams
+def test_paper_loop_expands_links() -> None:
+    d = build(load_diagram_spec(str(PAPER)))
+    assert d.base_step == 0.01 and d.ticks == 3000 and d.horizon == 30.0
+    names = [b.name for b in d.blocks]
+    for link in ("sc", "ca"):
+        assert d.links[link] == (f"{link}.packet_drop", f"{link}.random_delay",
+                                 f"{link}.ooo_removal")
+        pd, rd, ooo = (d.charts[n] for n in d.links[link])
+        assert pd.sample.period == 1 and rd.sample.period == 1
+        assert ooo.sample.period == 10  # sample_time: $packet_period = 0.1 s
+        col = next(b for b in d.blocks if b.name == f"{link}.ooo_removal.collect")
+        in_width = ooo.port("inp", False)
+        assert in_width is not None
+        assert isinstance(col, Collect) and col.every == 10 and col.width == in_width.width
+        assert isinstance(d.probes[link], LinkProbe)
+        assert names.index(f"{link}.random_delay") < names.index(f"{link}.ooo_removal.collect") \
+            < names.index(f"{link}.ooo_removal")
+    assert d.charts["sc.packet_drop"].params == {"p": 0.1, "ratio": 10}
+    assert d.charts["ca.random_delay"].params["law"] == "uniform"
+    assert d.cost is not None and d.cost.horizon == 30.0
+    assert [n for n, _, _ in d.log] == ["r", "y", "u", "e", "y_rx", "u_rx"]
+
+
+def test_network_false_links_are_wires() -> None:
+    d = build(load_diagram_spec(str(PAPER)), network=False)
+    wires = [b for b in d.blocks if isinstance(b, Wire)]
+    assert sorted(w.name for w in wires) == ["ca", "sc"]
+    assert not d.charts and not d.probes and not d.links
+    # the per-link switch in the file does the same
+    spec = load_diagram_spec(str(SMALL))
+    assert isinstance(next(b for b in build(spec).blocks if b.name == "link"), Wire)
+    on = build(spec, {"net": "true"})
+    assert "link.ooo_removal" in on.charts
+
+
+def test_overrides_of_diagram_and_block_parameters() -> None:
+    spec = load_diagram_spec(str(PAPER))
+    d = build(spec, {"kp": "0.5", "plant.dead_time": 0.3, "sc.packet_drop.p": 0.25,
+                     "delay_law": "constant"})
+    pi = next(b for b in d.blocks if isinstance(b, PIBlock))
+    assert pi.kp == 0.5 and pi.ki == 0.0939
+    plant = next(b for b in d.blocks if isinstance(b, PlantBlock))
+    assert plant.plant.delay_steps == 30
+    assert d.charts["sc.packet_drop"].params["p"] == 0.25
+    assert d.charts["ca.packet_drop"].params["p"] == 0.1  # only the named link
+    assert d.charts["sc.random_delay"].params["law"] == "constant"
+    assert d.params["kp"] == 0.5
+
+
+def test_base_step_and_horizon_override() -> None:
+    spec = load_diagram_spec(str(PAPER))
+    d = build(spec, base_step=0.005, horizon=2.0)
+    assert d.base_step == 0.005 and d.ticks == 400
+    assert d.charts["sc.packet_drop"].sample.period == 2
+    assert d.charts["sc.ooo_removal"].sample.period == 20
+    pk = [b for b in d.blocks if isinstance(b, Packetize)]
+    assert {b.sample.period for b in pk} == {20}
+
+
+# ---------------------------------------------------------------------- wiring errors
+def test_unknown_block_in_a_wire(tmp_path: Path) -> None:
+    text = small_text().replace("- err.out -> pi.in", "- eror.out -> pi.in")
+    path, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert d.line == line_of(text, "eror.out")
+    assert d.place == "wires: eror.out -> pi.in"
+    assert "unknown block 'eror'; did you mean 'err'?" in d.message
+    assert str(d).startswith(f"{path}:{d.line}: wires: eror.out -> pi.in: ")
+
+
+def test_unknown_port_in_a_wire_lists_the_ports(tmp_path: Path) -> None:
+    text = small_text().replace("- urx.out -> plant.in", "- urx.out -> plant.u")
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert d.line == line_of(text, "plant.u")
+    assert "block 'plant' has no input 'u'; allowed: in" in d.message
+    text = small_text().replace("- sens.out -> yrx.in", "- sens.packet -> yrx.in")
+    d = only(build_errors(tmp_path, text)[1])
+    assert "block 'sens' has no output 'packet'; allowed: out" in d.message
+    # a near miss gets a suggestion instead
+    text = small_text().replace("- err.out -> pi.in", "- err.out -> pi.inn")
+    d = only(build_errors(tmp_path, text)[1])
+    assert "has no input 'inn'; did you mean 'in'?" in d.message
+    # a plant has two outputs: both are listed for a far miss
+    text = small_text().replace("- plant.out -> sens.in", "- plant.zzz -> sens.in")
+    d = only(build_errors(tmp_path, text)[1])
+    assert "allowed: dense, out" in d.message
+
+
+def test_input_wired_twice(tmp_path: Path) -> None:
+    text = small_text().replace("- yrx.out -> err.in2",
+                                "- yrx.out -> err.in2\n  - ref.out -> err.in2")
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    first = line_of(text, "yrx.out -> err.in2")
+    assert d.line == line_of(text, "ref.out -> err.in2") == first + 1
+    assert f"input 'err.in2' is wired twice (first at line {first})" in d.message
+
+
+def test_unconnected_input(tmp_path: Path) -> None:
+    text = small_text().replace("  - yrx.out -> err.in2\n", "")
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert (d.line, d.place) == (line_of(text, "err:   {type: sum"), "blocks.err")
+    assert "input 'err.in2' is not connected" in d.message
+
+
+def test_kind_mismatch_value_into_packet_port(tmp_path: Path) -> None:
+    text = small_text().replace("- act.out -> link.in", "- pi.out -> link.in")
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert d.line == line_of(text, "pi.out -> link.in")
+    assert "'pi.out' is a value signal but 'link.in' takes a packet" in d.message
+    # the other way round: a packet into a value port
+    text = small_text().replace("- ref.out -> err.in1", "- act.out -> err.in1")
+    d = only(build_errors(tmp_path, text)[1])
+    assert "'act.out' is a packet signal but 'err.in1' takes a value" in d.message
+
+
+# ------------------------------------------------------------------------ rates
+def test_packet_period_not_a_multiple_of_the_base_step(tmp_path: Path) -> None:
+    text = "base_step: 0.01\n" + small_text().replace(
+        "act:   {type: packetize, period: 0.1}", "act:   {type: packetize, period: 0.015}")
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert (d.line, d.place) == (line_of(text, "period: 0.015"), "blocks.act.period")
+    assert "rate mismatch: 0.015 s is not a whole number of base steps (0.01 s)" in d.message
+    # without a fixed base step the gcd of the sample times (0.005 s) is used instead
+    d2 = build_text(tmp_path, text.replace("base_step: 0.01\n", ""))
+    assert d2.base_step == pytest.approx(0.005, abs=1e-15)
+    assert next(b for b in d2.blocks if b.name == "act").sample.period == 3
+
+
+def test_fast_chart_packet_output_into_a_slower_chart(tmp_path: Path) -> None:
+    # base_step given explicitly: the gcd does not look at chart blocks (reported separately)
+    text = f"""diagram: rates
+base_step: 0.01
+blocks:
+  ref:  {{type: step}}
+  src:  {{type: packetize, period: 0.1}}
+  fast: {{type: chart, file: {CHARTS}/packet_drop.yaml, sample_time: 0.01}}
+  slow: {{type: chart, file: {CHARTS}/packet_drop.yaml, sample_time: 0.1}}
+  rx:   {{type: unpack}}
+wires:
+  - ref.out -> src.in
+  - src.out -> fast.inp
+  - fast.out -> slow.inp
+  - slow.out -> rx.in
+"""
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert d.line == line_of(text, "fast.out -> slow.inp")
+    assert "rate mismatch: 'fast.out' is faster than 'slow.inp'" in d.message
+    # the same rate builds
+    ok = build_text(tmp_path, text.replace("sample_time: 0.1}", "sample_time: 0.01}"))
+    assert {"fast", "slow"} <= set(ok.charts)
+
+
+def test_link_stage_slower_without_frame_input(tmp_path: Path) -> None:
+    text = small_text().replace(
+        f"- {CHARTS}/packet_drop.yaml\n      - {CHARTS}/random_delay.yaml",
+        f"- {CHARTS}/random_delay.yaml\n      - {{chart: {CHARTS}/packet_drop.yaml, "
+        "sample_time: 0.1}")
+    _, diags = build_errors(tmp_path, text, {"net": True})
+    d = only(diags)
+    assert d.place == "blocks.link"
+    assert d.line == line_of(text, "sample_time: 0.1}")
+    assert "rate mismatch: 'link.random_delay.out' (frame, every 1 ticks) cannot feed " \
+           "'link.packet_drop.inp' (packet, every 10 ticks)" in d.message
+
+
+def test_link_stage_unknown_port(tmp_path: Path) -> None:
+    text = small_text().replace("sample_time: 0.1}", "sample_time: 0.1, input: inpt}")
+    _, diags = build_errors(tmp_path, text, {"net": True})
+    d = only(diags)
+    assert (d.line, d.place) == (line_of(text, "input: inpt"), "blocks.link.charts[2]")
+    assert "chart 'ooo_removal' has no packet input 'inpt'; did you mean 'inp'?" in d.message
+
+
+# ------------------------------------------------------------------ algebraic loop
+def test_algebraic_loop_names_the_blocks(tmp_path: Path) -> None:
+    text = small_text().replace("dead_time: 0.5}", "dead_time: 0.0}")
+    path, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert d.message.startswith("algebraic loop: ")
+    assert str(d).startswith(path)
+    loop = d.message.split(": ", 1)[1].split(";")[0].split(" -> ")
+    assert loop[0] == loop[-1]  # a closed cycle
+    assert set(loop) == {"err", "pi", "act", "link", "urx", "plant", "sens", "yrx"}
+    assert "no direct feedthrough" in d.message
+
+
+# --------------------------------------------------------------------- dead time
+def test_dead_time_not_whole_base_steps(tmp_path: Path) -> None:
+    text = small_text().replace("dead_time: 0.5}", "dead_time: 0.015}")
+    _, diags = build_errors(tmp_path, text)
+    d = only(diags)
+    assert (d.line, d.place) == (line_of(text, "dead_time: 0.015"), "blocks.plant.dead_time")
+    assert "0.015" in d.message and "not a whole number of base steps" in d.message
+    assert "allow_rounding: true" in d.message
+
+
+def test_allow_rounding_accepts_it(tmp_path: Path) -> None:
+    text = small_text().replace("dead_time: 0.5}", "dead_time: 0.015, allow_rounding: true}")
+    d = build_text(tmp_path, text)
+    plant = next(b for b in d.blocks if isinstance(b, PlantBlock))
+    assert plant.plant.delay_steps == 2  # 1.5 steps rounded, as the error message says
+    assert plant.plant.effective_dead_time == plant.plant.delay_steps * 0.01
+    # and through an override of the block parameter
+    text = small_text().replace("dead_time: 0.5}", "dead_time: 0.015}")
+    d = build_text(tmp_path, text, {"plant.allow_rounding": True})
+    assert next(b for b in d.blocks if isinstance(b, PlantBlock)).plant.delay_steps == 2
+
+
+# ------------------------------------------------------------------------ parameters
+def test_unknown_param_reference(tmp_path: Path) -> None:
+    text = small_text().replace("ki: $ki}", "ki: $kii}")
+    _, diags = build_errors(tmp_path, text)
+    line = line_of(text, "$kii")
+    hits = [d for d in diags if "unknown diagram parameter 'kii'" in d.message]
+    assert len(hits) == 1
+    assert (hits[0].line, hits[0].place) == (line, "blocks.pi.ki")
+    assert "did you mean 'ki'?" in hits[0].message
+    assert all(d.line == line for d in diags)
+
+
+def test_set_unknown_parameter_is_a_parameter_error() -> None:
+    spec = load_diagram_spec(str(SMALL))
+    with pytest.raises(ParameterError) as info:
+        build(spec, {"nosuch": 1})
+    assert str(info.value) == ("diagram 'small_loop' has no parameter 'nosuch'; "
+                               "allowed: ki, kp, net")
+    with pytest.raises(ParameterError) as info:
+        build(spec, {"kpp": 1})
+    assert "did you mean 'kp'?" in str(info.value)
+    with pytest.raises(ParameterError) as info:
+        build(spec, {"plant.dead_tim": 1.0})
+    assert str(info.value) == ("--set plant.dead_tim: no such block parameter; "
+                               "did you mean 'plant.dead_time'?")
+    with pytest.raises(ParameterError) as info:
+        build(spec, {"kp": "abc"})
+    assert str(info.value) == "parameter 'kp' expects a float, got 'abc'"
+
+
+def test_set_unknown_chart_parameter_of_a_link() -> None:
+    spec = load_diagram_spec(str(PAPER))
+    with pytest.raises(LoadError) as info:
+        build(spec, {"sc.packet_drop.nosuch": 1})
+    d = only(info.value.diagnostics)
+    assert d.place == "blocks.sc.charts[0].set"
+    assert "chart 'packet_drop' has no parameter 'nosuch'; allowed: p, ratio" in d.message
+    with pytest.raises(LoadError) as info:
+        build(spec, {"delay_law": "weird"})
+    assert {d.place for d in info.value.diagnostics} == {"blocks.sc.charts[1].set",
+                                                         "blocks.ca.charts[1].set"}
+
+
+def test_bad_signs_and_pi_form(tmp_path: Path) -> None:
+    text = small_text().replace('signs: "+-"', 'signs: "+*"')
+    d = only(build_errors(tmp_path, text)[1])
+    assert d.place == "blocks.err.signs" and "signs must be like '+-'" in d.message
+    text = small_text().replace("ki: $ki}", "ki: $ki, form: digital}")
+    d = only(build_errors(tmp_path, text)[1])
+    assert d.place == "blocks.pi.form" and "allowed: continuous, discrete" in d.message
+
+
+def test_chart_block_with_bad_chart_reports_chart_errors(tmp_path: Path) -> None:
+    bad = tmp_path / "bad_chart.yaml"
+    bad.write_text("chart: bad\nsample_time: 0.01\ncolour: red\n"
+                   "default:\n  to: Nowhere\nstates:\n  A: {}\n", encoding="utf-8")
+    text = small_text().replace(f"- {CHARTS}/packet_drop.yaml", f"- {bad}")
+    _, diags = build_errors(tmp_path, text, {"net": True})
+    assert diags and all(d.file == str(bad) for d in diags)
+    assert any("colour" in d.message for d in diags)
+
+
+def test_chart_block_ports() -> None:
+    d = build(load_diagram_spec(str(PAPER)))
+    ooo = d.charts["sc.ooo_removal"]
+    assert isinstance(ooo, ChartBlock)
+    widths = {k: ooo.compiled.resolve_params({})[k] for k in ("in_width",)}
+    inp = ooo.port("inp", False)
+    assert inp is not None and inp.kind == "frame" and inp.width == widths["in_width"]
+    out = ooo.port("out", True)
+    assert out is not None and out.kind == "packet"
+    rd = d.charts["sc.random_delay"]
+    rd_out = rd.port("out", True)
+    assert rd_out is not None and rd_out.kind == "frame"
+    assert rd_out.width == rd.compiled.resolve_params({})["out_width"]
+    # a chart parameter set in the diagram changes the port width
+    d2 = build(load_diagram_spec(str(PAPER)), {"sc.ooo_removal.in_width": 5})
+    p2 = d2.charts["sc.ooo_removal"].port("inp", False)
+    assert p2 is not None and p2.width == 5
