@@ -176,7 +176,8 @@ class CompiledChart:
             except ChartRuntimeError as exc:
                 if " (in " in str(exc):
                     raise
-                raise ChartRuntimeError(f"{exc} (in {label}, line {block.line})") from None
+                line = exc.line or block.line
+                raise ChartRuntimeError(f"{exc} (in {label}, line {line})", line) from None
             except (ValueError, IndexError, TypeError, OverflowError) as exc:
                 raise ChartRuntimeError(f"{exc} (in {label}, line {block.line})") from None
         return run

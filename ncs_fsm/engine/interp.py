@@ -25,6 +25,10 @@ StmtFn = Callable[[list[Any]], Any]
 class ChartRuntimeError(NcsError, RuntimeError):
     """An action failed while the chart ran (index out of range, log of a negative, ...)."""
 
+    def __init__(self, message: str, line: int = 0):
+        super().__init__(message)
+        self.line = line  # line in the chart file of the failing statement, 0 if unknown
+
 
 @dataclass(frozen=True)
 class Slots:
@@ -155,13 +159,14 @@ class Compiler:
         i = self.slots[e.key]
         fi = self.expr(e.index)
         conv: Callable[[Any], Any] = {"double": float, "int": int, "bool": bool}[e.type.kind]
+        line = self.line
 
         def load(s: list[Any]) -> Any:
             a = s[i]
             j = fi(s)
             if not 0 <= j < a.shape[0]:
                 raise ChartRuntimeError(f"index {j} out of range for '{e.key}' "
-                                        f"(size {a.shape[0]})")
+                                        f"(size {a.shape[0]})", line)
             return conv(a[j])
         return load
 
@@ -194,7 +199,22 @@ class Compiler:
             return lambda s: fa(s) - fb(s)
         if e.op == "*":
             return lambda s: fa(s) * fb(s)
+        if e.op in ("//", "%"):
+            return self._located(lambda s: op(fa(s), fb(s)))
         return lambda s: op(fa(s), fb(s))
+
+    def _located(self, fn: Fn) -> Fn:
+        """``fn``, with the current statement's line attached to the errors it raises."""
+        line = self.line
+
+        def located(s: list[Any]) -> Any:
+            try:
+                return fn(s)
+            except ChartRuntimeError as exc:
+                if exc.line:
+                    raise
+                raise ChartRuntimeError(str(exc), line) from None
+        return located
 
     def _Cmp(self, e: ir.Cmp) -> Fn:
         fa, fb = self.expr(e.a), self.expr(e.b)
@@ -249,6 +269,8 @@ class Compiler:
         f = _PURE[e.name]
         if len(fs) == 1:
             fa = fs[0]
+            if e.name in ("floor", "ceil", "round", "int"):
+                return self._located(lambda s: f(fa(s)))
             return lambda s: f(fa(s))
         if e.name == "where":
             fc, fa, fb = fs
@@ -377,7 +399,10 @@ class Compiler:
             return None
         return run
 
+    line = 0  # line of the statement being compiled (for runtime error messages)
+
     def stmt(self, x: ir.Stmt) -> StmtFn:
+        self.line = x.line
         if isinstance(x, ir.Assign):
             return self.assign(x)
         if isinstance(x, ir.If):
@@ -426,13 +451,14 @@ class Compiler:
                 return copy
             return self._set(i, fv)
         fi = self.expr(x.index)
-        key = x.key
+        key, line = x.key, x.line
 
         def store(s: list[Any]) -> None:
             a = s[i]
             j = fi(s)
             if not 0 <= j < a.shape[0]:
-                raise ChartRuntimeError(f"index {j} out of range for '{key}' (size {a.shape[0]})")
+                raise ChartRuntimeError(f"index {j} out of range for '{key}' (size {a.shape[0]})",
+                                        line)
             a[j] = fv(s)
         return store
 

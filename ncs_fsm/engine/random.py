@@ -54,9 +54,9 @@ def mix64_np(z: np.ndarray) -> np.ndarray:
 def u01_np(keys: np.ndarray, tick: np.ndarray | int, site: int, occ: np.ndarray,
            sub: int = 0) -> np.ndarray:
     """Vectorised :func:`u01`: ``keys``, ``occ`` (and ``tick``) are per-lane arrays."""
-    c = ((np.asarray(tick, dtype=np.uint64) * np.uint64(MAX_SITES) + np.uint64(site))
-         * np.uint64(MAX_OCC) + occ.astype(np.uint64)) * np.uint64(2) + np.uint64(sub)
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore"):  # uint64 wraps modulo 2**64, exactly as u01 masks
+        c = ((np.asarray(tick, dtype=np.uint64) * np.uint64(MAX_SITES) + np.uint64(site))
+             * np.uint64(MAX_OCC) + occ.astype(np.uint64)) * np.uint64(2) + np.uint64(sub)
         z = mix64_np(keys.astype(np.uint64) + (c + np.uint64(1)) * np.uint64(GAMMA))
     return (z >> np.uint64(11)).astype(np.float64) * _SCALE
 

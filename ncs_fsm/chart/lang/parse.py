@@ -189,7 +189,11 @@ class _Checker:
             t = bi._num(a.type, b.type) if a.type.kind != "bool" else VType("bool", a.type.array)
             return IfExp(test, a, b, VType(t.kind, a.type.array or b.type.array))
         if isinstance(node, ast.Call):
-            return self.call(node)
+            e = self.call(node)
+            if isinstance(e, FCall) and e.type is None:
+                raise self.err(node, f"function '{e.func}' has no output, so it has no value; "
+                                     "call it on its own line or give it 'outputs:'")
+            return e
         what = type(node).__name__
         hints = {
             "Lambda": "lambdas", "ListComp": "comprehensions", "GeneratorExp": "generators",
@@ -434,7 +438,7 @@ class _Checker:
             if not isinstance(node.value, ast.Call):
                 raise self.err(node, "an expression on its own does nothing; assign it or "
                                      "call a function")
-            return [ExprStmt(self.expr(node.value), line)]
+            return [ExprStmt(self.call(node.value), line)]
         if isinstance(node, ast.Assign):
             if len(node.targets) != 1 or isinstance(node.targets[0], ast.Tuple):
                 raise self.err(node, "assign one target at a time")
