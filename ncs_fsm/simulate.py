@@ -43,14 +43,15 @@ class LinkStats:
     stages: tuple[str, ...]
     sent: np.ndarray
     dropped: np.ndarray  # never left the first stage (packet drop)
-    discarded: np.ndarray  # reached the last stage's input but not its output (out of order)
+    discarded: np.ndarray  # reached the last stage, which stepped since, but never passed it
     received: np.ndarray  # delivered by the last stage
+    in_flight: np.ndarray  # still inside the link at the horizon
     delay_counts: np.ndarray  # histogram of delays (stage 0 -> stage 1), in base steps
     base_step: float
 
     def mean(self) -> dict[str, float]:
         d = {k: float(np.mean(getattr(self, k))) for k in ("sent", "dropped", "discarded",
-                                                           "received")}
+                                                           "received", "in_flight")}
         n = self.delay_counts.sum()
         steps = np.arange(self.delay_counts.size)
         d["delay_mean_s"] = float((steps * self.delay_counts).sum() / n * self.base_step) \
@@ -59,7 +60,7 @@ class LinkStats:
 
 
 def link_stats(name: str, traces: Sequence[PacketTrace], max_delay_steps: int) -> LinkStats:
-    sent, dropped, discarded, received = [], [], [], []
+    sent, dropped, discarded, received, flight = [], [], [], [], []
     hist = np.zeros(max_delay_steps + 1, dtype=np.int64)
     stages = traces[0].stages
     for tr in traces:
@@ -69,9 +70,10 @@ def link_stats(name: str, traces: Sequence[PacketTrace], max_delay_steps: int) -
         dropped.append((s & ~r0).sum(axis=1))
         last = tr.delivered()
         received.append(last.sum(axis=1))
+        judged = tr.judged()
+        flight.append((s & r0 & ~last & ~judged).sum(axis=1))
         if len(stages) >= 2:
-            before_last = tr.reached(len(stages) - 2)
-            discarded.append((before_last & ~last).sum(axis=1))
+            discarded.append((judged & ~last).sum(axis=1))
             arrived = tr.reached(1) & r0
             d = (tr.seen[1] - tr.seen[0])[arrived]
             d = d[(d >= 0) & (d <= max_delay_steps)]
@@ -79,8 +81,8 @@ def link_stats(name: str, traces: Sequence[PacketTrace], max_delay_steps: int) -
         else:
             discarded.append(np.zeros_like(sent[-1]))
     return LinkStats(name, stages, np.concatenate(sent), np.concatenate(dropped),
-                     np.concatenate(discarded), np.concatenate(received), hist,
-                     traces[0].base_step)
+                     np.concatenate(discarded), np.concatenate(received), np.concatenate(flight),
+                     hist, traces[0].base_step)
 
 
 @dataclass(frozen=True)
@@ -140,7 +142,7 @@ class SimulationResult:
         j = self.J
         n = j.size
         mean = float(np.mean(j))
-        std = float(np.std(j, ddof=1)) if n > 1 else 0.0
+        std = float(np.std(j, ddof=1)) if n > 1 else (0.0 if np.isfinite(mean) else math.nan)
         half = 1.96 * std / math.sqrt(n) if n > 1 else math.nan
         means = {k: float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
                  for k, v in self.per_run.items() if k != "J"}
@@ -208,9 +210,9 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
         if lo == 0:
             kept_signals = {k: v[:keep] for k, v in raw.logs.items()}
             kept_traces = {k: _first_lanes(v, keep) for k, v in raw.traces.items()}
-        if raw.cost is not None:
-            for k in ("J", "IAE", "ISE", "ITAE", "ISCO"):
-                per[k].append(getattr(raw.cost, k))
+        for k in ("J", "IAE", "ISE", "ITAE", "ISCO"):  # NaN when the diagram has no cost block
+            per[k].append(getattr(raw.cost, k) if raw.cost is not None else
+                          np.full(len(part), math.nan))
         y = raw.logs.get("y")
         ms = [step_metrics(raw.t, y[i]) for i in range(len(part))] if y is not None else []
         for k in ("overshoot_pct", "rise_time", "settling_time"):
@@ -231,4 +233,4 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
 
 
 def _first_lanes(tr: PacketTrace, n: int) -> PacketTrace:
-    return PacketTrace(tr.stages, tr.sent[:n].copy(), tr.seen[:, :n].copy(), tr.base_step)
+    return tr.lanes(0, n)

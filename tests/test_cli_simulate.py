@@ -80,8 +80,6 @@ def test_own_diagram_file(capsys: pytest.CaptureFixture[str]) -> None:
     assert obj["links"]["link"]["sent"] == 20.0
 
 
-@pytest.mark.xfail(strict=True, reason="simulate() on a diagram without a cost block has no "
-                   "per-run J; summary() raises KeyError and the CLI prints a traceback")
 def test_diagram_without_cost_block_no_traceback(capsys: pytest.CaptureFixture[str],
                                                  tmp_path: Path) -> None:
     text = SMALL.read_text().replace("../../charts/", f"{ROOT}/charts/")

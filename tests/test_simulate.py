@@ -184,8 +184,10 @@ def test_link_stats_sanity(mc: SimulationResult) -> None:
         # every packet is dropped, received, discarded, or still in the delay queue at the end
         tr = mc.traces[name]
         flying = in_flight(tr)
-        np.testing.assert_array_equal(st.dropped + st.received + st.discarded + flying, st.sent)
-        assert flying.max() <= 2  # only the last 0.2 s of packets can still be in flight
+        np.testing.assert_array_equal(st.dropped + st.received + st.discarded + st.in_flight,
+                                      st.sent)
+        assert (st.in_flight >= flying).all()  # also: left the queue after ooo's last step
+        assert st.in_flight.max() <= 3  # only the last 0.2 s of packets can still be in flight
         late = tr.sent[tr.reached(0) & ~tr.reached(1)]
         assert (late >= 3000 - 20).all()
         rate = st.dropped.sum() / st.sent.sum()
@@ -249,8 +251,6 @@ def test_probe_agrees_with_the_ooo_chart_counters(
             discarded, chart_counter(runner, f"{link}.ooo_removal", "discarded"))
 
 
-@pytest.mark.xfail(strict=True, reason="link_stats counts packets that left random_delay after "
-                   "the last ooo_removal step (still in flight) as discarded out of order")
 def test_link_stats_discarded_equals_the_ooo_chart_counter(
         counted: tuple[dict[str, LinkStats], Runner]) -> None:
     stats, runner = counted

@@ -25,12 +25,13 @@ def packet_table(name: str, tr: PacketTrace, run: int = 0) -> dict[str, np.ndarr
     r0 = tr.seen[0, run, idx] >= 0
     last = tr.seen[-1, run, idx] >= 0
     out["dropped"] = (~r0).astype(np.int64)
+    judged = tr.judged()[run, idx]
     if len(tr.stages) >= 2:
         s1 = tr.seen[1, run, idx]
         out["delay"] = np.where((s1 >= 0) & r0, (s1 - tr.seen[0, run, idx]) * h, np.nan)
-        before = tr.seen[-2, run, idx] >= 0
-        out["discarded"] = (before & ~last).astype(np.int64)
+        out["discarded"] = (judged & ~last).astype(np.int64)
     out["received"] = last.astype(np.int64)
+    out["in_flight"] = (r0 & ~last & ~judged).astype(np.int64)
     return out
 
 

@@ -25,6 +25,18 @@ class PacketTrace:
     sent: np.ndarray  # (L, n) int ticks
     seen: np.ndarray  # (S, L, n)
     base_step: float
+    last_rate: SampleTime = SampleTime()  # sample time of the last stage
+    ticks: int = 0  # ticks simulated
+
+    def judged(self) -> np.ndarray:
+        """Packets that reached the last stage's input early enough for it to have stepped
+        since: only these can count as passed or discarded (the rest were still in flight)."""
+        before = self.reached(len(self.stages) - 2) if len(self.stages) >= 2 else self.sent_mask()
+        arrive = self.seen[len(self.stages) - 2] if len(self.stages) >= 2 else self.sent
+        period = self.last_rate.period or 1
+        off = self.last_rate.offset
+        nxt = off + np.maximum(0, -(-(arrive - off) // period)) * period  # first hit >= arrival
+        return before & (nxt < self.ticks)
 
     def sent_mask(self) -> np.ndarray:
         return self.sent >= 0
@@ -36,7 +48,11 @@ class PacketTrace:
         return self.reached(len(self.stages) - 1)
 
     def lane(self, i: int) -> PacketTrace:
-        return PacketTrace(self.stages, self.sent[i:i + 1], self.seen[:, i:i + 1], self.base_step)
+        return self.lanes(i, i + 1)
+
+    def lanes(self, lo: int, hi: int) -> PacketTrace:
+        return PacketTrace(self.stages, self.sent[lo:hi].copy(), self.seen[:, lo:hi].copy(),
+                           self.base_step, self.last_rate, self.ticks)
 
 
 class LinkProbe(Block):
@@ -89,5 +105,6 @@ class LinkProbe(Block):
             if rates[i + 1].hit(k):
                 self._mark(self.seen[i], sig[iid], k)
 
-    def trace(self) -> PacketTrace:
-        return PacketTrace(self.stages, self.sent.copy(), self.seen.copy(), self.base_step)
+    def trace(self, ticks: int) -> PacketTrace:
+        return PacketTrace(self.stages, self.sent.copy(), self.seen.copy(), self.base_step,
+                           self.rates[-1], ticks)

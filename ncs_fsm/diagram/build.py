@@ -103,8 +103,11 @@ class _Builder:
 
     # -------------------------------------------------------------- blocks
     def make(self, b: BlockSpec, h: float) -> None:
+        before = len(self.diags)
         p = self.bparams(b)
         place = f"blocks.{b.name}"
+        if len(self.diags) > before:  # an unknown $param: already reported, once
+            return
         try:
             if b.type == "step":
                 self.add(Step(b.name, self.ticks_of(p["time"], h, b.line_of("time"),
@@ -132,7 +135,8 @@ class _Builder:
                     blk.prepare(h)
                 except ValueError as exc:
                     self.err(b.line_of("dead_time"), f"{place}.dead_time",
-                             f"{exc}; set allow_rounding: true to round it")
+                             str(exc).split("; ")[0].rstrip(".")
+                             + "; set 'allow_rounding: true' in the block to round it")
                     return
                 self.add(blk)
             elif b.type == "packetize":
@@ -145,7 +149,8 @@ class _Builder:
             elif b.type == "cost":
                 self.add(CostBlock(b.name, float(p["w1"]), float(p["w2"]), self.horizon))
             elif b.type == "chart":
-                self.chart_block(b.name, p["file"], p["set"], p["sample_time"], b.line, place, h)
+                self.chart_block(b.name, p["file"], p["set"], p["sample_time"] or None, b.line,
+                                 place, h)
             elif b.type == "link":
                 self.link(b, p, h)
         except (TypeError, ValueError) as exc:
@@ -394,13 +399,15 @@ def _sample_times(spec: DiagramSpec, params: dict[str, Any]) -> list[float]:
         vals: list[Any] = []
         if b.type == "packetize" or (b.type == "pi" and p.get("form") == "discrete"):
             vals = [p.get("period")]
-        elif b.type == "link":
-            for st in b.stages:
-                if st.sample_time is not None:
-                    vals.append(st.sample_time)
-                else:
-                    with contextlib.suppress(LoadError):  # reported when the link is built
-                        vals.append(load_chart(st.chart).sample_time)
+        elif b.type in ("link", "chart"):
+            stages = [(s.chart, s.sample_time) for s in b.stages] if b.type == "link" else \
+                [(p.get("file"), p.get("sample_time") or None)]
+            for path, st in stages:
+                if st is not None:
+                    vals.append(st)
+                elif isinstance(path, str):
+                    with contextlib.suppress(LoadError):  # reported when the block is built
+                        vals.append(load_chart(path).sample_time)
         for v in vals:
             if isinstance(v, str) and v.startswith("$"):
                 v = params.get(v[1:])

@@ -23,7 +23,7 @@ BLOCK_TYPES: dict[str, dict[str, Any]] = {
     "packetize": {"period": 0.1, "offset": 0.0},
     "unpack": {"initial": 0.0},
     "cost": {"w1": 1.0, "w2": 1.0},
-    "chart": {"file": None, "set": {}, "sample_time": None},
+    "chart": {"file": None, "set": {}, "sample_time": ""},  # "": the chart's own
     "link": {"charts": None, "network": True, "frame_width": 16},
 }
 STAGE_KEYS = ("chart", "name", "set", "sample_time", "input", "output")

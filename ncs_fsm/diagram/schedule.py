@@ -93,7 +93,7 @@ class Runner:
         n = min(self.k, self.ticks)
         t = np.arange(n) * d.base_step
         cost = d.cost.result() if d.cost is not None else None
-        traces = {name: p.trace() for name, p in d.probes.items()}
+        traces = {name: p.trace(n) for name, p in d.probes.items()}
         logs = {k: v[:, :n] for k, v in self.logs.items()}
         return RawRun(t, logs, cost, traces, self.lanes, self.ctx.seeds)
 
