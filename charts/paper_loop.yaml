@@ -16,6 +16,7 @@ parameters:
   delay_mean: 0.1     # mean of the exponential law before truncation (s)
   packet_period: 0.1  # packets every 0.1 s
   ratio: 10           # network chart steps per packet (0.1 s / 0.01 s)
+  ooo_period: 0.1     # out-of-order removal runs at the packet rate, as in the paper
 blocks:
   ref:      {type: step, time: 0.0, initial: 0.0, final: 1.0}
   ctrl_err: {type: sum, signs: "+-"}          # controller input: r - received y
@@ -29,7 +30,7 @@ blocks:
       - chart: random_delay.yaml
         set: {delay_max: $delay_max, law: $delay_law, delay_mean: $delay_mean}
       - chart: ooo_removal.yaml
-        sample_time: $packet_period
+        sample_time: $ooo_period
   u_rx:     {type: unpack, initial: 0.0}      # actuator value held (zero-order hold)
   plant:    {type: plant, num: [5.0], den: [1.5, 1.0], dead_time: 1.0}
   sensor:   {type: packetize, period: $packet_period}
@@ -41,7 +42,7 @@ blocks:
       - chart: random_delay.yaml
         set: {delay_max: $delay_max, law: $delay_law, delay_mean: $delay_mean}
       - chart: ooo_removal.yaml
-        sample_time: $packet_period
+        sample_time: $ooo_period
   y_rx:     {type: unpack, initial: 0.0}      # received plant output, held
   track:    {type: sum, signs: "+-"}          # e = r - y, the error the cost integrates
   cost:     {type: cost, w1: 1.0, w2: 1.0}

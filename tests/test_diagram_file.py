@@ -58,7 +58,7 @@ def test_shipped_paper_loop_parses() -> None:
         assert [s.name for s in stages] == ["packet_drop", "random_delay", "ooo_removal"]
         for s in stages:  # resolved relative to the diagram file
             assert os.path.isabs(s.chart) and os.path.isfile(s.chart)
-        assert stages[2].sample_time == "$packet_period"
+        assert stages[2].sample_time == "$ooo_period"
     assert len(spec.wires) == 15
     assert [n for n, *_ in spec.log] == ["r", "y", "u", "e", "y_rx", "u_rx"]
     wire = spec.wires[0]

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import Block, Port, RunContext, SampleTime
+from .base import Block, Port, PortKind, RunContext, SampleTime
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,7 +59,7 @@ class LinkProbe(Block):
     type_name = "probe"
     outputs: tuple[Port, ...] = ()
 
-    def __init__(self, name: str, stages: tuple[str, ...], kinds: tuple[str, ...],
+    def __init__(self, name: str, stages: tuple[str, ...], kinds: tuple[PortKind, ...],
                  widths: tuple[int, ...], max_packets: int,
                  rates: tuple[SampleTime, ...] = ()):
         """``rates``: the sample times of the producers of src and of each stage's output; an
@@ -69,7 +69,7 @@ class LinkProbe(Block):
         self.stages = stages
         self.inputs = (Port("src", "packet"),) + tuple(
             Port(f"s{i}", kind, w) for i, (kind, w) in enumerate(zip(kinds, widths, strict=True))
-        )  # type: ignore[arg-type]
+        )
         self.feedthrough = frozenset(p.name for p in self.inputs)
         self.n = max_packets
 

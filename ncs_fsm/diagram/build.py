@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
-from ..blocks.base import Block, SampleTime, check_protocol
+from ..blocks.base import Block, PortKind, SampleTime, check_protocol
 from ..blocks.basic import Collect, Packetize, Step, Sum, Unpack, Wire
 from ..blocks.chartblock import ChartBlock
 from ..blocks.control import CostBlock, PIBlock, PlantBlock
@@ -224,12 +224,13 @@ class _Builder:
             self.chain(a, st_a.output, bb, st_b.input, int(p["frame_width"]), st_b.line, place)
         last_st, last = stages[-1]
         self.output_of[(b.name, "out")] = (last.name, last_st.output)
-        kinds, widths = [], []
+        kinds: list[PortKind] = []
+        widths: list[int] = []
         for st, blk in stages:
-            port = blk.port(st.output, True)
-            assert port is not None
-            kinds.append(port.kind)
-            widths.append(port.width)
+            out_port = blk.port(st.output, True)
+            assert out_port is not None
+            kinds.append(out_port.kind)
+            widths.append(out_port.width)
         probe = LinkProbe(f"{b.name}.probe", tuple(st.name for st, _ in stages), tuple(kinds),
                           tuple(widths), self.ticks + 2)
         self.add(probe)
@@ -440,8 +441,8 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
         bld.ticks = math.ceil(bld.horizon / h)
     for b in spec.blocks:
         bld.make(b, h)
-    for name, blk in (extra or {}).items():
-        bld.add(blk)
+    for extra_block in (extra or {}).values():
+        bld.add(extra_block)
     bld.extra_names = set(extra or ())
     if bld.block_sets:
         key = sorted(bld.block_sets)[0]
@@ -453,8 +454,8 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
         bld.check_ports()
     if not bld.diags:
         for probe in bld.probes.values():
-            src = bld.bind[(probe.name, "src")][0]
-            producers = [src, *bld.probe_stages[probe.name]]
+            feeder = bld.bind[(probe.name, "src")][0]
+            producers = [feeder, *bld.probe_stages[probe.name]]
             probe.rates = tuple(bld.blocks[n].sample for n in producers)
     order = bld.sort() if not bld.diags else []
     if bld.diags:
@@ -467,15 +468,15 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
     for blk in order:
         blk.out_ids = tuple(sids[(blk.name, p.name)] for p in blk.outputs)
         blk.in_ids = tuple(sids[bld.bind[(blk.name, p.name)]] for p in blk.inputs)
-    log = []
-    for name, blk_name, port, line in spec.log:
-        src = bld.output_of.get((blk_name, port), (blk_name, port))
+    log: list[tuple[str, int, str]] = []
+    for name, blk_name, port_name, line in spec.log:
+        src = bld.output_of.get((blk_name, port_name), (blk_name, port_name))
         if src not in sids:
             raise LoadError([Diagnostic(spec.file, line, f"log.{name}",
-                                        f"no output '{blk_name}.{port}' to log")])
-        kind = bld.blocks[src[0]].port(src[1], True)
-        assert kind is not None
-        log.append((name, sids[src], kind.kind))
+                                        f"no output '{blk_name}.{port_name}' to log")])
+        out = bld.blocks[src[0]].port(src[1], True)
+        assert out is not None
+        log.append((name, sids[src], out.kind))
     costs = [b for b in order if isinstance(b, CostBlock)]
     return Diagram(spec, h, bld.horizon, bld.ticks, order, len(sids), log, bld.probes,
                    bld.links, costs[0] if costs else None, params, engine, network,

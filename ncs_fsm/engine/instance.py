@@ -214,7 +214,7 @@ class CompiledChart:
             else:
                 init = decl.initial
             if decl.is_array:
-                n = decl.size if isinstance(decl.size, int) else params[decl.size]
+                n = decl.size if isinstance(decl.size, int) else params[str(decl.size)]
                 s[i] = np.full(n, init, dtype=_NP[kind])
             else:
                 s[i] = _PY[kind](init)
