@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .model import ChartModel, DataDecl
+from .model import ChartModel, DataDecl, TransitionDef
 
 
 def _decl(d: DataDecl) -> str:
@@ -40,7 +40,7 @@ def summary(m: ChartModel) -> str:
         for o in s.on:
             lines.append(f"    on {o.text}: {_one_line(o.body.source)}")
         for tr in s.transitions:
-            lines.append(f"    [{tr.index}] -> {tr.target}{_guard(tr.event, tr.condition_text)}")
+            lines.append(f"    [{tr.index}] -> {tr.target}{_label(tr)}")
     return "\n".join(lines)
 
 
@@ -56,6 +56,20 @@ def _guard(event: str | None, cond: str) -> str:
     if cond:
         out += f" [{cond}]"
     return out
+
+
+def _label(tr: TransitionDef) -> str:
+    """Stateflow's transition label: ``event [condition] {condition_action} / action``."""
+    out = _guard(tr.event, tr.condition_text)
+    if tr.condition_action is not None:
+        out += " {" + _one_line(tr.condition_action.source) + "}"
+    if tr.action is not None:
+        out += " / " + _one_line(tr.action.source)
+    return out
+
+
+def _default_label(m: ChartModel) -> str:
+    return f" / {_one_line(m.default.action.source)}" if m.default.action else ""
 
 
 def _esc(text: str) -> str:
@@ -74,17 +88,19 @@ def dot(m: ChartModel) -> str:
         acts.extend(f"on {o.text}: {_one_line(o.body.source)}" for o in s.on)
         label = "\\n".join([s.name, *(_esc(a) for a in acts)])
         lines.append(f'  "{s.name}" [label="{label}"];')
-    lines.append(f'  __start -> "{m.default.target}";')
+    start = f' [label="{_esc(_default_label(m).strip())}"]' if m.default.action else ""
+    lines.append(f'  __start -> "{m.default.target}"{start};')
     for s in m.states:
         for tr in s.transitions:
-            label = _esc(f"{tr.index + 1}:{_guard(tr.event, tr.condition_text)}")
+            label = _esc(f"{tr.index + 1}:{_label(tr)}")
             lines.append(f'  "{s.name}" -> "{tr.target}" [label="{label}"];')
     lines.append("}")
     return "\n".join(lines)
 
 
 def mermaid(m: ChartModel) -> str:
-    lines = ["stateDiagram-v2", f"  [*] --> {m.default.target}"]
+    start = f" :{_default_label(m)}" if m.default.action else ""
+    lines = ["stateDiagram-v2", f"  [*] --> {m.default.target}{start}"]
     for s in m.states:
         for kind in ("entry", "during", "exit"):
             b = getattr(s, kind)
@@ -94,6 +110,6 @@ def mermaid(m: ChartModel) -> str:
             lines.append(f"  {s.name} : on {o.text}: {_one_line(o.body.source)}")
     for s in m.states:
         for tr in s.transitions:
-            guard = _guard(tr.event, tr.condition_text).strip()
+            guard = _label(tr).strip()
             lines.append(f"  {s.name} --> {tr.target} : {tr.index + 1} {guard}".rstrip())
     return "\n".join(lines)

@@ -92,12 +92,16 @@ def _json(key: Key) -> dict[str, Any]:
     elif key.kind == "any":
         out = {}
     elif key.kind == "map":
-        out = {"type": "object", "additionalProperties": {"$ref": f"#/$defs/{key.item}"}}
+        item: dict[str, Any] = {"$ref": f"#/$defs/{key.item}"}
+        if key.item == "state":  # the loader takes an empty state (`Idle:`) as `Idle: {}`
+            item = {"anyOf": [item, {"type": "null"}]}
+        out = {"type": "object", "additionalProperties": item}
     elif key.kind == "list":
         ref = {"type": "string"} if key.item == "str" else {"$ref": f"#/$defs/{key.item}"}
         out = {"type": "array", "items": ref}
     elif key.kind == "type_map":
         out = {"anyOf": [
+            {"type": "string"},
             {"type": "array", "items": {"type": "string"}},
             {"type": "object", "additionalProperties": {"enum": list(_TYPE_NAMES)}},
         ]}

@@ -1,0 +1,268 @@
+"""The chart commands of the CLI, through ``ncs_fsm.cli.main``: ``validate``, ``chart run``,
+``chart show`` and ``chart schema``; exit codes, and one line per error without a traceback."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from pathlib import Path
+
+import pytest
+from conftest import chart_path
+
+from ncs_fsm.chart.spec import json_schema
+from ncs_fsm.cli import main
+
+Capture = pytest.CaptureFixture[str]
+
+COUNTER = """\
+chart: counter
+sample_time: 0.1
+data:
+  go: {scope: input, type: bool, initial: true}
+  x:  {scope: input, type: double}
+  n:  {scope: output, type: int}
+  y:  {scope: output, type: double}
+default: Idle
+states:
+  Idle:
+    transitions:
+      - to: Run
+        condition: go
+  Run:
+    entry: n = 0
+    during: |
+      n += 1
+      y = 2.0 * x
+    transitions:
+      - to: Idle
+        condition: not go
+"""
+
+BAD = """\
+chart: bad
+sample_time: 0.1
+data:
+  y: {scope: output, type: double}
+default: S
+states:
+  S:
+    transitions:
+      - to: T
+    during: |
+      y = z + 1.0
+"""
+
+
+def _write(tmp_path: Path, name: str, text: str) -> str:
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return str(p)
+
+
+def _run(argv: list[str], capsys: Capture) -> tuple[int, str, str]:
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# -------------------------------------------------------------------- validate
+def test_validate_ok(capsys: Capture) -> None:
+    code, out, err = _run(["validate", chart_path("packet_drop"), chart_path("random_delay")],
+                          capsys)
+    assert code == 0 and err == ""
+    assert out.splitlines()[0] == (f"{chart_path('packet_drop')}: ok (chart 'packet_drop', "
+                                   "1 state(s), 2 function(s))")
+    assert out.splitlines()[1].startswith(f"{chart_path('random_delay')}: ok (chart ")
+
+
+def test_validate_bad_prints_one_line_per_error(tmp_path: Path, capsys: Capture) -> None:
+    bad = _write(tmp_path, "bad.yaml", BAD)
+    good = _write(tmp_path, "good.yaml", COUNTER)
+    code, out, err = _run(["validate", bad, good], capsys)
+    assert code == 2
+    assert err.splitlines() == [
+        f"{bad}:9: states.S.transitions[0].to: unknown state 'T'; allowed: S",
+        f"{bad}:11: states.S.during: undefined name 'z'",
+    ]
+    assert out == f"{good}: ok (chart 'counter', 2 state(s), 0 function(s))\n"
+    assert "Traceback" not in err
+
+
+def test_validate_warning_keeps_exit_code_zero(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "w.yaml", "chart: w\nsample_time: 1\ndefault: A\nstates:\n"
+                                      "  A: {}\n  B: {}\n")
+    code, out, err = _run(["validate", path], capsys)
+    assert code == 0
+    assert err == (f"{path}:6: states.B: warning: state 'B' is unreachable (no transition "
+                   "leads to it)\n")
+    assert out.startswith(f"{path}: ok")
+
+
+def test_validate_yaml_syntax_error_and_missing_file(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "s.yaml", "chart: s\nsample_time: [0.1\n")
+    code, _, err = _run(["validate", path, str(tmp_path / "none.yaml")], capsys)
+    assert code == 2
+    lines = err.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith(f"{path}:") and "YAML syntax error" in lines[0]
+    assert lines[1] == f"{tmp_path / 'none.yaml'}: cannot read file: No such file or directory"
+
+
+def test_a_bad_chart_gives_exit_2_in_run_and_show(tmp_path: Path, capsys: Capture) -> None:
+    bad = _write(tmp_path, "bad.yaml", BAD)
+    for argv in (["chart", "run", bad, "--ticks", "3"], ["chart", "show", bad]):
+        code, out, err = _run(argv, capsys)
+        assert code == 2 and out == ""
+        assert len(err.splitlines()) == 2 and all(ln.startswith(f"{bad}:")
+                                                  for ln in err.splitlines())
+
+
+# ------------------------------------------------------------------- chart run
+def _rows(text: str) -> list[dict[str, str]]:
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def test_run_with_trace_prints_n_rows_and_n_trace_lines(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "c.yaml", COUNTER)
+    code, out, err = _run(["chart", "run", path, "--ticks", "7", "--trace"], capsys)
+    assert code == 0
+    rows = _rows(out)
+    assert len(rows) == 7
+    assert list(rows[0]) == ["tick", "t", "state", "n", "y"]
+    assert [r["state"] for r in rows] == ["Idle"] + ["Run"] * 6
+    assert [r["n"] for r in rows] == ["0", "0", "1", "2", "3", "4", "5"]
+    trace = err.splitlines()
+    assert len(trace) == 7
+    assert trace[0] == "tick 0 t=0 - -> Idle fired default: (nothing)"
+    assert trace[1] == "tick 1 t=0.1 Idle -> Run fired Idle -> Run [go]: Run.entry"
+    assert trace[2] == "tick 2 t=0.2 Run -> Run: Run.during"
+    assert all(ln.startswith(f"tick {k} t=") for k, ln in enumerate(trace))
+
+
+def test_run_without_trace_prints_nothing_on_stderr(capsys: Capture) -> None:
+    code, out, err = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "25"], capsys)
+    assert code == 0 and err == ""
+    rows = _rows(out)
+    assert len(rows) == 25
+    # the built-in source offers a packet every 0.1 s = 10 ticks; decisions at 0, 10, 20
+    assert [r["sent"] for r in rows][::10] == ["1", "2", "3"]
+
+
+def test_run_set_seed_and_out(tmp_path: Path, capsys: Capture) -> None:
+    def dropped(seed: str, p: str) -> list[str]:
+        out = tmp_path / f"o{seed}{p}.csv"
+        code, stdout, _ = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "400",
+                                "--set", f"p={p}", "--set", "ratio=1", "--every", "1",
+                                "--seed", seed,
+                                "--out", str(out)], capsys)
+        assert code == 0 and stdout == ""
+        return [r["dropped"] for r in _rows(out.read_text(encoding="utf-8"))]
+
+    assert dropped("1", "0.5") == dropped("1", "0.5")
+    assert dropped("1", "0.5") != dropped("2", "0.5")
+    assert dropped("1", "0.0")[-1] == "0" and dropped("1", "1.0")[-1] == "400"
+
+
+def test_set_with_a_bad_name_is_one_line_exit_2(capsys: Capture) -> None:
+    code, out, err = _run(["chart", "run", chart_path("packet_drop"), "--set", "q=0.5"], capsys)
+    assert code == 2 and out == ""
+    assert err == "error: --set: chart 'packet_drop' has no parameter 'q'; allowed: p, ratio\n"
+    code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--set", "pp=0.5"], capsys)
+    assert code == 2
+    assert err == "error: --set: chart 'packet_drop' has no parameter 'pp'; did you mean 'p'?\n"
+
+
+@pytest.mark.parametrize(("item", "message"), [
+    ("p=abc", r"error: --set: parameter 'p' expects a double, got 'abc'"),
+    ("ratio=2.5", r"error: --set: parameter 'ratio' expects an? int(eger)?, got '2\.5'"),
+    ("p", r"error: --set 'p': expected name=value"),
+])
+def test_set_with_a_bad_value_is_one_line_exit_2(item: str, message: str,
+                                                 capsys: Capture) -> None:
+    code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--set", item], capsys)
+    assert code == 2
+    assert len(err.splitlines()) == 1
+    assert re.fullmatch(message, err.splitlines()[0]), err
+
+
+def test_bad_options_are_one_line_exit_2(capsys: Capture) -> None:
+    code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "0"], capsys)
+    assert code == 2
+    assert err.splitlines() == ["error: ncs-fsm chart run: argument --ticks: must be at least 1, "
+                                "got 0"]
+    code, _, err = _run(["chart", "show", chart_path("packet_drop"), "--dot", "--mermaid"],
+                        capsys)
+    assert code == 2 and len(err.splitlines()) == 1 and "not allowed with" in err
+
+
+def test_input_csv_drives_the_chart(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "c.yaml", COUNTER)
+    data = _write(tmp_path, "in.csv", "go,x\ntrue,1.5\n1,2.0\n,3.0\nfalse,\n")
+    code, out, _ = _run(["chart", "run", path, "--ticks", "10", "--input", data], capsys)
+    assert code == 0
+    rows = _rows(out)
+    assert len(rows) == 4  # the CSV has 4 rows
+    assert [r["state"] for r in rows] == ["Idle", "Run", "Run", "Idle"]
+    # an empty cell keeps the input's last value: x stays 3.0 in the last row
+    assert [r["y"] for r in rows] == ["0.0", "0.0", "6.0", "6.0"]
+
+
+def test_input_csv_with_a_bad_column_names_file_and_line(tmp_path: Path, capsys: Capture) -> None:
+    data = _write(tmp_path, "in.csv", "inp.value,inp.stamp,inp.seq,inp.valid,inp.vaild\n"
+                                      "1,0,0,1,1\n")
+    code, out, err = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "3",
+                           "--input", data], capsys)
+    assert code == 2 and out == ""
+    assert err.splitlines() == [
+        f"error: {data}:1: unknown column 'inp.vaild'; the chart's inputs are: inp.seq, "
+        "inp.stamp, inp.valid, inp.value"]
+
+
+def test_input_csv_with_a_bad_value_names_the_line(tmp_path: Path, capsys: Capture) -> None:
+    data = _write(tmp_path, "in.csv", "inp.value,inp.stamp,inp.seq,inp.valid\n"
+                                      "1,0,0,1\n2,0.1,one,1\n")
+    code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "3",
+                         "--input", data], capsys)
+    assert code == 2
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {data}:3: ")
+    code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--input",
+                         str(tmp_path / "none.csv")], capsys)
+    assert code == 2
+    assert err.splitlines() == [f"error: {tmp_path / 'none.csv'}: cannot read: No such file or "
+                                "directory"]
+
+
+def test_a_runtime_error_is_one_line_exit_1(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "r.yaml", "chart: r\nsample_time: 1\ndata:\n"
+                                      "  a: {scope: local, type: int, size: 2}\n"
+                                      "  i: {scope: output, type: int}\n"
+                                      "default: S\nstates:\n  S:\n    during: |\n"
+                                      "      i += 1\n      a[i] = 1\n")
+    code, out, err = _run(["chart", "run", path, "--ticks", "5"], capsys)
+    assert code == 1
+    assert err.splitlines() == ["error: chart failed at run time: index 2 out of range for 'a' "
+                                "(size 2) (in S.during, line 11)"]
+    assert len(_rows(out)) == 2  # the ticks before the failure were written
+
+
+# ------------------------------------------------------------ show and schema
+@pytest.mark.parametrize("option", [[], ["--dot"], ["--mermaid"]])
+def test_show(option: list[str], tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "c.yaml", COUNTER)
+    code, out, err = _run(["chart", "show", path, *option], capsys)
+    assert code == 0 and err == ""
+    assert "Idle" in out and "Run" in out and "n = 0" in out and "not go" in out
+    first = out.splitlines()[0]
+    expected = {"": f"chart counter ({path}), sample time 0.1 s",
+                "--dot": 'digraph "counter" {', "--mermaid": "stateDiagram-v2"}
+    assert first == expected[" ".join(option)]
+
+
+def test_schema_prints_the_json_schema(capsys: Capture) -> None:
+    code, out, err = _run(["chart", "schema"], capsys)
+    assert code == 0 and err == ""
+    assert json.loads(out) == json_schema()
