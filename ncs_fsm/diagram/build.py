@@ -130,7 +130,7 @@ class _Builder:
             elif b.type == "plant":
                 tf = TransferFunction(tuple(float(x) for x in p["num"]),
                                       tuple(float(x) for x in p["den"]), float(p["dead_time"]))
-                blk = PlantBlock(b.name, tf, bool(p["allow_rounding"]))
+                blk = PlantBlock(b.name, tf, _flag(p["allow_rounding"], "allow_rounding"))
                 try:
                     blk.prepare(h)
                 except ValueError as exc:
@@ -196,7 +196,7 @@ class _Builder:
 
     def link(self, b: BlockSpec, p: dict[str, Any], h: float) -> None:
         place = f"blocks.{b.name}"
-        if not (self.network and bool(p["network"])):
+        if not (self.network and _flag(p["network"], "network")):
             self.add(Wire(b.name))
             self.inputs_of[(b.name, "in")] = [(b.name, "in")]
             self.output_of[(b.name, "out")] = (b.name, "out")
@@ -476,11 +476,24 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
                                         f"no output '{blk_name}.{port_name}' to log")])
         out = bld.blocks[src[0]].port(src[1], True)
         assert out is not None
+        if out.kind not in ("value", "packet"):
+            raise LoadError([Diagnostic(spec.file, line, f"log.{name}",
+                                        f"'{blk_name}.{port_name}' is a {out.kind} signal; only "
+                                        "value and packet signals can be logged")])
         log.append((name, sids[src], out.kind))
     costs = [b for b in order if isinstance(b, CostBlock)]
     return Diagram(spec, h, bld.horizon, bld.ticks, order, len(sids), log, bld.probes,
                    bld.links, costs[0] if costs else None, params, engine, network,
                    {b.name: b for b in order if isinstance(b, ChartBlock)})
+
+
+def _flag(v: Any, name: str) -> bool:
+    """A boolean block parameter, also from a ``--set name=false`` string."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.strip().lower() in ("true", "false"):
+        return v.strip().lower() == "true"
+    raise ValueError(f"'{name}' must be true or false, not {v!r}")
 
 
 def _like(old: Any, new: Any, name: str) -> Any:

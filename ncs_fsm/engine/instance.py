@@ -91,7 +91,8 @@ def coerce_param(decl: DataDecl, value: Any, origin: str = "") -> Any:
             else:
                 value = float(text)
         except ValueError:
-            raise ParameterError(f"{where}parameter '{decl.name}' expects a {decl.dtype}, "
+            article = "an" if decl.dtype[0] in "aeiou" else "a"
+            raise ParameterError(f"{where}parameter '{decl.name}' expects {article} {decl.dtype}, "
                                  f"got {value!r}") from None
     if decl.dtype == "bool":
         if not isinstance(value, bool | np.bool_):
@@ -147,11 +148,13 @@ class CompiledChart:
         for st in model.states:
             trs = tuple(
                 _CTransition(tr.index, f"t_{st.name}_{tr.index}", tr.target, tr.event,
-                             comp.expr(tr.condition) if tr.condition is not None else None,
+                             self._expr(comp, tr.condition, f"{tr.label}: condition", tr.line)
+                             if tr.condition is not None else None,
                              self._block(comp, tr.condition_action),
                              self._block(comp, tr.action), tr.label)
                 for tr in st.transitions)
-            on = tuple((comp.expr(o.when), self._block(comp, o.body), o.body.label)
+            on = tuple((self._expr(comp, o.when, f"{o.body.label}.when", o.line),
+                        self._block(comp, o.body), o.body.label)
                        for o in st.on)
             self.states[st.name] = _CState(st.name, counts[st.name],
                                            self._block(comp, st.entry),
@@ -160,6 +163,21 @@ class CompiledChart:
         self.params = {d.name: d for d in model.parameters}
         self.inputs = {d.name: d for d in model.inputs}
         self.outputs = {d.name: d for d in model.outputs}
+
+    @staticmethod
+    def _expr(comp: Compiler, e: Any, label: str, line: int) -> Any:
+        """A compiled condition whose runtime failures name the transition or on-action."""
+        fn = comp.expr(e)
+
+        def test(s: list[Any]) -> Any:
+            try:
+                return fn(s)
+            except ChartRuntimeError as exc:
+                raise ChartRuntimeError(f"{exc} (in {label}, line {exc.line or line})",
+                                        exc.line or line) from None
+            except (ValueError, IndexError, TypeError, OverflowError) as exc:
+                raise ChartRuntimeError(f"{exc} (in {label}, line {line})", line) from None
+        return test
 
     @classmethod
     def _block(cls, comp: Compiler, block: Any) -> Any:
