@@ -13,8 +13,18 @@ Layout (network byte order, ``struct`` format in brackets)::
     header  (10 bytes)  magic "NCSF" [4s] | version [B] | kind [B] | flags [B]
                         | reserved = 0 [B] | sender node id [H]
     DATA body (26 bytes) link id [H] | seq [Q] | tick [q] | value [d]
+              (+8 bytes) step [q]                       (only with header flag bit 1)
     SYNC body  (9 bytes) step k [Q] | sync flags [B]   (bit 0 = stop)
+              (+4 bytes) count [I]                      (only with header flag bit 1)
     tag     (16 bytes, only when header flag bit 0 is set)
+
+Header flag bit 1 (``EXT``) is an optional extension used by the test-bed's
+lock-step protocol (:mod:`ncs_fsm.testbed.node`): a DATA message then also
+carries the node step in which it was sent (``DataMsg.step``), and a SYNC pulse
+(or its acknowledgement, a SYNC sent back by the slave) carries how many DATA
+messages its sender sent in that step (``SyncMsg.count``).  Messages without
+the extension encode exactly as before (``step`` / ``count`` None), so the
+version byte is unchanged; a receiver of this version accepts both forms.
 
 The optional tag is HMAC-SHA256 over header + body with a shared key, truncated
 to the first 16 bytes (128 bits, the same truncation RFC 4868 uses for
@@ -53,6 +63,11 @@ _SYNC = struct.Struct("!QB")
 HEADER_LEN = _HEADER.size
 
 _FLAG_TAGGED = 0x01
+_FLAG_EXT = 0x02
+_KNOWN_FLAGS = _FLAG_TAGGED | _FLAG_EXT
+_DATA_EXT = struct.Struct("!q")
+_SYNC_EXT = struct.Struct("!I")
+_U32_MAX = 0xFFFF_FFFF
 _SYNC_STOP = 0x01
 
 _U16_MAX = 0xFFFF
@@ -93,13 +108,17 @@ def _check_uint(name: str, value: int, maximum: int) -> None:
 
 @dataclass(frozen=True, slots=True)
 class DataMsg:
-    """One sample on a link: ``tick`` is the integer time stamp, ``value`` a finite float."""
+    """One sample on a link: ``tick`` is the integer time stamp, ``value`` a finite float.
+
+    ``step`` (optional, int64): the sender's step in which the message was sent.
+    """
 
     sender: int
     link: int
     seq: int
     tick: int
     value: float
+    step: int | None = None
 
     def __post_init__(self) -> None:
         _check_uint("sender", self.sender, _U16_MAX)
@@ -112,6 +131,12 @@ class DataMsg:
         if not isinstance(self.value, (int, float)) or not math.isfinite(self.value):
             raise ValueError(f"value must be a finite float, got {self.value!r}")
         object.__setattr__(self, "value", float(self.value))
+        if self.step is not None and (
+            isinstance(self.step, bool)
+            or not isinstance(self.step, int)
+            or not _I64_MIN <= self.step <= _I64_MAX
+        ):
+            raise ValueError(f"step must be None or an int64, got {self.step!r}")
 
     @property
     def kind(self) -> Kind:
@@ -120,17 +145,23 @@ class DataMsg:
 
 @dataclass(frozen=True, slots=True)
 class SyncMsg:
-    """Synchronisation pulse for step ``k``; ``stop`` asks the slave to shut down."""
+    """Synchronisation pulse for step ``k``; ``stop`` asks the slave to shut down.
+
+    ``count`` (optional, uint32): how many DATA messages the sender sent in step ``k``.
+    """
 
     sender: int
     k: int
     stop: bool = False
+    count: int | None = None
 
     def __post_init__(self) -> None:
         _check_uint("sender", self.sender, _U16_MAX)
         _check_uint("k", self.k, _U64_MAX)
         if not isinstance(self.stop, bool):
             raise ValueError(f"stop must be a bool, got {self.stop!r}")
+        if self.count is not None:
+            _check_uint("count", self.count, _U32_MAX)
 
     @property
     def kind(self) -> Kind:
@@ -168,9 +199,15 @@ def encode(msg: Message, key: bytes | None = None) -> bytes:
     flags = _FLAG_TAGGED if key is not None else 0
     if isinstance(msg, DataMsg):
         body = _DATA.pack(msg.link, msg.seq, msg.tick, float(msg.value))
+        if msg.step is not None:
+            body += _DATA_EXT.pack(msg.step)
+            flags |= _FLAG_EXT
         kind = Kind.DATA
     elif isinstance(msg, SyncMsg):
         body = _SYNC.pack(msg.k, _SYNC_STOP if msg.stop else 0)
+        if msg.count is not None:
+            body += _SYNC_EXT.pack(msg.count)
+            flags |= _FLAG_EXT
         kind = Kind.SYNC
     else:
         raise TypeError(f"cannot encode {type(msg).__name__}")
@@ -216,13 +253,14 @@ def _decode(raw: bytes, key: bytes | None, require_auth: bool) -> Decoded:
         return _reject(Reject.BAD_MAGIC)
     if version != VERSION:
         return _reject(Reject.WRONG_VERSION)
-    if kind_b == Kind.DATA:
-        body_len = _DATA.size
-    elif kind_b == Kind.SYNC:
-        body_len = _SYNC.size
-    else:
+    if flags & ~_KNOWN_FLAGS or reserved != 0:
         return _reject(Reject.MALFORMED)
-    if flags & ~_FLAG_TAGGED or reserved != 0:
+    ext = bool(flags & _FLAG_EXT)
+    if kind_b == Kind.DATA:
+        body_len = _DATA.size + (_DATA_EXT.size if ext else 0)
+    elif kind_b == Kind.SYNC:
+        body_len = _SYNC.size + (_SYNC_EXT.size if ext else 0)
+    else:
         return _reject(Reject.MALFORMED)
     tagged = bool(flags & _FLAG_TAGGED)
     expected = HEADER_LEN + body_len + (TAG_LEN if tagged else 0)
@@ -243,12 +281,14 @@ def _decode(raw: bytes, key: bytes | None, require_auth: bool) -> Decoded:
         link, seq, tick, value = _DATA.unpack_from(raw, HEADER_LEN)
         if not math.isfinite(value):
             return _reject(Reject.MALFORMED)
-        msg = DataMsg(sender=sender, link=link, seq=seq, tick=tick, value=value)
+        step = _DATA_EXT.unpack_from(raw, HEADER_LEN + _DATA.size)[0] if ext else None
+        msg = DataMsg(sender=sender, link=link, seq=seq, tick=tick, value=value, step=step)
     else:
         k, sflags = _SYNC.unpack_from(raw, HEADER_LEN)
         if sflags & ~_SYNC_STOP:
             return _reject(Reject.MALFORMED)
-        msg = SyncMsg(sender=sender, k=k, stop=bool(sflags & _SYNC_STOP))
+        count = _SYNC_EXT.unpack_from(raw, HEADER_LEN + _SYNC.size)[0] if ext else None
+        msg = SyncMsg(sender=sender, k=k, stop=bool(sflags & _SYNC_STOP), count=count)
     return Decoded(msg, None, verified)
 
 

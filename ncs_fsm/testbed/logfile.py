@@ -1,0 +1,177 @@
+"""Streaming per-step logs of the test-bed nodes (paper section III-E, the xPC data logger).
+
+Each node writes one CSV file, ``<node>.csv``, a row per step, as it goes: the header first,
+then every row is handed to the operating system (``flush``) every ``flush_every`` steps (1 by
+default), so a crash, ``kill -9`` or Ctrl-C loses nothing already stepped -- at most the rows of
+the last ``flush_every - 1`` steps with a larger setting.  Floats are written with ``repr``
+(shortest round-trip form), so reading the file back gives the exact doubles: the merged
+real-time signals can be compared bit for bit with an offline simulation.
+
+Columns (:func:`node_columns`): ``k`` (step), ``t`` (= k h), the node's logged signals, per
+incoming cross link ``rx.<label>`` (DATA messages applied this step) and ``late.<label>``
+(of which sent in an earlier step), per link of network charts ``<link>.sent``,
+``.dropped``, ``.discarded``, ``.received`` (cumulative packet counts of the link probe, as in
+:func:`ncs_fsm.simulate.link_stats`) and ``<link>.delay`` (delay in seconds of the packet
+leaving the delay stage this step, NaN if none), then ``rejected`` (datagrams discarded so
+far), ``tet_ms``, ``lateness_ms``, ``wait_ms`` (time waiting for the peer), ``late_reply``
+(the master's reply deadline passed) and ``overrun``.  On the master, lateness is wake-up
+time minus the step's absolute deadline, TET the step from wake-up to the end of the
+updates (it includes ``wait_ms``, the wait for the slave's reply), an overrun a step that
+ended after the next deadline.  On the slave, lateness is the start of the step minus the
+arrival of its pulse, TET the step itself (including ``wait_ms``, the wait for the master's
+data), an overrun a step that ended more than one base step after its pulse.
+
+:func:`read_log` loads a file back as named float arrays (a torn last line, from a process
+killed while writing, is dropped); :func:`write_mat` converts logs to a MATLAB .mat file.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import IO, Any
+
+import numpy as np
+import scipy.io
+
+from ..blocks.probe import LinkProbe
+
+TIMING_COLUMNS = ("rejected", "tet_ms", "lateness_ms", "wait_ms", "late_reply", "overrun")
+PROBE_FIELDS = ("sent", "dropped", "discarded", "received", "delay")
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, bool | np.bool_):
+        return "1" if x else "0"
+    if isinstance(x, int | np.integer):
+        return str(int(x))
+    return float(x).__repr__()
+
+
+class StepLog:
+    """A CSV file written row by row; a context manager."""
+
+    def __init__(self, path: str, columns: Sequence[str], flush_every: int = 1) -> None:
+        if flush_every < 1:
+            raise ValueError("flush_every must be >= 1")
+        self.path = path
+        self.columns = tuple(columns)
+        self.flush_every = int(flush_every)
+        self.rows = 0
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        self._fh: IO[str] | None = open(path, "w", encoding="utf-8", newline="")  # noqa: SIM115
+        self._fh.write(",".join(self.columns) + "\n")
+        self._fh.flush()
+
+    def write(self, row: Sequence[Any]) -> None:
+        if self._fh is None:
+            raise ValueError("log is closed")
+        if len(row) != len(self.columns):
+            raise ValueError(f"row has {len(row)} values, the log {len(self.columns)} columns")
+        self._fh.write(",".join(_fmt(x) for x in row) + "\n")
+        self.rows += 1
+        if self.rows % self.flush_every == 0:
+            self._fh.flush()
+
+    def flush(self) -> None:
+        if self._fh is not None:
+            self._fh.flush()
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self) -> StepLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_log(path: str) -> dict[str, np.ndarray]:
+    """Columns of a node log as float arrays (empty cells and ``nan`` are NaN)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        text = fh.read()
+    complete = text if text.endswith("\n") else text[: text.rfind("\n") + 1]
+    rows = list(csv.reader(complete.splitlines()))
+    if not rows:
+        return {}
+    names, data = rows[0], [r for r in rows[1:] if len(r) == len(rows[0])]
+    out = {}
+    for i, n in enumerate(names):
+        out[n] = np.array([float(r[i]) if r[i] != "" else np.nan for r in data],
+                          dtype=np.float64)
+    return out
+
+
+def write_mat(path: str, tables: Mapping[str, Mapping[str, np.ndarray]],
+              meta: Mapping[str, Any] | None = None) -> str:
+    """Write ``{node: {column: array}}`` (and ``meta``) as a MATLAB .mat file."""
+    mat: dict[str, Any] = {name.replace(".", "_"): {c.replace(".", "_"): v
+                                                     for c, v in cols.items()}
+                           for name, cols in tables.items()}
+    if meta:
+        mat["meta"] = {k: ("" if v is None else v) for k, v in meta.items()}
+    scipy.io.savemat(path, mat, long_field_names=True, do_compression=True)
+    return path
+
+
+class ProbeCounter:
+    """Per-step cumulative packet counts of one link probe (lane 0)."""
+
+    def __init__(self, link: str, probe: LinkProbe, base_step: float) -> None:
+        self.link, self.probe, self.h = link, probe, base_step
+
+    def columns(self) -> list[str]:
+        return [f"{self.link}.{f}" for f in PROBE_FIELDS]
+
+    def values(self, k: int) -> list[Any]:
+        p = self.probe
+        sent = p.sent[0] >= 0
+        seen = p.seen[:, 0]
+        r0 = seen[0] >= 0
+        last = seen[-1] >= 0
+        dropped = int(np.count_nonzero(sent & ~r0))
+        if seen.shape[0] >= 2:
+            discarded = int(np.count_nonzero((seen[-2] >= 0) & ~last))
+            now = np.flatnonzero(seen[1] == k)
+            delay = float((k - seen[0, now]).max() * self.h) if now.size else float("nan")
+        else:
+            discarded, delay = 0, float("nan")
+        return [int(np.count_nonzero(sent)), dropped, discarded, int(np.count_nonzero(last)),
+                delay]
+
+
+def stats_ms(values_ns: Sequence[int]) -> dict[str, float]:
+    """Median, p99 and max of nanosecond samples, in milliseconds (NaN when empty)."""
+    if len(values_ns) == 0:
+        return {"median": math.nan, "p99": math.nan, "max": math.nan}
+    a = np.asarray(values_ns, dtype=np.int64).astype(np.float64) / 1e6
+    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max())}
+
+
+def json_safe(x: Any) -> Any:
+    """Plain JSON values: tuples become lists, NaN and infinities null."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def node_columns(signals: Sequence[str], rx_labels: Sequence[str],
+                 probes: Sequence[ProbeCounter]) -> list[str]:
+    cols = ["k", "t", *signals]
+    for lab in rx_labels:
+        cols += [f"rx.{lab}", f"late.{lab}"]
+    for pc in probes:
+        cols += pc.columns()
+    return cols + list(TIMING_COLUMNS)
