@@ -1,0 +1,682 @@
+"""Compile action-language IR into numpy closures over L independent lanes (the batch engine).
+
+The twin of :mod:`.interp`: every closure takes ``(S, m)``, the storage list and a bool mask of
+shape ``(L,)`` of the lanes executing. Scalars live in ``S`` as ``(L,)`` arrays, arrays as
+``(L, n)`` arrays (one per packet field). Masks follow the interpreted engine's control flow
+exactly: an ``if`` splits the mask, ``and``/``or``/``a if c else b`` evaluate later operands only
+under the mask of lanes that would have evaluated them, so a random draw (or a function call, or an
+index check) happens in precisely the lanes where the interpreted engine makes it. A statement
+closure returns the mask of lanes that ran ``return`` (or None).
+
+Rules the closures keep (they make aliasing harmless): a scalar slot is never written in place (an
+assignment stores a new array); data arrays are written in place, as in the interpreted engine;
+array locals always hold their own copy; values read from an array element are copies.
+
+Floating point: the same IEEE operations in the same order and the same numpy functions as
+:mod:`.interp` (numpy's vector and scalar paths of sqrt/exp/log/log1p/cos/power, floor_divide,
+remainder and row sums give identical bits; tests/test_batch_engine.py checks it end to end).
+Known divergences, outside any shipped chart: integers are int64 here but unbounded Python ints
+in the interpreted engine (they differ only beyond 2**53 for mixed int/float arithmetic and
+comparison, and beyond 2**63 on overflow); and the interpreted engine passes an int argument to a
+double function input without converting it (so ``-x`` of an int 0 stays 0, not -0.0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..chart.lang import ir
+from ..errors import Diagnostic, NcsError
+from .interp import ChartRuntimeError
+from .random import u01_np
+
+NP: dict[str, Any] = {"double": np.float64, "int": np.int64, "bool": np.bool_}
+BFn = Callable[[list[Any], np.ndarray], Any]
+BStmt = Callable[[list[Any], np.ndarray], "np.ndarray | None"]
+_INT_LIMIT = 2.0 ** 63
+
+
+class BatchChartError(NcsError, ValueError):
+    """A chart feature the batch engine cannot vectorise (the interpreted engine still runs it)."""
+
+    def __init__(self, diagnostic: Diagnostic):
+        self.diagnostic = diagnostic
+        super().__init__(str(diagnostic))
+
+
+class BatchRuntimeError(ChartRuntimeError):
+    """An action failed in a lane of a batch; ``line`` is the failing statement's chart line."""
+
+    def __init__(self, message: str, line: int = 0):
+        super().__init__(message)
+        self.line = line
+
+
+@dataclass(frozen=True)
+class BatchSlots:
+    """Where each storage key lives in ``S``, plus the engine's own slots."""
+
+    index: dict[str, int]
+    tick: int  # chart tick counter k (a Python int, the same in all lanes)
+    keys: int  # per-lane random stream keys, uint64 (L,)
+    occ: int  # per-site [last tick, per-lane occurrences]
+    offset: int  # per-lane chart time offset (s), float64 (L,)
+    all: int  # the read-only all-lanes mask (compared by identity)
+    ar: int  # arange(L)
+    nl: int  # L
+    forc: int  # {loop id: range bounds} once checked the same in all lanes
+    lc: int  # one-entry cache [mask, flatnonzero(mask)] (masks are never written in place)
+    lid: int  # each lane's number in the whole batch (for messages)
+    cfg: int  # the batch size from which sparse loops are compacted
+    sample_time: float
+    file: str
+
+    def __getitem__(self, key: str) -> int:
+        return self.index[key]
+
+
+def col(v: Any) -> Any:
+    """A per-lane scalar (L,) as a column (L, 1), to combine with (L, n) arrays."""
+    return v[:, None] if v.ndim == 1 else v
+
+
+def vtype(e: ir.Expr) -> ir.VType:
+    """The type of a value (only a call of a function without output has none)."""
+    assert e.type is not None, "a function without output used as a value"
+    return e.type
+
+
+def _f64(f: BFn) -> BFn:
+    return lambda S, m: np.asarray(f(S, m), np.float64)
+
+
+def _colf(f: BFn) -> BFn:
+    return lambda S, m: col(f(S, m))
+
+
+def _truth_fn(f: BFn, kind: str) -> BFn:
+    """Python truthiness per lane (nan is true, as in Python)."""
+    if kind == "bool":
+        return f
+    return lambda S, m: f(S, m) != 0
+
+
+def lanes_of(S: list[Any], m: np.ndarray, sl: BatchSlots) -> np.ndarray:
+    """The lane numbers in mask ``m`` (cached per mask object)."""
+    if m is S[sl.all]:
+        return S[sl.ar]
+    c = S[sl.lc]
+    if c[0] is not m:
+        c[0], c[1] = m, np.flatnonzero(m)
+    return c[1]
+
+
+def _out_of_range(S: list[Any], j: Any, n: int, key: str, line: int, lane: int | None,
+                  sl: BatchSlots) -> BatchRuntimeError:
+    where = "" if lane is None else f" in lane {int(S[sl.lid][lane])}"
+    return BatchRuntimeError(f"index {int(j)} out of range for '{key}' (size {n}){where}", line)
+
+
+def src_index(S: list[Any], m: np.ndarray, j: Any, n: int, key: str, line: int,
+              sl: BatchSlots) -> Any:
+    """An index to read with: an int (the same in every lane) or a per-lane array, valid in
+    every lane; fails if it is out of range in a lane of ``m``."""
+    if j.ndim == 0:
+        jj = int(j)
+        if 0 <= jj < n:
+            return jj
+        if np.count_nonzero(m):
+            raise _out_of_range(S, jj, n, key, line, None, sl)
+        return 0
+    j = j.astype(np.int64, copy=False)
+    bad = (j < 0) | (j >= n)
+    if np.count_nonzero(bad):
+        lane = _bad_lane(bad, m)
+        if lane is not None:
+            raise _out_of_range(S, j[lane], n, key, line, lane, sl)
+        j = np.where(bad, 0, j)
+    return j
+
+
+def dst_index(S: list[Any], m: np.ndarray, j: Any, n: int, key: str, line: int,
+              sl: BatchSlots) -> tuple[Any, Any] | None:
+    """Rows and columns to write for the lanes of ``m`` (rows a slice when all lanes write one
+    column); None when no lane writes. Fails if the index is out of range in a lane of ``m``."""
+    full = m is S[sl.all]
+    if j.ndim == 0:
+        jj = int(j)
+        if 0 <= jj < n:
+            return (slice(None) if full else lanes_of(S, m, sl)), jj
+        if np.count_nonzero(m):
+            raise _out_of_range(S, jj, n, key, line, None, sl)
+        return None
+    lanes = lanes_of(S, m, sl)
+    jl = j[lanes].astype(np.int64, copy=False)
+    bad = (jl < 0) | (jl >= n)
+    if np.count_nonzero(bad):
+        k = int(np.argmax(bad))
+        raise _out_of_range(S, jl[k], n, key, line, int(lanes[k]), sl)
+    return lanes, jl
+
+
+def _bad_lane(bad: np.ndarray, m: np.ndarray) -> int | None:
+    """The first lane in ``m`` where ``bad`` holds, or None."""
+    if bad.ndim == 0:
+        return 0 if bad and np.count_nonzero(m) else None
+    hit = bad & m
+    return int(np.argmax(hit)) if np.count_nonzero(hit) else None
+
+
+def may_return(stmts: tuple[ir.Stmt, ...]) -> bool:
+    for x in stmts:
+        if isinstance(x, ir.Return):
+            return True
+        if isinstance(x, ir.If) and (may_return(x.body) or may_return(x.orelse)):
+            return True
+        if isinstance(x, ir.For) and may_return(x.body):
+            return True
+    return False
+
+
+class ExprCompiler:
+    """Turns IR expressions of one chart into lane-vectorised closures (statements: batch.py).
+
+    ``counts``: state name -> counter slot; ``funcs``: name -> (arg slots, arg dtypes, output slot
+    or None, body holder); ``data_arrays``/``local_arrays``: keys of array data and array locals.
+    """
+
+    def __init__(self, slots: BatchSlots, counts: dict[str, int], funcs: dict[str, Any],
+                 data_arrays: frozenset[str], local_arrays: frozenset[str]):
+        self.sl = slots
+        self.counts = counts
+        self.funcs = funcs
+        self.data_arrays = data_arrays
+        self.local_arrays = local_arrays
+        self.line = 0  # the chart line of the statement being compiled (for errors)
+        self.fors: list[tuple[int, int, BFn, BFn, BFn]] = []  # (id, line, start, stop, step)
+        self.func_defs: dict[str, Any] = {}  # name -> FunctionDef
+
+    def fail(self, msg: str) -> BatchChartError:
+        return BatchChartError(Diagnostic(self.sl.file, self.line, "batch engine", msg))
+
+    # ------------------------------------------------------------ expressions
+    def expr(self, e: ir.Expr) -> BFn:
+        return getattr(self, "_" + type(e).__name__)(e)
+
+    def operand(self, e: ir.Expr, array: bool) -> BFn:
+        """An operand of an array-typed operation: scalars become columns."""
+        f = self.expr(e)
+        return _colf(f) if array and not vtype(e).array else f
+
+    def _Const(self, e: ir.Const) -> BFn:
+        try:
+            v = NP[e.type.kind](e.value)
+        except OverflowError:
+            raise self.fail(f"the constant {e.value} does not fit in 64 bits") from None
+        return lambda S, m: v
+
+    def _Load(self, e: ir.Load) -> BFn:
+        i = self.sl[e.key]
+        return lambda S, m: S[i]
+
+    def _LoadIdx(self, e: ir.LoadIdx) -> BFn:
+        i, fi, key, sl, line = self.sl[e.key], self.expr(e.index), e.key, self.sl, self.line
+
+        def load(S: list[Any], m: np.ndarray) -> Any:
+            a = S[i]
+            j = src_index(S, m, fi(S, m), a.shape[1], key, line, sl)
+            return a[:, j].copy() if type(j) is int else a[S[sl.ar], j]
+        return load
+
+    def _Unary(self, e: ir.Unary) -> BFn:
+        fx = self.expr(e.x)
+        if e.op == "neg":
+            return lambda S, m: -fx(S, m)
+        if e.op == "pos":
+            return fx
+        t = _truth_fn(fx, vtype(e.x).kind)
+        return lambda S, m: np.logical_not(t(S, m))
+
+    def _Bin(self, e: ir.Bin) -> BFn:
+        arr = e.type.array
+        fa, fb = self.operand(e.a, arr), self.operand(e.b, arr)
+        op = e.op
+        if arr:  # elementwise over whole arrays: numpy semantics, as in the interpreted engine
+            nop = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
+                   "**": np.power, "//": np.floor_divide, "%": np.remainder,
+                   "&": np.bitwise_and, "|": np.bitwise_or}[op]
+            return lambda S, m: nop(fa(S, m), fb(S, m))
+        if op in ("&", "|"):  # scalar & and | short-circuit in the interpreted engine
+            return self._logic("and" if op == "&" else "or", [fa, fb])
+        if op == "+":
+            return lambda S, m: fa(S, m) + fb(S, m)
+        if op == "-":
+            return lambda S, m: fa(S, m) - fb(S, m)
+        if op == "*":
+            return lambda S, m: fa(S, m) * fb(S, m)
+        if op == "/":
+            return lambda S, m: np.true_divide(fa(S, m), fb(S, m))
+        if op == "**":
+            return lambda S, m: np.power(np.asarray(fa(S, m), np.float64),
+                                         np.asarray(fb(S, m), np.float64))
+        nop2 = np.floor_divide if op == "//" else np.remainder
+        what = "integer division by zero" if op == "//" else "modulo by zero"
+        line, lid = self.line, self.sl.lid
+
+        def divmod_(S: list[Any], m: np.ndarray) -> Any:
+            a, b = fa(S, m), fb(S, m)
+            zero = b == 0
+            if np.count_nonzero(zero):
+                lane = _bad_lane(zero, m)
+                if lane is not None:
+                    raise BatchRuntimeError(
+                        what + (f" in lane {int(S[lid][lane])}" if b.ndim else ""), line)
+                b = np.where(zero, 1, b).astype(b.dtype)
+            return nop2(a, b)
+        return divmod_
+
+    def _Cmp(self, e: ir.Cmp) -> BFn:
+        arr = e.type.array
+        fa, fb = self.operand(e.a, arr), self.operand(e.b, arr)
+        nop = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
+               "==": np.equal, "!=": np.not_equal}[e.op]
+        return lambda S, m: nop(fa(S, m), fb(S, m))
+
+    def _logic(self, op: str, fs: list[BFn]) -> BFn:
+        """Short-circuit and/or: item k runs only in the lanes that still need it."""
+        last = len(fs) - 1
+        if op == "and":
+            def and_(S: list[Any], m: np.ndarray) -> Any:
+                run = m
+                for k, f in enumerate(fs):
+                    run = run & f(S, run)
+                    if k < last and not np.count_nonzero(run):
+                        break
+                return run
+            return and_
+
+        def or_(S: list[Any], m: np.ndarray) -> Any:
+            run = m  # lanes where every item so far was false
+            for k, f in enumerate(fs):
+                run = run & np.logical_not(f(S, run))
+                if k < last and not np.count_nonzero(run):
+                    break
+            return m & np.logical_not(run)
+        return or_
+
+    def _BoolOp(self, e: ir.BoolOp) -> BFn:
+        return self._logic(e.op, [_truth_fn(self.expr(x), vtype(x).kind) for x in e.items])
+
+    def _IfExp(self, e: ir.IfExp) -> BFn:
+        arr = e.type.array
+        ft = _truth_fn(self.expr(e.test), vtype(e.test).kind)
+        fa, fb = self.operand(e.a, arr), self.operand(e.b, arr)
+        dtype = NP[e.type.kind]
+
+        def ifexp(S: list[Any], m: np.ndarray) -> Any:
+            t = ft(S, m)
+            mt = m & t
+            mf = m & np.logical_not(t)
+            a = fa(S, mt) if np.count_nonzero(mt) else None
+            b = fb(S, mf) if np.count_nonzero(mf) or a is None else None
+            if a is None:
+                return np.asarray(b, dtype)
+            if b is None:
+                return np.asarray(a, dtype)
+            return np.asarray(np.where(col(t) if arr else t, a, b), dtype)
+        return ifexp
+
+    def _Call(self, e: ir.Call) -> BFn:
+        return self.call(e)
+
+    def call(self, e: ir.Call) -> BFn:
+        """A pure built-in over lanes; reductions run along each lane's row (axis 1)."""
+        name, arr, dtype = e.name, e.type.array, NP[e.type.kind]
+        kind = vtype(e.args[0]).kind
+        if name in ("min", "max") and len(e.args) == 2:
+            fa, fb = self.operand(e.args[0], arr), self.operand(e.args[1], arr)
+            if arr:
+                nop = np.minimum if name == "min" else np.maximum
+                return lambda S, m: nop(fa(S, m), fb(S, m)).astype(dtype, copy=False)
+            keep = np.less_equal if name == "min" else np.greater_equal
+
+            def pair(S: list[Any], m: np.ndarray) -> Any:
+                a, b = fa(S, m), fb(S, m)  # a if (a <= b or a is nan) else b
+                return np.asarray(np.where(keep(a, b) | (a != a), a, b), dtype)
+            return pair
+        fs = [self.operand(a, arr) for a in e.args]
+        fa = fs[0]
+        if name in ("min", "max"):
+            red = np.min if name == "min" else np.max
+            return lambda S, m: red(fa(S, m), axis=1).astype(dtype, copy=False)
+        if name in ("sqrt", "exp", "log"):
+            nf = {"sqrt": np.sqrt, "exp": np.exp, "log": np.log}[name]
+            return lambda S, m: nf(np.asarray(fa(S, m), np.float64))
+        if name in ("floor", "ceil", "round", "int"):
+            how = {"floor": np.floor, "ceil": np.ceil, "round": np.rint, "int": np.trunc}[name]
+            if arr:
+                return lambda S, m: how(fa(S, m)).astype(np.int64)
+            return self.to_int(fa, kind, how)
+        if name == "abs":
+            if kind == "bool":
+                return lambda S, m: np.asarray(fa(S, m)).astype(np.int64)
+            return lambda S, m: np.abs(fa(S, m))
+        if name == "float":
+            return lambda S, m: np.asarray(fa(S, m), np.float64)
+        if name == "sum":
+            return lambda S, m: np.ascontiguousarray(fa(S, m)).sum(axis=1).astype(dtype,
+                                                                                  copy=False)
+        if name in ("any", "all"):
+            red2 = np.any if name == "any" else np.all
+            return lambda S, m: red2(fa(S, m), axis=1)
+        if name in ("argmax", "argmin"):
+            arg = np.argmax if name == "argmax" else np.argmin
+            return lambda S, m: arg(fa(S, m), axis=1).astype(np.int64)
+
+        if name == "first":
+            ar = self.sl.ar
+
+            def first(S: list[Any], m: np.ndarray) -> Any:
+                x = fa(S, m)
+                j = np.argmax(x, axis=1)
+                return np.where(x[S[ar], j], j, -1).astype(np.int64)
+            return first
+        if name == "count":
+            return lambda S, m: np.count_nonzero(fa(S, m), axis=1).astype(np.int64)
+        if name == "size":
+            return lambda S, m: np.int64(np.shape(fa(S, m))[-1])
+        if name == "where":
+            fc, fx, fy = fs
+            return lambda S, m: np.asarray(np.where(fc(S, m), fx(S, m), fy(S, m)), dtype)
+        raise self.fail(f"built-in {name}() is not supported")  # pragma: no cover
+
+    def _Rand(self, e: ir.Rand) -> BFn:
+        site, tick, occ_slot, keys, nl = e.site, self.sl.tick, self.sl.occ, self.sl.keys, self.sl.nl
+        args = [self.expr(a) for a in e.args]
+
+        def take(S: list[Any], m: np.ndarray) -> tuple[int, np.ndarray]:
+            """This tick's occurrence index of the site per lane; counts only lanes in m."""
+            k = S[tick]
+            ent = S[occ_slot][site]
+            if ent[0] != k:
+                ent[0] = k
+                ent[1] = np.zeros(S[nl], np.int64)
+            occ = ent[1]
+            ent[1] = occ + m
+            return k, occ
+
+        def draw(S: list[Any], m: np.ndarray) -> np.ndarray:
+            k, occ = take(S, m)
+            return u01_np(S[keys], k, site, occ)
+
+        kind = e.kind
+        if kind == "rand":
+            return draw
+        fs = [_f64(f) for f in args]  # arguments, then the draw (as interp.py)
+        if kind == "uniform":
+            fa, fb = fs
+            return lambda S, m: (a := fa(S, m)) + (fb(S, m) - a) * draw(S, m)
+        if kind == "exponential":
+            return lambda S, m: -fs[0](S, m) * np.log1p(-draw(S, m))
+        if kind == "randint":
+            lo_f, hi_f = (self.to_int(f, vtype(a).kind)
+                          for f, a in zip(args, e.args, strict=True))
+
+            def randint(S: list[Any], m: np.ndarray) -> Any:
+                lo, hi = lo_f(S, m), hi_f(S, m)
+                return lo + np.floor(draw(S, m) * (hi - lo)).astype(np.int64)
+            return randint
+        fmu, fsd = fs
+
+        def normal(S: list[Any], m: np.ndarray) -> Any:
+            k, occ = take(S, m)  # both uniforms use this occurrence (sub-draws 0 and 1)
+            u1, u2 = (u01_np(S[keys], k, site, occ, sub) for sub in (0, 1))
+            r = np.sqrt(-2.0 * np.log1p(-u1))
+            return fmu(S, m) + fsd(S, m) * (r * np.cos(2.0 * math.pi * u2))
+        return normal
+
+    def to_int(self, f: BFn, kind: str, how: Callable[[Any], Any] = np.trunc) -> BFn:
+        """int()/floor()/ceil()/round() of a per-lane scalar; fails like Python in active lanes."""
+        if kind != "double":
+            return lambda S, m: np.asarray(f(S, m)).astype(np.int64)
+        line = self.line
+
+        def conv(S: list[Any], m: np.ndarray) -> Any:
+            x = f(S, m)
+            r = how(x)
+            bad = ~(np.abs(r) < _INT_LIMIT)  # nan, inf, or too big for int64
+            if np.count_nonzero(bad):
+                lane = _bad_lane(bad, m)
+                if lane is not None:
+                    v = float(np.asarray(x).reshape(-1)[lane if np.ndim(x) else 0])
+                    if math.isfinite(v):
+                        raise BatchRuntimeError(f"batch engine: {v!r} does not fit in a 64-bit "
+                                                "integer", line)
+                    raise BatchRuntimeError(f"cannot convert {v!r} to an integer", line)
+                r = np.where(bad, 0.0, r)
+            return np.asarray(r).astype(np.int64)
+        return conv
+
+    def _FCall(self, e: ir.FCall) -> BFn:
+        arg_slots, arg_dtypes, out_slot, holder = self.funcs[e.func]
+        triples = list(zip(arg_slots, arg_dtypes, [self.expr(a) for a in e.args], strict=True))
+        all_slot = self.sl.all
+
+        def call(S: list[Any], m: np.ndarray) -> Any:
+            full = m is S[all_slot]
+            for slot, dtype, f in triples:
+                v = f(S, m)
+                if full:  # a value the same in all lanes stays a numpy scalar
+                    S[slot] = dtype(v) if v.ndim == 0 else np.asarray(v, dtype)
+                else:
+                    S[slot] = np.where(m, v, S[slot]).astype(dtype, copy=False)
+            holder[0](S, m)
+            return S[out_slot] if out_slot is not None else None
+        return call
+
+    def ticks_const(self, n: Any, unit: str, exact: bool) -> int:
+        """Whole chart steps of a constant temporal operand (the interpreted engine's rule)."""
+        if unit == "tick":
+            return int(n)
+        x = float(n) / self.sl.sample_time
+        r = round(x)
+        if abs(x - r) <= 1e-9 * max(1.0, abs(x)):
+            return int(r)
+        if exact:
+            raise BatchRuntimeError(f"{n} s is not a whole number of chart steps "
+                                    f"({self.sl.sample_time} s)")
+        return math.ceil(x)
+
+    def _Temporal(self, e: ir.Temporal) -> BFn:
+        c = self.counts[e.state]
+        op, unit, exact, ts = e.op, e.unit, e.op in ("every", "at"), self.sl.sample_time
+        if isinstance(e.n, ir.Const):
+            n0 = self.ticks_const(e.n.value, unit, exact)
+            if op == "after":
+                return lambda S, m: S[c] >= n0
+            if op == "before":
+                return lambda S, m: S[c] < n0
+            if op == "at":
+                return lambda S, m: S[c] == n0
+            if n0 <= 0:
+                return lambda S, m: np.zeros(S[c].shape, bool)
+            return lambda S, m: (S[c] > 0) & (S[c] % n0 == 0)
+        fn, line = self.expr(e.n), self.line
+
+        def steps(S: list[Any], m: np.ndarray) -> Any:
+            """Whole chart steps per lane, by the rule of :meth:`ticks_const`."""
+            v = fn(S, m)
+            if unit == "tick":
+                return np.asarray(v).astype(np.int64)
+            x = np.asarray(v, np.float64) / ts
+            bad = ~np.isfinite(x)
+            r = np.round(x)  # half to even, like Python's round()
+            whole = np.abs(x - r) <= 1e-9 * np.maximum(1.0, np.abs(x))
+            if exact:
+                bad = bad | ~whole
+            if np.count_nonzero(bad):
+                lane = _bad_lane(bad, m)
+                if lane is not None:
+                    bad_n = float(np.asarray(v, np.float64).reshape(-1)[lane if x.ndim else 0])
+                    why = "is not a whole number of" if math.isfinite(bad_n) else \
+                        "cannot be converted to"
+                    raise BatchRuntimeError(f"{bad_n} s {why} chart steps ({ts} s)", line)
+                x = np.where(bad, 0.0, x)
+                r = np.round(x)
+                whole = whole & ~bad
+            return np.where(whole, r, np.ceil(x)).astype(np.int64)
+
+        def temporal(S: list[Any], m: np.ndarray) -> Any:
+            n = steps(S, m)
+            cnt = S[c]
+            if op == "after":
+                return cnt >= n
+            if op == "before":
+                return cnt < n
+            if op == "at":
+                return cnt == n
+            return (n > 0) & (cnt > 0) & (cnt % np.where(n > 0, n, 1) == 0)
+        return temporal
+
+    def _TCount(self, e: ir.TCount) -> BFn:
+        c = self.counts[e.state]
+        if e.unit == "tick":
+            return lambda S, m: S[c]
+        ts = self.sl.sample_time
+        return lambda S, m: S[c] * ts
+
+    def _Now(self, e: ir.Now) -> BFn:
+        k, off, ts = self.sl.tick, self.sl.offset, self.sl.sample_time
+        return lambda S, m: S[k] * ts + S[off]
+
+
+@dataclass(frozen=True)
+class CompactPlan:
+    """The slots a loop reads or writes: data arrays written in place, other slots replaced."""
+
+    gather: tuple[int, ...]
+    write_arrays: tuple[int, ...]
+    write_values: tuple[int, ...]
+    sites: tuple[int, ...]
+
+
+def loop_plan(x: ir.For, func_defs: dict[str, Any], sl: BatchSlots, data_arrays: frozenset[str],
+              local_arrays: frozenset[str]) -> CompactPlan | None:
+    """What a compacted run of loop ``x`` reads and writes, with the functions it calls
+    (None: never compact it)."""
+    reads: set[str] = set()
+    writes: set[str] = {x.var}
+    sites: set[int] = set()
+    seen: set[str] = set()
+
+    def walk(n: Any) -> None:
+        if isinstance(n, ir.Load | ir.LoadIdx):
+            reads.add(n.key)
+        elif isinstance(n, ir.Assign):
+            writes.add(n.key)
+        elif isinstance(n, ir.For):
+            writes.add(n.var)
+        elif isinstance(n, ir.Rand):
+            sites.add(n.site)
+        elif isinstance(n, ir.Temporal | ir.TCount):
+            reads.add(f"{n.state}::__count")
+        elif isinstance(n, ir.FCall) and n.func not in seen:
+            seen.add(n.func)
+            f = func_defs[n.func]
+            writes.update(f"{f.name}::{a}" for a in (*f.inputs, *f.outputs))
+            walk(f.body.stmts)
+        if isinstance(n, tuple):
+            for y in n:
+                walk(y)
+        elif hasattr(n, "__dataclass_fields__"):
+            for name in n.__dataclass_fields__:
+                walk(getattr(n, name))
+
+    walk(x)
+    if writes & local_arrays:
+        return None  # an array local may change size inside: run such loops in full
+    slot = sl.index
+    return CompactPlan(tuple(sorted(slot[k] for k in reads | writes)),
+                       tuple(sorted(slot[k] for k in writes & data_arrays)),
+                       tuple(sorted(slot[k] for k in writes - data_arrays)),
+                       tuple(sorted(sites)))
+
+
+def compact(S: list[Any], lanes: np.ndarray, plan: CompactPlan, sl: BatchSlots) -> list[Any]:
+    """A storage of just ``lanes``, holding the slots of ``plan`` (the others are None)."""
+    sub: list[Any] = [None] * len(S)
+    for i in plan.gather:
+        v = S[i]
+        sub[i] = v if v.ndim == 0 else v[lanes]
+    n = lanes.shape[0]
+    full = np.ones(n, bool)
+    full.flags.writeable = False
+    occ = list(S[sl.occ])
+    for site in plan.sites:
+        t, c = occ[site]
+        occ[site] = [t, None if c is None else c[lanes]]
+    for k in (sl.tick, sl.forc, sl.cfg):
+        sub[k] = S[k]
+    sub[sl.keys], sub[sl.offset], sub[sl.lid] = (S[sl.keys][lanes], S[sl.offset][lanes],
+                                                 S[sl.lid][lanes])
+    sub[sl.all], sub[sl.ar], sub[sl.nl], sub[sl.lc], sub[sl.occ] = (
+        full, np.arange(n), n, [None, None], occ)
+    return sub
+
+
+def expand(S: list[Any], sub: list[Any], lanes: np.ndarray, plan: CompactPlan,
+           sl: BatchSlots) -> None:
+    """Write back what a compacted run changed."""
+    for i in plan.write_arrays:
+        S[i][lanes] = sub[i]
+    n = S[sl.nl]
+    for i in plan.write_values:
+        new = np.array(np.broadcast_to(S[i], (n,)))
+        new[lanes] = sub[i]
+        S[i] = new
+    k = S[sl.tick]
+    for site in plan.sites:
+        t, c = sub[sl.occ][site]
+        if t == k:
+            pt, pc = S[sl.occ][site]
+            new = pc.copy() if pt == k else np.zeros(n, np.int64)
+            new[lanes] = c
+            S[sl.occ][site] = [k, new]
+
+
+def uniform_int(v: Any, file: str, line: int) -> int:
+    """A range() bound, which must be the same in every lane."""
+    a = np.asarray(v)
+    first = a.reshape(-1)[0] if a.ndim else a
+    if a.ndim and not (a == first).all():
+        vals = sorted({int(x) for x in a.reshape(-1)})
+        shown = ", ".join(str(x) for x in vals[:4]) + (", ..." if len(vals) > 4 else "")
+        raise BatchChartError(Diagnostic(
+            file, line, "batch engine",
+            f"range() bounds differ between lanes (values {shown}); a loop must run the same "
+            "number of times in every lane, so give the parameters that set its bounds one "
+            "value for the whole batch (the interpreted engine runs it)"))
+    return int(first)
+
+
+def labelled(fn: Callable[[list[Any], np.ndarray], Any], label: str,
+             line: int) -> Callable[[list[Any], np.ndarray], Any]:
+    """Wrap a compiled block or condition so runtime failures name the chart place and line."""
+    def run(S: list[Any], m: np.ndarray) -> Any:
+        try:
+            return fn(S, m)
+        except BatchChartError:
+            raise
+        except ChartRuntimeError as exc:
+            if " (in " in str(exc):
+                raise
+            at = getattr(exc, "line", 0) or line
+            raise BatchRuntimeError(f"{exc} (in {label}, line {at})", at) from None
+        except (ValueError, IndexError, TypeError, OverflowError) as exc:
+            raise BatchRuntimeError(f"{exc} (in {label}, line {line})", line) from None
+    return run

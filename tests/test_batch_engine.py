@@ -1,0 +1,601 @@
+"""The batch engine against the interpreted one: lane i must equal ChartInstance(seed=seeds[i])."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ncs_fsm.chart.loader import load_chart, load_chart_text
+from ncs_fsm.chart.model import ChartModel
+from ncs_fsm.engine import batch as batch_module
+from ncs_fsm.engine.batch import BatchChart, BatchChartError, CompiledBatchChart
+from ncs_fsm.engine.instance import ChartInstance
+from ncs_fsm.engine.interp import ChartRuntimeError
+from ncs_fsm.errors import ParameterError
+from ncs_fsm.packets import Packet, PacketFrame
+
+CHARTS = Path(__file__).resolve().parent.parent / "charts"
+
+
+# ------------------------------------------------------------------ helpers
+def same(a: Any, b: Any) -> bool:
+    """Bit-for-bit equality (nan equals nan; 0.0 and -0.0 differ)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape:
+        return False
+    if a.dtype.kind == "f" or b.dtype.kind == "f":
+        if a.dtype.kind not in "fiu" or b.dtype.kind not in "fiu":
+            return False
+        x, y = a.astype(np.float64), b.astype(np.float64)
+        nan = np.isnan(x) & np.isnan(y)
+        return bool(np.all(nan | (x.view(np.uint64) == y.view(np.uint64))))
+    return bool(np.array_equal(a, b))
+
+
+def lane_value(model: ChartModel, name: str, v: Any, i: int) -> Any:
+    """Lane i's part of a batch input, in the form ChartInstance.set_inputs takes."""
+    d = model.datum(name)
+    if d.dtype == "packet":
+        fields = [np.asarray(f) for f in v]
+        if d.is_array:
+            return PacketFrame(*(f[i] if f.ndim == 2 else f for f in fields))
+        return Packet(*((f[i] if f.ndim else f).item() for f in fields))
+    a = np.asarray(v)
+    if d.is_array:
+        return a[i] if a.ndim == 2 else a
+    return (a[i] if a.ndim else a).item()
+
+
+def lane_params(params: Mapping[str, Any], i: int) -> dict[str, Any]:
+    return {k: v if isinstance(v, str) or np.ndim(v) == 0 else v[i] for k, v in params.items()}
+
+
+def run_both(model: ChartModel, lanes: int, params: Mapping[str, Any], seeds: list[int],
+             inputs: Callable[[int], dict[str, Any]], ticks: int,
+             events: Callable[[int], dict[str, Any]] | None = None,
+             name: str | None = None, offset: Any = 0.0,
+             compact_lanes: int | None = None) -> list[dict[str, Any]]:
+    """Run the batch and one ChartInstance per lane; assert equal outputs at every tick.
+
+    ``compact_lanes=2`` makes every loop left running in a quarter of the lanes or fewer finish
+    on a compacted batch, so small test batches take that path too."""
+    batch = BatchChart(model, lanes, params, seeds, name=name, offset=offset,
+                       compact_lanes=compact_lanes)
+    offs = np.broadcast_to(np.asarray(offset, float), (lanes,))
+    refs = [ChartInstance(model, lane_params(params, i), seed=seeds[i], name=name,
+                          offset=float(offs[i])) for i in range(lanes)]
+    history = []
+    for k in range(ticks):
+        inp = inputs(k)
+        ev = events(k) if events else None
+        out = batch.step(inp, ev)
+        history.append(out)
+        for i, ref in enumerate(refs):
+            lane_ev = [e for e, v in (ev or {}).items() if np.asarray(v)[i]]
+            got = ref.step({n: lane_value(model, n, v, i) for n, v in inp.items()}, lane_ev)
+            for key, want in got.items():
+                mine = out[key]
+                if isinstance(want, tuple):
+                    for f, w in zip(type(want)._fields, want, strict=True):  # type: ignore
+                        b = getattr(mine, f)[i]
+                        assert same(b, w), f"tick {k} lane {i} {key}.{f}: batch {b} vs {w}"
+                else:
+                    assert same(mine[i], want), f"tick {k} lane {i} {key}: {mine[i]} vs {want}"
+        states = batch.state_names()
+        assert states == [r.state for r in refs], f"tick {k}: states differ"
+    return history
+
+
+def packet_inputs(rng: np.random.Generator, lanes: int, period: np.ndarray,
+                  held: np.ndarray) -> Callable[[int], dict[str, Any]]:
+    """A new packet every period[i] ticks (phase per lane); held lanes keep it valid."""
+    phase = rng.integers(0, 10, lanes)
+    values = rng.standard_normal((10_000, lanes))
+    state = {"seq": np.zeros(lanes, np.int64), "stamp": np.zeros(lanes)}
+
+    def make(k: int) -> dict[str, Any]:
+        new = (k + phase) % period == 0
+        state["seq"] = state["seq"] + new
+        state["stamp"] = np.where(new, k * 0.01, state["stamp"])
+        valid = new | (held & (state["seq"] > 0))
+        return {"inp": (values[k], state["stamp"].copy(), state["seq"].copy(), valid)}
+    return make
+
+
+# -------------------------------------------------------------- paper charts
+def test_packet_drop_matches_interpreted_lane_by_lane() -> None:
+    model = load_chart(str(CHARTS / "packet_drop.yaml"))
+    lanes = 20
+    rng = np.random.default_rng(1)
+    params = {"p": np.linspace(0.0, 0.95, lanes),
+              "ratio": np.array([10, 10, 5, 20, 10] * 4)}
+    seeds = [int(s) for s in rng.integers(0, 2**40, lanes)]
+    period = np.array([10] * 15 + [3, 7, 10, 1, 13])
+    held = np.arange(lanes) % 2 == 0
+    hist = run_both(model, lanes, params, seeds, packet_inputs(rng, lanes, period, held), 400)
+    dropped, sent = hist[-1]["dropped"], hist[-1]["sent"]
+    assert dropped[0] == 0 and (sent[held] > 0).all()  # held inputs are sampled every ratio
+    assert len(set(dropped.tolist())) > 5  # lanes really have their own p and stream
+
+
+@pytest.mark.parametrize("compact_lanes", [None, 2])
+@pytest.mark.parametrize("sizes", [{}, {"queue_size": 4, "out_width": 2}])
+def test_random_delay_matches_interpreted_lane_by_lane(sizes: dict[str, int],
+                                                       compact_lanes: int | None) -> None:
+    model = load_chart(str(CHARTS / "random_delay.yaml"))
+    lanes = 20
+    rng = np.random.default_rng(2)
+    params: dict[str, Any] = {
+        "law": ["uniform", "exponential", "constant", "exponential"] * 5,
+        "delay_max": rng.uniform(0.005, 0.5, lanes),
+        "delay_mean": rng.uniform(0.01, 0.3, lanes), **sizes}
+    seeds = list(range(1000, 1000 + lanes))
+    period = np.array([10] * 14 + [1, 2, 3, 5, 10, 4])
+    hist = run_both(model, lanes, params, seeds,
+                    packet_inputs(rng, lanes, period, np.zeros(lanes, bool)), 400,
+                    compact_lanes=compact_lanes)
+    last = hist[-1]
+    assert (last["n_in"] > 30).all() and (last["n_out"] > 0).all()
+    if sizes:
+        assert last["overflow"].max() > 0  # the full queue and full frame paths ran
+    assert any(h["out"].valid.sum(axis=1).max() > 1 for h in hist)  # several leave at once
+
+
+@pytest.mark.parametrize(("params", "compact_lanes"),
+                         [({}, None), ({"buffer_size": 8, "in_width": 5}, 2)])
+def test_ooo_removal_matches_interpreted_lane_by_lane(params: dict[str, int],
+                                                      compact_lanes: int | None) -> None:
+    model = load_chart(str(CHARTS / "ooo_removal.yaml"))
+    lanes = 20
+    width = params.get("in_width", model.datum("in_width").initial)
+    rng = np.random.default_rng(3)
+    seq = np.zeros(lanes, np.int64)
+
+    def frames(k: int) -> dict[str, Any]:
+        nonlocal seq
+        valid = rng.random((lanes, width)) < rng.uniform(0.0, 0.5, (lanes, 1))
+        stamp = k * 0.1 + rng.uniform(-0.4, 0.1, (lanes, width))
+        seqs = seq[:, None] + np.arange(width)
+        seq = seq + width
+        return {"inp": (rng.standard_normal((lanes, width)), stamp, seqs, valid)}
+    hist = run_both(model, lanes, params, list(range(lanes)), frames, 300,
+                    compact_lanes=compact_lanes)
+    last = hist[-1]
+    assert (last["passed"] > 0).all() and (last["discarded"] > 0).all()
+    assert (last["received"] == last["passed"] + last["discarded"]).all()
+
+
+# ------------------------------------------------------------ inline charts
+FLOW = """
+chart: flow
+sample_time: 0.01
+data:
+  u:     {scope: input, type: double}
+  k_in:  {scope: input, type: int}
+  gain:  {scope: parameter, type: double, initial: 1.0}
+  n:     {scope: parameter, type: int, initial: 6}
+  mode:  {scope: parameter, type: enum, values: [lo, mid, hi], initial: mid}
+  buf:   {scope: local, type: double, size: n}
+  y:     {scope: output, type: double, initial: 0.0}
+  z:     {scope: output, type: int, initial: 0}
+  w:     {scope: output, type: double, initial: 0.0}
+  hits:  {scope: output, type: int, initial: 0}
+  flag:  {scope: output, type: bool, initial: false}
+  pos:   {scope: output, type: int, initial: -1}
+  tot:   {scope: output, type: double, initial: 0.0}
+  mixed: {scope: output, type: double, initial: 0.0}
+  h1:    {scope: output, type: int, initial: 0}
+  h2:    {scope: output, type: int, initial: 0}
+  q:     {scope: output, type: double, initial: 0.0}
+  e:     {scope: output, type: int, initial: 0}
+  when:  {scope: output, type: double, initial: 0.0}
+functions:
+  classify:
+    inputs: {x: double}
+    outputs: {c: int}
+    body: |
+      if x < -0.5:
+          c = -1
+      elif x < 0.5:
+          c = 0
+      else:
+          c = 1
+  find:
+    inputs: {thr: double}
+    outputs: {j: int}
+    body: |
+      j = -1
+      for i in range(n):
+          if buf[i] > thr:
+              j = i
+              return
+      j = -2
+  noisy:
+    outputs: {v: double}
+    body: |
+      if mode == 'hi':
+          v = normal(0.0, gain)
+      elif mode == 'mid':
+          v = uniform(-gain, gain)
+      else:
+          v = exponential(gain)
+  scramble:
+    body: |
+      for i in range(0, n, 2):
+          if buf[i] > 0.2:
+              buf[i] = buf[i] * rand()
+  hunt:
+    outputs: {h: int}
+    description: draws each iteration until a random return (twice a tick)
+    body: |
+      h = -1
+      for i in range(3 * n):
+          if rand() < 0.2:
+              h = i
+              return
+  mixer:
+    outputs: {acc: double}
+    description: the same sites draw several times per tick, under per-lane conditions
+    body: |
+      acc = 0.0
+      for i in range(n):
+          acc = acc + (rand() if buf[i] > 0.0 else 0.5 * rand())
+          if buf[i] < 0.0 or rand() < 0.5:
+              acc = acc + 1.0
+          if buf[i] > 0.5 and uniform(0.0, 1.0) < 0.5:
+              acc = acc - 1.0
+          acc = acc + (0.0 if buf[i] > 1.0 or rand() > 0.3 else 10.0)
+  stats:
+    body: |
+      sq = where(buf > 0.0, buf, 0.0 - buf)
+      big = sq > 0.5
+      tot = sum(sq) + max(buf) - min(buf) + argmax(buf) - argmin(sq)
+      e = first(big) * 10 + count(big) + size(buf)
+      if any(big) and not all(big):
+          q = sqrt(abs(tot)) + exp(-abs(u)) + log(1.0 + abs(u)) + 2.0 ** u
+      else:
+          q = float(floor(u * 3.0)) + ceil(u) + round(u * 2.5) + int(u * 7.0) // 2 + e % 3
+default:
+  to: Run
+states:
+  Run:
+    during: |
+      buf[k_in % n] = u * gain
+      z = classify(u)
+      if z > 0 and rand() < 0.5:
+          hits += 1
+      flag = u < 0.0 or rand() > 0.9
+      w = noisy() if z != 0 else -1.0
+      pos = find(0.3)
+      scramble()
+      mixed = mixer()
+      h1 = hunt()
+      h2 = hunt()
+      stats()
+      y = y + (u - y) / 8.0 + min(u, y) - max(0, z)
+      if k_in % 4 == 0:
+          z = z + randint(0, 10)
+      when = t
+"""
+
+MACHINE = """
+chart: machine
+sample_time: 0.1
+events: [go, halt]
+data:
+  x:       {scope: input, type: double}
+  limit:   {scope: parameter, type: double, initial: 0.5}
+  hold:    {scope: parameter, type: int, initial: 3}
+  wait_s:  {scope: parameter, type: double, initial: 0.45}
+  trace:   {scope: output, type: int, initial: 0}
+  ticks_b: {scope: output, type: int, initial: 0}
+  secs:    {scope: output, type: double, initial: 0.0}
+  r:       {scope: output, type: double, initial: 0.0}
+  mark:    {scope: output, type: int, initial: 0}
+default:
+  to: Idle
+  action: trace = 1
+states:
+  Idle:
+    entry: trace = (trace * 3 + 1) % 1000003
+    exit: trace = (trace * 3 + 2) % 1000003
+    transitions:
+      - to: Busy
+        event: go
+        condition: x > limit
+        condition_action: trace = (trace * 7 + 4) % 1000003
+        action: trace = (trace * 3 + 3) % 1000003
+      - to: Wait
+        condition: after(hold, tick) and rand() < 0.3
+  Busy:
+    entry: r = uniform(0.0, 1.0)
+    during: |
+      ticks_b = temporalCount(tick)
+      secs = temporalCount(sec)
+    on:
+      - when: every(2, tick)
+        do: mark += 10
+      - when: at(0.3, sec)
+        do: mark += 100
+    transitions:
+      - to: Idle
+        event: halt
+      - to: Busy
+        condition: before(5, tick) and x < -limit
+        action: mark += 1000
+      - to: Wait
+        condition: after(0.7, sec)
+  Wait:
+    during: r = r + normal(0.0, 1.0) if x > 0 else r
+    on:
+      - when: every(hold, tick)
+        do: mark += 7
+      - when: after(wait_s, sec)
+        do: trace = (trace * 3 + 5) % 1000003
+    transitions:
+      - to: Idle
+        condition: r > 1.5 or after(6, tick)
+"""
+
+
+@pytest.mark.parametrize("compact_lanes", [None, 2])
+def test_flow_chart_control_flow_and_draws_in_some_lanes(compact_lanes: int | None) -> None:
+    """if/elif/else, loops with early return, rand in branches, and/or, a if c else b."""
+    model = load_chart_text(FLOW)
+    lanes = 12
+    rng = np.random.default_rng(4)
+    params = {"gain": rng.uniform(0.2, 2.0, lanes),
+              "mode": ["lo", "mid", "hi"] * 4}
+    u = rng.standard_normal((300, lanes))
+    hist = run_both(model, lanes, params, list(range(7, 7 + lanes)),
+                    lambda k: {"u": u[k], "k_in": np.full(lanes, k)}, 300,
+                    offset=np.linspace(0.0, 1.0, lanes), compact_lanes=compact_lanes)
+    pos = np.array([h["pos"] for h in hist])
+    assert {-2, 0}.issubset(set(pos.ravel().tolist()))  # returned early and ran to the end
+    assert hist[-1]["hits"].min() > 0
+    assert same(hist[3]["when"], 0.03 + np.linspace(0.0, 1.0, lanes))
+
+
+def test_machine_transitions_events_temporal_logic() -> None:
+    model = load_chart_text(MACHINE)
+    lanes = 16
+    rng = np.random.default_rng(5)
+    params = {"limit": rng.uniform(0.0, 1.0, lanes), "hold": rng.integers(1, 6, lanes),
+              "wait_s": rng.choice([0.25, 0.3, 0.5], lanes)}
+    x = rng.standard_normal((400, lanes))
+    go = rng.random((400, lanes)) < 0.5
+    halt = rng.random((400, lanes)) < 0.1
+    seen: set[str | None] = set()
+    batch = BatchChart(model, lanes, params, list(range(lanes)))
+    for k in range(30):
+        batch.step({"x": x[k]}, {"go": go[k], "halt": halt[k]})
+        seen.update(batch.state_names())
+    assert seen == {"Idle", "Busy", "Wait"}
+    hist = run_both(model, lanes, params, list(range(lanes)), lambda k: {"x": x[k]}, 400,
+                    events=lambda k: {"go": go[k], "halt": halt[k]})
+    assert (hist[-1]["mark"] > 0).all()
+    assert hist[-1]["ticks_b"].max() > 0 and hist[-1]["secs"].max() > 0
+
+
+def test_sparse_loops_are_compacted(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With compaction on, the pop loop of random_delay finishes on compacted lanes."""
+    calls = []
+    real = batch_module.compact
+
+    def counting(S: list[Any], lanes: np.ndarray, *args: Any) -> list[Any]:
+        calls.append(len(lanes))
+        return real(S, lanes, *args)
+    monkeypatch.setattr(batch_module, "compact", counting)
+    model = load_chart(str(CHARTS / "random_delay.yaml"))
+    lanes = 64
+    rng = np.random.default_rng(6)
+    run_both(model, lanes, {"delay_max": rng.uniform(0.0, 0.3, lanes)}, list(range(lanes)),
+             packet_inputs(rng, lanes, np.full(lanes, 10), np.zeros(lanes, bool)), 100,
+             compact_lanes=16)
+    assert calls and max(calls) <= lanes // 4
+    calls.clear()
+    off = BatchChart(model, lanes, {"delay_max": rng.uniform(0.0, 0.3, lanes)},
+                     compact_lanes=None)
+    for k in range(60):
+        off.step({"inp": (1.0, k * 0.01, k, k % 10 == 0)})
+    assert off.get("n_out").min() > 0 and not calls  # loops ran, never compacted
+
+
+def test_reset_tick_fast_path_get_and_common_seed() -> None:
+    model = load_chart(str(CHARTS / "packet_drop.yaml"))
+    compiled = CompiledBatchChart(model)
+    batch = BatchChart(compiled, 5, {"p": 0.5}, seeds=42, name="link")
+    ref = ChartInstance(model, {"p": 0.5}, seed=42, name="link")
+    first = []
+    for k in range(50):
+        batch.set_inputs({"inp": (1.0, k * 0.01, k, True)})
+        batch.tick()
+        ref.step({"inp": Packet(1.0, k * 0.01, k, True)})
+        first.append(batch.get("dropped"))
+    assert (first[-1] == first[-1][0]).all()  # one seed: every lane draws the same
+    assert first[-1][0] == ref.get("dropped") and batch.tick_count == 50
+    assert batch.get("p").tolist() == [0.5] * 5
+    batch.reset()
+    assert batch.state_names() == [None] * 5 and batch.tick_count == 0
+    for k in range(50):
+        batch.step({"inp": (1.0, k * 0.01, k, True)})
+    assert np.array_equal(batch.get("dropped"), first[-1])
+    assert batch.state_names() == ["Sample"] * 5 and batch.active.tolist() == [0] * 5
+
+
+# ----------------------------------------------------------------- rejections
+LOOPS = """
+chart: loops
+sample_time: 0.1
+data:
+  n: {scope: parameter, type: int, initial: 3}
+  y: {scope: output, type: int, initial: 0}
+functions:
+  acc:
+    body: |
+      y = 0
+      for i in range(n):
+          y += i
+default: S
+states:
+  S:
+    during: acc()
+"""
+
+
+def test_loop_bounds_differing_between_lanes_are_rejected_with_the_line() -> None:
+    model = load_chart_text(LOOPS, "charts/loops.yaml")
+    with pytest.raises(BatchChartError) as info:
+        BatchChart(model, 3, {"n": [1, 2, 3]})
+    assert str(info.value).startswith("charts/loops.yaml:11: batch engine: range() bounds")
+    assert info.value.diagnostic.line == 11
+    inst = ChartInstance(model, {"n": 3})  # the interpreted engine still runs it
+    assert [inst.step()["y"] for _ in range(2)] == [0, 3]
+    batch = BatchChart(model, 3, {"n": [4, 4, 4]})
+    batch.step()
+    assert batch.step()["y"].tolist() == [6, 6, 6]
+
+
+def test_size_parameters_differing_between_lanes_are_rejected() -> None:
+    model = load_chart(str(CHARTS / "random_delay.yaml"))
+    with pytest.raises(BatchChartError, match=r"random_delay\.yaml:\d+: batch engine: "
+                                              r"parameter 'queue_size' sizes 'q'"):
+        BatchChart(model, 2, {"queue_size": [8, 16]})
+    with pytest.raises(ParameterError, match="one per lane"):
+        BatchChart(model, 3, {"delay_max": [0.1, 0.2]})
+    with pytest.raises(ParameterError, match="no parameter 'dealy_max'"):
+        BatchChart(model, 3, {"dealy_max": 0.1})
+
+
+ERRS = """
+chart: errs
+sample_time: 0.1
+data:
+  i: {scope: input, type: int}
+  a: {scope: local, type: double, size: 4}
+  y: {scope: output, type: double, initial: 0.0}
+  z: {scope: output, type: int, initial: 0}
+default: S
+states:
+  S:
+    during: |
+      y = a[i] if i >= 0 and i < 4 else -1.0
+      if i < 0 or a[i] >= 0.0:
+          y = y + 0.5
+      if i >= 0:
+          a[i] = 2.0
+          z = 10 // (i - 1)
+"""
+
+
+def test_runtime_errors_only_in_lanes_that_execute() -> None:
+    model = load_chart_text(ERRS)
+    batch = BatchChart(model, 3)
+    batch.step({"i": 9})  # the default transition: no action runs
+    out = batch.step({"i": [-3, 0, 2]})  # lane 0 skips; no lane indexes out of range
+    assert out["y"].tolist() == [-0.5, 0.5, 0.5] and out["z"].tolist() == [0, -10, 10]
+    with pytest.raises(ChartRuntimeError, match=r"index 7 out of range for 'a' .*lane 2"):
+        batch.step({"i": [-3, 0, 7]})
+    fresh = BatchChart(model, 3)
+    fresh.step()
+    with pytest.raises(ChartRuntimeError, match=r"integer division by zero in lane 1 ") as mine:
+        fresh.step({"i": [-3, 1, 2]})
+    ref = ChartInstance(model)
+    ref.step()
+    with pytest.raises(ChartRuntimeError, match="integer division by zero") as theirs:
+        ref.step({"i": 1})
+    line = ERRS.splitlines().index("          z = 10 // (i - 1)") + 1  # failing statement
+    assert mine.value.line == theirs.value.line == line
+    assert str(mine.value).endswith(f"(in S.during, line {line})")
+    assert str(theirs.value).endswith(f"(in S.during, line {line})")
+
+
+# ----------------------------------------------------------------- hypothesis
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(lanes=st.integers(1, 4), data=st.data())
+def test_flow_chart_random_inputs_and_parameters(lanes: int, data: st.DataObject) -> None:
+    model = _flow_model()
+    floats = st.floats(-3.0, 3.0, allow_nan=False)
+    gain = data.draw(st.lists(st.floats(0.0, 5.0), min_size=lanes, max_size=lanes))
+    mode = data.draw(st.lists(st.sampled_from(["lo", "mid", "hi"]), min_size=lanes,
+                              max_size=lanes))
+    n = data.draw(st.integers(1, 9))
+    seeds = data.draw(st.lists(st.integers(0, 2**63), min_size=lanes, max_size=lanes))
+    ticks = 40
+    u = np.array(data.draw(st.lists(floats, min_size=ticks * lanes, max_size=ticks * lanes)))
+    u = u.reshape(ticks, lanes)
+    k_in = np.array(data.draw(st.lists(st.integers(0, 50), min_size=ticks, max_size=ticks)))
+    run_both(model, lanes, {"gain": gain, "mode": mode, "n": n}, seeds,
+             lambda k: {"u": u[k], "k_in": np.full(lanes, k_in[k])}, ticks,
+             compact_lanes=data.draw(st.sampled_from([None, 2])))
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(lanes=st.integers(1, 4), data=st.data())
+def test_random_delay_random_inputs_and_parameters(lanes: int, data: st.DataObject) -> None:
+    model = _delay_model()
+    per_lane = {
+        "law": st.sampled_from(["uniform", "exponential", "constant"]),
+        "delay_max": st.floats(0.0, 0.3), "delay_mean": st.floats(0.001, 1.0)}
+    params: dict[str, Any] = {k: data.draw(st.lists(s, min_size=lanes, max_size=lanes))
+                              for k, s in per_lane.items()}
+    params["queue_size"] = data.draw(st.integers(1, 8))
+    params["out_width"] = data.draw(st.integers(1, 4))
+    seeds = data.draw(st.lists(st.integers(0, 2**32), min_size=lanes, max_size=lanes))
+    ticks = 60
+    valid = np.array(data.draw(st.lists(st.booleans(), min_size=ticks * lanes,
+                                        max_size=ticks * lanes))).reshape(ticks, lanes)
+    run_both(model, lanes, params, seeds,
+             lambda k: {"inp": (np.full(lanes, float(k)), np.full(lanes, k * 0.01),
+                                np.full(lanes, k), valid[k])}, ticks,
+             compact_lanes=data.draw(st.sampled_from([None, 2])))
+
+
+_CACHE: dict[str, ChartModel] = {}
+
+
+def _flow_model() -> ChartModel:
+    if "flow" not in _CACHE:
+        _CACHE["flow"] = load_chart_text(FLOW)
+    return _CACHE["flow"]
+
+
+def _delay_model() -> ChartModel:
+    if "delay" not in _CACHE:
+        _CACHE["delay"] = load_chart(str(CHARTS / "random_delay.yaml"))
+    return _CACHE["delay"]
+
+
+COND = """
+chart: cond
+sample_time: 0.1
+data:
+  i: {scope: input, type: int}
+  a: {scope: local, type: double, size: 3}
+  y: {scope: output, type: int, initial: 0}
+default: A
+states:
+  A:
+    transitions:
+      - to: B
+        condition: i >= 0 and a[i] > -1.0
+  B:
+    entry: y = 1
+"""
+
+
+def test_condition_errors_name_the_transition() -> None:
+    model = load_chart_text(COND)
+    batch = BatchChart(model, 2)
+    batch.step({"i": -1})
+    out = batch.step({"i": [-1, 2]})  # lane 0 never indexes: 'and' short-circuits there
+    assert out["y"].tolist() == [0, 1] and batch.state_names() == ["A", "B"]
+    with pytest.raises(ChartRuntimeError, match=r"index 5 out of range for 'a' \(size 3\) "
+                                                r"in lane 0 \(in A -> B \[.*\]: condition"):
+        batch.step({"i": [5, 0]})
