@@ -80,7 +80,7 @@ def cost_distribution(path: str, J: np.ndarray, reference: float | None = None) 
     ax.hist(finite, bins=min(60, max(10, finite.size // 20)), color="steelblue", alpha=0.85)
     ax.axvline(float(np.mean(finite)), color="k", lw=1.5, label=f"mean {np.mean(finite):.4f}")
     if reference is not None:
-        ax.axvline(reference, color="r", ls="--", lw=1.2, label=f"paper {reference}")
+        ax.axvline(reference, color="r", ls="--", lw=1.2, label=f"paper J_min {reference}")
     ax.set_xlabel("J = ITAE + ISCO")
     ax.set_ylabel("realisations")
     ax.set_title(f"distribution of J over {finite.size} realisations")

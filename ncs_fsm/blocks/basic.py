@@ -154,13 +154,12 @@ class Collect(Block):
     def output(self, k: int, sig: list[Any]) -> None:
         src = sig[self.in_ids[0]]
         valid = src.valid if src.valid.ndim == 2 else src.valid[:, None]
-        if not valid.any():
+        used = np.flatnonzero(valid.any(axis=0))  # slots holding a packet in some lane
+        if used.size == 0:
             return
         cols = [f if f.ndim == 2 else f[:, None] for f in src]
-        for j in range(valid.shape[1]):
+        for j in used:
             m = valid[:, j]
-            if not m.any():
-                continue
             room = m & (self.count < self.width)
             self.overflow += m & ~room
             rows, slot = self.lanes[room], self.count[room]

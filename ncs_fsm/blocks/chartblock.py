@@ -116,7 +116,7 @@ class ChartBlock(Block):
                                                                    strict=True)})
             self.batch.tick()
             for port, oid in zip(self.outputs, self.out_ids, strict=True):
-                v = self.batch.get(port.name)
+                v = self.batch.get(port.name, copy=False)
                 dst = sig[oid]
                 if port.kind == "value":
                     dst[:] = v
