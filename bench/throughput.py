@@ -1,0 +1,199 @@
+"""Realisations per second of the paper loop: interpreted engine, batch engine, hand-written numpy.
+
+Side by side in one run, each measurement in its own fresh subprocess (so its peak memory is its
+own):
+
+* the interpreted engine, one realisation per run (``--interp-runs`` repeats);
+* the batch engine at 1, 100, 1000 and 10,000 lanes;
+* ``bench/handwritten.py`` (the paper loop written directly in numpy, the practical limit) at the
+  same lane counts and on the same run seeds (the mean J column shows they agree).
+
+A realisation is 30 s of simulated time at the 0.01 s base step (3000 ticks). The engines are
+timed as the tuner calls them: ``ncs_fsm.diagram.schedule.run(diagram, seeds, keep=0)`` on a
+diagram built once (block start, 3000 ticks and the results, i.e. cost and packet traces; the
+one-off diagram build is excluded and printed separately). The hand-written loop is timed from
+the seeds to J. Every figure is the median over repeats, after a one-lane warm-up run.
+
+Peak memory is ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` of the measurement's subprocess
+(whole process: interpreter, imports, diagram, all repeats), with the baseline of a subprocess
+that only imports and builds the diagram.
+
+    python bench/throughput.py            # full: 5 repeats (3 at 10,000 lanes), a few minutes
+    python bench/throughput.py --quick    # 1 repeat, no 10,000-lane figures, ~20 s
+
+The last line is ``ratio batch/hand-written at 1000 lanes: X`` (X = batch rate / hand rate).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import resource  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+for _p in (str(ROOT), str(HERE)):
+    if _p not in sys.path:
+        sys.path.insert(0, _p)
+
+HORIZON = 30.0
+LANES = (1, 100, 1000, 10_000)
+MACHINE_NOTE = ("machine: shared 2-core VM; other jobs run concurrently, so the figures are "
+                "noisy (a few tens of per cent between runs)")
+
+
+@dataclass(frozen=True)
+class Measurement:
+    kind: str
+    lanes: int
+    seconds: tuple[float, ...]  # one per repeat
+    peak_rss_mib: float
+    build_s: float
+    mean_j: float
+
+    @property
+    def median_s(self) -> float:
+        return statistics.median(self.seconds)
+
+    @property
+    def rate(self) -> float:
+        return self.lanes / self.median_s
+
+
+def _peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+def worker(kind: str, lanes: int, repeats: int, horizon: float) -> dict[str, Any]:
+    """One measurement, run inside its own subprocess."""
+    import numpy as np
+
+    from ncs_fsm.diagram.build import build
+    from ncs_fsm.diagram.schedule import run
+    from ncs_fsm.engine.random import derive_seeds
+    from ncs_fsm.simulate import load
+
+    build_s = 0.0
+    if kind in ("batch", "interpreted", "baseline"):
+        t0 = time.perf_counter()
+        d = build(load(), engine="interpreted" if kind == "interpreted" else "batch",
+                  horizon=horizon)
+        build_s = time.perf_counter() - t0
+    if kind == "baseline":
+        return {"seconds": [], "rss": _peak_rss_mib(), "build_s": build_s, "mean_j": 0.0}
+
+    if kind == "hand":
+        from handwritten import run_handwritten
+
+        def once(seeds: list[int]) -> Any:
+            return run_handwritten(seeds, horizon=horizon).J
+    else:
+        def once(seeds: list[int]) -> Any:
+            raw = run(d, seeds, keep=0)
+            assert raw.cost is not None
+            return raw.cost.J
+
+    once(derive_seeds(12345, 1))  # warm-up: lazy imports, chart compilation caches
+    times, mean_j = [], 0.0
+    for r in range(repeats):
+        seeds = derive_seeds(r, lanes)  # repeat r uses the same seeds for every kind
+        t0 = time.perf_counter()
+        j = once(seeds)
+        times.append(time.perf_counter() - t0)
+        if r == 0:
+            mean_j = float(np.mean(j))
+    return {"seconds": times, "rss": _peak_rss_mib(), "build_s": build_s, "mean_j": mean_j}
+
+
+def measure(kind: str, lanes: int, repeats: int, horizon: float) -> Measurement:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, str(lanes),
+           str(repeats), repr(horizon)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=str(ROOT))
+    if proc.returncode != 0:
+        raise RuntimeError(f"worker {kind} {lanes} failed:\n{proc.stderr}")
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    return Measurement(kind, lanes, tuple(data["seconds"]), data["rss"], data["build_s"],
+                       data["mean_j"])
+
+
+def _fmt_rate(m: Measurement) -> str:
+    return f"{m.rate:10.1f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="1 repeat, lane counts 1, 100, 1000 only, 1 interpreted run")
+    ap.add_argument("--repeats", type=int, default=5, help="repeats per figure (median)")
+    ap.add_argument("--repeats-large", type=int, default=3,
+                    help="repeats of the batch engine at 10,000 lanes")
+    ap.add_argument("--interp-runs", type=int, default=5,
+                    help="interpreted realisations (one per repeat)")
+    ap.add_argument("--worker", nargs=4, metavar=("KIND", "LANES", "REPEATS", "HORIZON"),
+                    help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        kind, lanes, repeats, horizon = args.worker
+        print(json.dumps(worker(kind, int(lanes), int(repeats), float(horizon))))
+        return 0
+
+    lanes_list = LANES[:3] if args.quick else LANES
+    reps = 1 if args.quick else args.repeats
+    reps_large = 1 if args.quick else args.repeats_large
+    n_interp = 1 if args.quick else args.interp_runs
+
+    started = time.perf_counter()
+    base = measure("baseline", 1, 0, HORIZON)
+    interp = measure("interpreted", 1, n_interp, HORIZON)
+    rows: list[tuple[Measurement, Measurement]] = []
+    for n in lanes_list:
+        b = measure("batch", n, reps_large if n >= 10_000 else reps, HORIZON)
+        h = measure("hand", n, reps, HORIZON)
+        rows.append((b, h))
+    wall = time.perf_counter() - started
+
+    print(f"paper loop throughput: {HORIZON:g} s of simulated time per realisation, base step "
+          f"0.01 s ({int(round(HORIZON / 0.01))} ticks), kp 0.1563 ki 0.0939, p_drop 0.1, "
+          "delay_max 0.2")
+    print(MACHINE_NOTE)
+    print("timing: median over repeats of schedule.run(diagram, seeds, keep=0) (engines) or "
+          "run_handwritten(seeds) (hand-written), after a one-lane warm-up; numpy threads = 1")
+    print("memory: peak RSS (getrusage ru_maxrss) of a fresh subprocess per measurement "
+          f"(imports + build + all repeats); baseline (imports + batch diagram build only): "
+          f"{base.peak_rss_mib:.0f} MiB")
+    print(f"diagram build (excluded from the rates): batch {rows[0][0].build_s:.2f} s, "
+          f"interpreted {interp.build_s:.2f} s")
+    print()
+    print(f"interpreted engine, 1 lane: {interp.rate:.2f} realisations/s "
+          f"({interp.median_s:.3f} s per realisation, median of {len(interp.seconds)}), "
+          f"peak RSS {interp.peak_rss_mib:.0f} MiB, mean J {interp.mean_j:.6f}")
+    print()
+    print(f"{'lanes':>6} | {'batch real/s':>12} {'s/run':>8} {'RSS MiB':>8} {'reps':>4} | "
+          f"{'hand real/s':>12} {'s/run':>8} {'RSS MiB':>8} {'reps':>4} | {'batch/hand':>10} | "
+          f"{'mean J batch':>12} {'mean J hand':>12}")
+    for b, h in rows:
+        print(f"{b.lanes:>6} | {b.rate:12.1f} {b.median_s:8.3f} {b.peak_rss_mib:8.0f} "
+              f"{len(b.seconds):>4} | {h.rate:12.1f} {h.median_s:8.3f} {h.peak_rss_mib:8.0f} "
+              f"{len(h.seconds):>4} | {b.rate / h.rate:10.3f} | {b.mean_j:12.6f} "
+              f"{h.mean_j:12.6f}")
+    print()
+    print(f"(benchmark wall time {wall:.0f} s)")
+    b1000, h1000 = next((b, h) for b, h in rows if b.lanes == 1000)
+    print(f"ratio batch/hand-written at 1000 lanes: {b1000.rate / h1000.rate:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
