@@ -5,7 +5,12 @@ description: >
   random delay, drawn from the chosen law and quantised down to whole chart steps (a delay shorter
   than one step does not register), then outputs it. Packets whose delays differ by more than the
   packet period overtake each other; none is lost or duplicated. The output is a frame of
-  out_width slots: every packet leaving at this tick, in queue order.
+  out_width slots: every packet leaving at this tick, in queue order. Steps are counted in the
+  sample time the chart runs at (a diagram may change it) as floor(d / sample_time + 1e-9): the
+  1e-9 of a step keeps a delay that is a whole number of steps up to float rounding (0.29 s /
+  0.01 s is 28.999999999999996) at that number instead of one step fewer, and is far below the
+  resolution of any delay law (a drawn delay within 1e-9 of a step below a step boundary, a
+  chance of about 1e-9, counts as the next step).
 sample_time: 0.01
 data:
   inp:        {scope: input, type: packet}
@@ -50,10 +55,10 @@ functions:
           if i < 0:
               overflow += 1
           else:
-              steps = floor(draw_delay() / 0.01)
+              steps = floor(draw_delay() / sample_time + 1e-9)
               q[i] = inp
               q_due[i] = now + steps
-              delay = steps * 0.01
+              delay = steps * sample_time
               n_queued += 1
   sel_q:
     outputs: {n: int}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -599,3 +600,93 @@ def test_condition_errors_name_the_transition() -> None:
     with pytest.raises(ChartRuntimeError, match=r"index 5 out of range for 'a' \(size 3\) "
                                                 r"in lane 0 \(in A -> B \[.*\]: condition"):
         batch.step({"i": [5, 0]})
+
+
+# ------------------------------------------- argument conversion and sample_time, both engines
+ARGS = """
+chart: args
+sample_time: 0.1
+data:
+  n: {scope: input, type: int}
+  y: {scope: output, type: double, initial: 1.0}
+  z: {scope: output, type: double, initial: 1.0}
+functions:
+  neg:
+    inputs: {x: double}
+    outputs: {r: double}
+    body: |
+      r = -x
+default: S
+states:
+  S:
+    during: |
+      y = neg(n)
+      z = 1.0 / neg(n)
+"""
+
+
+def test_int_argument_to_a_double_input_is_converted_in_both_engines() -> None:
+    """An int passed to a double input becomes a double, as in an assignment: -x of 0 is -0.0
+    (so 1.0 / neg(0) is -inf), in the interpreted engine as in the batch engine."""
+    model = load_chart_text(ARGS)
+    n = np.array([0, 3, -2, 0])
+    hist = run_both(model, 4, {}, [0] * 4, lambda k: {"n": n}, 3)  # bit for bit: -0.0 != 0.0
+    assert np.signbit(hist[-1]["y"]).tolist() == [True, True, False, True]
+    assert hist[-1]["z"].tolist() == [-np.inf, 1.0 / -3.0, 0.5, -np.inf]
+    ref = ChartInstance(model)
+    ref.step({"n": 0})
+    out = ref.step({"n": 0})
+    assert type(out["y"]) is float and np.signbit(out["y"]) and out["z"] == -np.inf
+
+
+SAMPLE_TIME = """
+chart: st
+sample_time: 0.01
+data:
+  d:     {scope: input, type: double}
+  ts:    {scope: output, type: double, initial: 0.0}
+  steps: {scope: output, type: int, initial: 0}
+  q:     {scope: output, type: double, initial: 0.0}
+default: S
+states:
+  S:
+    during: |
+      ts = sample_time
+      steps = floor(d / sample_time + 1e-9)
+      q = steps * sample_time
+"""
+
+
+@pytest.mark.parametrize(("ts", "want"), [(None, [29, 7, 0, 20]), (0.02, [14, 3, 0, 10])])
+def test_sample_time_is_that_of_the_model_run(ts: float | None, want: list[int]) -> None:
+    """``sample_time`` is read from the model the engine runs, so a diagram's override
+    (``dataclasses.replace(model, sample_time=...)``) applies in both engines."""
+    model = load_chart_text(SAMPLE_TIME)
+    if ts is not None:
+        model = dataclasses.replace(model, sample_time=ts)
+    step = model.sample_time
+    d = np.array([0.29, 0.07, 0.005, 0.2])
+    hist = run_both(model, 4, {}, [0] * 4, lambda k: {"d": d}, 2)
+    assert hist[-1]["ts"].tolist() == [step] * 4
+    assert hist[-1]["steps"].tolist() == want  # 0.29 / 0.01 is 28.999999999999996
+    assert hist[-1]["q"].tolist() == [w * step for w in want]
+
+
+@pytest.mark.parametrize(("ts", "want"), [(None, [29, 57, 20, 5]), (0.02, [14, 28, 10, 2])])
+def test_random_delay_counts_steps_of_its_sample_time(ts: float | None,
+                                                      want: list[int]) -> None:
+    """random_delay.yaml quantises with floor(d / sample_time + 1e-9): a constant delay of a whole
+    number of steps (0.29 s, 0.57 s) is that many steps, at the sample time the chart runs at."""
+    model = load_chart(str(CHARTS / "random_delay.yaml"))
+    if ts is not None:
+        model = dataclasses.replace(model, sample_time=ts)
+    lanes = 4
+    params = {"law": "constant", "delay_max": np.array([0.29, 0.57, 0.2, 0.057])}
+
+    def inputs(k: int) -> dict[str, Any]:
+        return {"inp": (np.ones(lanes), np.zeros(lanes), np.zeros(lanes, np.int64),
+                        np.full(lanes, k == 0))}
+    hist = run_both(model, lanes, params, list(range(lanes)), inputs, 70)
+    assert hist[0]["delay"].tolist() == [w * model.sample_time for w in want]
+    left = [next(k for k, o in enumerate(hist) if o["out"].valid[i].any()) for i in range(lanes)]
+    assert left == want

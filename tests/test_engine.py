@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import load_text
+from conftest import load_errors, load_text
 
 from ncs_fsm.engine.instance import ChartInstance, CompiledChart, TickRecord
 from ncs_fsm.engine.interp import ChartRuntimeError
@@ -506,3 +506,37 @@ states:
     o = ChartInstance(load_text(text)).step()
     assert o == {"d": 3.0, "i": 1, "b": False}
     assert type(o["d"]) is float and type(o["i"]) is int and type(o["b"]) is bool
+
+
+RESERVED_BASE = """\
+chart: r
+sample_time: 0.1
+data:
+  y: {scope: output, type: double}
+functions:
+  init:
+    body: y = 0.0
+default: S
+states:
+  S:
+    during: ACTION
+"""
+
+
+def test_sample_time_is_reserved_and_read_only() -> None:
+    assert load_errors(RESERVED_BASE.replace("ACTION", "sample_time = 0.5")) == [
+        "x.yaml:11: states.S.during: 'sample_time' is a reserved name"]
+    text = RESERVED_BASE.replace("ACTION", "y = 1.0").replace(
+        "  y: {scope: output, type: double}",
+        "  y: {scope: output, type: double}\n  sample_time: {scope: local, type: double}")
+    assert load_errors(text) == [
+        "x.yaml:5: data.sample_time: 'sample_time' is a reserved name of the action language"]
+    inst = ChartInstance(load_text(RESERVED_BASE.replace("ACTION", "y = sample_time * 3")))
+    inst.step()
+    assert inst.step() == {"y": 0.30000000000000004}
+
+
+def test_a_call_without_output_is_no_value() -> None:
+    assert load_errors(RESERVED_BASE.replace("ACTION", "y = init() + 1.0")) == [
+        "x.yaml:11: states.S.during: function 'init' has no output, so it has no value; call it "
+        "on its own line or give it 'outputs:'"]

@@ -15,6 +15,10 @@ and lanes where none fired run ``during`` and then the ``on`` actions that hold.
 
 A loop whose ``range()`` bounds differ between lanes, or an array whose size parameter does,
 cannot be vectorised: :class:`BatchChartError` names the chart line when the batch is built.
+
+Here: the statement compiler, the compiled chart and the batch itself. Expressions compile in
+:mod:`.batch_ops`, the storage layout and user-facing conversions are :mod:`.batch_storage`, the
+lane primitives (index checks, loop compaction) :mod:`.batch_lanes`.
 """
 
 from __future__ import annotations
@@ -28,17 +32,13 @@ import numpy as np
 
 from ..chart.lang import ir
 from ..chart.model import PACKET_FIELDS, ChartModel, DataDecl
-from ..errors import Diagnostic, ParameterError, did_you_mean
-from ..packets import PacketFrame
-from .batch_ops import (
+from ..errors import ParameterError, did_you_mean
+from .batch_lanes import (
     NP,
     BatchChartError,
     BatchRuntimeError,
-    BatchSlots,
     BFn,
     BStmt,
-    ExprCompiler,
-    _truth_fn,
     col,
     compact,
     dst_index,
@@ -48,10 +48,20 @@ from .batch_ops import (
     loop_plan,
     may_return,
     src_index,
+    truth_fn,
     uniform_int,
-    vtype,
 )
-from .instance import CompiledChart, coerce_param
+from .batch_ops import ExprCompiler
+from .batch_storage import (
+    LaneSetup,
+    initial_storage,
+    lane_array,
+    lane_events,
+    lane_layout,
+    lane_params,
+    read_datum,
+)
+from .instance import CompiledChart
 from .interp import ChartRuntimeError
 from .random import stream_key
 
@@ -111,7 +121,7 @@ class BatchCompiler(ExprCompiler):
         return lambda S, m: m  # Return: every executing lane returns
 
     def if_(self, x: ir.If) -> BStmt:
-        ft = _truth_fn(self.expr(x.test), vtype(x.test).kind)
+        ft = truth_fn(self.expr(x.test), x.test.type.kind)
         fb, fe = self.block(x.body), self.block(x.orelse)
         has_else = bool(x.orelse)
         all_slot, nl = self.sl.all, self.sl.nl
@@ -222,16 +232,16 @@ class BatchCompiler(ExprCompiler):
                 a[at] = v[at[0]] if v.ndim else v
         return store_idx
 
-    def copy_packet(self, group: tuple[ir.Assign, ...]) -> BStmt:
+    def copy_packet(self, group: _PacketCopy) -> BStmt:
         """``p = q[i]``, ``q[i] = p`` or ``q[i] = r[j]`` (four field assignments from the parser)
         as one op: the indices, plain loads or constants, are evaluated and checked once."""
-        sl, line, first, src = self.sl, group[0].line, group[0], group[0].value
-        self.line = line
-        dst = [(sl[a.key], NP[a.cast]) for a in group]
-        srcs = [sl[a.value.key] for a in group]  # type: ignore[union-attr]
+        sl, first, src = self.sl, group.dst[0], group.src[0]
+        self.line = line = first.line
+        dst = [(sl[a.key], NP[a.cast]) for a in group.dst]
+        srcs = [sl[v.key] for v in group.src]
         fdi = self.expr(first.index) if first.index is not None else None
         fsi = self.expr(src.index) if isinstance(src, ir.LoadIdx) else None
-        dkey, skey = first.key, src.key  # type: ignore[union-attr]
+        dkey, skey = first.key, src.key
 
         def copy(S: list[Any], m: np.ndarray) -> None:
             full = m is S[sl.all]
@@ -263,11 +273,19 @@ class BatchCompiler(ExprCompiler):
         return copy
 
 
-def _packet_copy(stmts: tuple[ir.Stmt, ...]) -> tuple[ir.Assign, ...] | None:
-    """The parser's expansion of a whole-packet copy, if ``stmts`` starts with one."""
-    if len(stmts) < 4 or not all(isinstance(x, ir.Assign) for x in stmts):
+@dataclass(frozen=True)
+class _PacketCopy:
+    """The parser's four field assignments of a whole-packet copy, and the loads they copy."""
+
+    dst: tuple[ir.Assign, ...]
+    src: tuple[ir.Load | ir.LoadIdx, ...]
+
+
+def _packet_copy(stmts: tuple[ir.Stmt, ...]) -> _PacketCopy | None:
+    """The parser's expansion of a whole-packet copy, if ``stmts`` (four statements) is one."""
+    group = tuple(x for x in stmts[:4] if isinstance(x, ir.Assign))
+    if len(group) < 4:
         return None
-    group: tuple[ir.Assign, ...] = stmts  # type: ignore[assignment]
     a0, v0 = group[0], group[0].value
     if not isinstance(v0, ir.Load | ir.LoadIdx) or "." not in a0.key or "." not in v0.key:
         return None
@@ -277,6 +295,7 @@ def _packet_copy(stmts: tuple[ir.Stmt, ...]) -> tuple[ir.Assign, ...] | None:
         if idx is not None and not (isinstance(idx, ir.Const)
                                     or isinstance(idx, ir.Load) and idx.key not in written):
             return None
+    srcs: list[ir.Load | ir.LoadIdx] = []
     for a, f in zip(group, PACKET_FIELDS, strict=True):
         v = a.value
         if (a.key != f"{dbase}.{f}" or a.index != a0.index or a.line != a0.line
@@ -284,7 +303,8 @@ def _packet_copy(stmts: tuple[ir.Stmt, ...]) -> tuple[ir.Assign, ...] | None:
                 or v.key != f"{sbase}.{f}"
                 or getattr(v, "index", None) != getattr(v0, "index", None)):
             return None
-    return group
+        srcs.append(v)
+    return _PacketCopy(group, tuple(srcs))
 
 
 @dataclass(frozen=True)
@@ -313,40 +333,13 @@ class CompiledBatchChart:
 
     def __init__(self, model: ChartModel):
         self.model = model
-        keys: list[str] = []
-        self.kinds: dict[str, tuple[str, DataDecl | None, bool]] = {}
-        for d in model.data:
-            for k in d.keys():
-                keys.append(k)
-                self.kinds[k] = (d.kind_of(k), d, d.is_array)
-        for f in model.functions:
-            for key, kind, arr in f.local_kinds:
-                keys.append(key)
-                self.kinds[key] = (kind, None, arr)
-        for key, kind, arr in model.temp_kinds:
-            keys.append(key)
-            self.kinds[key] = (kind, None, arr)
-        counts = {}
-        for st in model.states:
-            counts[st.name] = len(keys)
-            keys.append(f"{st.name}::__count")
-        n = len(keys)
-        self.slots = BatchSlots({k: i for i, k in enumerate(keys)}, tick=n, keys=n + 1,
-                                occ=n + 2, offset=n + 3, all=n + 4, ar=n + 5, nl=n + 6,
-                                forc=n + 7, lc=n + 8, lid=n + 9, cfg=n + 10,
-                                sample_time=model.sample_time, file=model.file)
-        self.size = n + 11
-        data_arrays = frozenset(k for d in model.data if d.is_array for k in d.keys())
-        local_arrays = frozenset(k for k, (_, d, arr) in self.kinds.items() if d is None and arr)
+        self.layout = lay = lane_layout(model)
+        self.kinds, self.slots, self.size = lay.kinds, lay.slots, lay.size
         holders: dict[str, list[Any]] = {f.name: [None] for f in model.functions}
-        funcs = {}
-        for f in model.functions:
-            kinds = {key: kind for key, kind, _ in f.local_kinds}
-            args = [f"{f.name}::{a}" for a in f.inputs]
-            funcs[f.name] = ([self.slots[a] for a in args], [NP[kinds[a]] for a in args],
-                             self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
-                             holders[f.name])
-        comp = BatchCompiler(self.slots, counts, funcs, data_arrays, local_arrays)
+        funcs = {f.name: ([self.slots[f"{f.name}::{a}"] for a in f.inputs],
+                          self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
+                          holders[f.name]) for f in model.functions}
+        comp = BatchCompiler(self.slots, lay.counts, funcs, lay.data_arrays, lay.local_arrays)
         comp.func_defs = {f.name: f for f in model.functions}
         for f in model.functions:
             holders[f.name][0] = labelled(comp.block(f.body.stmts), f.body.label, f.body.line)
@@ -360,19 +353,19 @@ class CompiledBatchChart:
                 cond = None
                 if tr.condition is not None:
                     comp.line = tr.line
-                    cond = labelled(_truth_fn(comp.expr(tr.condition), vtype(tr.condition).kind),
+                    cond = labelled(truth_fn(comp.expr(tr.condition), tr.condition.type.kind),
                                     f"{tr.label}: condition", tr.line)
                 trs.append(_BTransition(names.index(tr.target), tr.event, cond,
                                         self._block(comp, tr.condition_action),
                                         self._block(comp, tr.action)))
-            on = []
+            on: list[tuple[BFn, BStmt]] = []
             for o in st.on:
                 comp.line = o.line
                 on.append((labelled(comp.expr(o.when), f"{o.body.label}.when", o.line),
-                           self._block(comp, o.body)))
-            states.append(_BState(st.name, si, counts[st.name], self._block(comp, st.entry),
+                           labelled(comp.block(o.body.stmts), o.body.label, o.body.line)))
+            states.append(_BState(st.name, si, lay.counts[st.name], self._block(comp, st.entry),
                                   self._block(comp, st.during), self._block(comp, st.exit),
-                                  tuple(on), tuple(trs)))  # type: ignore[arg-type]
+                                  tuple(on), tuple(trs)))
         self.states = tuple(states)
         self.fors = tuple(comp.fors)
         self.params = {d.name: d for d in model.parameters}
@@ -387,43 +380,7 @@ class CompiledBatchChart:
 
     def lane_params(self, overrides: Mapping[str, Any] | None, lanes: int) -> dict[str, Any]:
         """Per-lane parameter arrays (L,); a scalar value is the same in every lane."""
-        values: dict[str, np.ndarray] = {}
-        for name, d in self.params.items():
-            values[name] = _lane_param(d, d.initial, lanes)
-        for name, v in (overrides or {}).items():
-            decl = self.params.get(name)
-            if decl is None:
-                raise ParameterError(f"chart '{self.model.name}' has no parameter '{name}'"
-                                     + did_you_mean(name, list(self.params)))
-            values[name] = _lane_param(decl, v, lanes)
-        for d in self.model.data:
-            if not isinstance(d.size, str):
-                continue
-            sizes = values[d.size]
-            if (sizes < 1).any():
-                raise ParameterError(f"parameter '{d.size}' sizes '{d.name}' and must be >= 1")
-            if not (sizes == sizes[0]).all():
-                shown = ", ".join(str(x) for x in sorted(set(sizes.tolist()))[:4])
-                raise BatchChartError(Diagnostic(
-                    self.model.file, d.line, "batch engine",
-                    f"parameter '{d.size}' sizes '{d.name}', so it must be the same in every "
-                    f"lane (got {shown}); run lanes of different sizes as separate batches"))
-        return values
-
-
-def _lane_param(d: DataDecl, v: Any, lanes: int) -> np.ndarray:
-    dtype = NP["int" if d.dtype == "enum" else d.dtype]
-
-    def one(x: Any) -> Any:
-        x = coerce_param(d, x)
-        return d.values.index(x) if d.dtype == "enum" else x
-    if isinstance(v, str) or np.ndim(v) == 0:
-        return np.full(lanes, one(v), dtype)
-    items = np.asarray(v, dtype=object if d.dtype == "enum" else None)
-    if items.shape != (lanes,):
-        raise ParameterError(f"parameter '{d.name}': give one value or {lanes} values (one per "
-                             f"lane), not an array of shape {items.shape}")
-    return np.array([one(x) for x in items.tolist()], dtype)
+        return lane_params(self.model, overrides, lanes)
 
 
 class BatchChart:
@@ -473,44 +430,9 @@ class BatchChart:
     def reset(self) -> None:
         """Back to before the first tick (data re-initialised, same seeds and parameters)."""
         c, L = self.compiled, self.lanes
-        S: list[Any] = [None] * c.size
-        for key, (kind, decl, arr) in c.kinds.items():
-            i = c.slots[key]
-            dt = NP[kind]
-            if decl is None:  # function locals and parser temporaries
-                S[i] = np.zeros((L, 1) if arr else L, dt)
-                continue
-            if decl.scope == "parameter":  # one value for the whole batch: a numpy scalar
-                v = self.params[decl.name]
-                S[i] = dt(v[0]) if (v == v[0]).all() else v
-                continue
-            if decl.dtype == "packet":
-                init: Any = 0
-            elif decl.dtype == "enum":
-                init = decl.values.index(decl.initial)
-            else:
-                init = decl.initial
-            if decl.is_array:
-                size = decl.size
-                n = size if isinstance(size, int) else int(self.params[str(size)][0])
-                S[i] = np.full((L, n), init, dt)
-            else:
-                S[i] = np.full(L, init, dt)
-        for st in c.states:
-            S[st.count] = np.zeros(L, np.int64)
-        sl = c.slots
-        S[sl.tick] = 0
-        S[sl.keys] = self._keys
-        S[sl.occ] = [[-1, None] for _ in range(max(1, c.model.rand_sites))]
-        S[sl.offset] = self._offset
-        S[sl.all] = self._all
-        S[sl.ar] = np.arange(L)
-        S[sl.nl] = L
-        S[sl.forc] = {}
-        S[sl.lc] = [None, None]
-        S[sl.lid] = S[sl.ar]
-        S[sl.cfg] = self.compact_lanes
-        self.S = S
+        self.S = initial_storage(c.layout, c.model, LaneSetup(L, self.params, self._keys,
+                                                              self._offset, self._all,
+                                                              self.compact_lanes))
         self._active = np.full(L, -1, np.int64)
         self._started = False
         self._check_loops()
@@ -527,15 +449,6 @@ class BatchChart:
             if bounds[2] != 0:
                 self.S[self.compiled.slots.forc][loop_id] = range(*bounds)
 
-    def _lane_array(self, v: Any, dtype: Any, what: str) -> np.ndarray:
-        a = np.asarray(v)
-        if a.ndim == 0:
-            return np.full(self.lanes, a, dtype)
-        if a.shape != (self.lanes,):
-            raise ParameterError(f"input '{what}': give one value or {self.lanes} values "
-                                 f"(one per lane), not an array of shape {a.shape}")
-        return np.array(a, dtype)
-
     def _writer(self, d: DataDecl) -> Callable[[Any], None]:
         keys = d.keys()
         idx = [(self.compiled.slots[k], NP[d.kind_of(k)], k) for k in keys]
@@ -549,23 +462,11 @@ class BatchChart:
                 if d.is_array:
                     self.S[i][...] = x  # (L, n) or one (n,) row for every lane
                 else:
-                    self.S[i] = self._lane_array(x, dt, k)
+                    self.S[i] = lane_array(x, dt, self.lanes, k)
         return write
 
-    def _slot(self, key: str, copy: bool) -> np.ndarray:
-        """A slot's value with the lane dimension (lane-uniform scalars are broadcast)."""
-        v = self.S[self.compiled.slots[key]]
-        if np.ndim(v) == 0:
-            return np.full(self.lanes, v) if copy else np.broadcast_to(v, (self.lanes,))
-        return np.array(v) if copy else np.asarray(v)
-
     def _read(self, d: DataDecl, copy: bool = True) -> Any:
-        if d.dtype == "packet":
-            return PacketFrame(*(self._slot(k, copy) for k in d.keys()))
-        v = self._slot(d.name, copy)
-        if d.dtype == "enum":
-            return np.asarray(d.values)[v]
-        return v
+        return read_datum(self.S, self.compiled.slots, d, self.lanes, copy)
 
     # --------------------------------------------------------------------- API
     @property
@@ -613,21 +514,10 @@ class BatchChart:
     def tick(self, events: Mapping[str, Any] | Iterable[str] | None = None) -> None:
         """One tick on inputs already written. ``events``: names present in every lane, or
         name -> bool per lane."""
-        ev = self._events(events) if events else {}
+        ev = lane_events(self.compiled.model, events, self.lanes) if events else {}
         with np.errstate(all="ignore"):  # lanes masked off may compute garbage; never raise
             self._tick(ev)
         self.S[self.compiled.slots.tick] += 1
-
-    def _events(self, events: Mapping[str, Any] | Iterable[str]) -> dict[str, np.ndarray]:
-        known = self.compiled.model.events
-        pairs = events.items() if isinstance(events, Mapping) else ((e, True) for e in events)
-        out = {}
-        for name, v in pairs:
-            if name not in known:
-                raise ParameterError(f"chart '{self.compiled.model.name}' has no event "
-                                     f"'{name}'" + did_you_mean(name, list(known)))
-            out[name] = self._lane_array(v, np.bool_, name)
-        return out
 
     def _enter(self, st: _BState, m: np.ndarray) -> None:
         S = self.S

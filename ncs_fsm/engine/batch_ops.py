@@ -15,80 +15,54 @@ array locals always hold their own copy; values read from an array element are c
 Floating point: the same IEEE operations in the same order and the same numpy functions as
 :mod:`.interp` (numpy's vector and scalar paths of sqrt/exp/log/log1p/cos/power, floor_divide,
 remainder and row sums give identical bits; tests/test_batch_engine.py checks it end to end).
-Known divergences, outside any shipped chart: integers are int64 here but unbounded Python ints
+Known divergence, outside any shipped chart: integers are int64 here but unbounded Python ints
 in the interpreted engine (they differ only beyond 2**53 for mixed int/float arithmetic and
-comparison, and beyond 2**63 on overflow); and the interpreted engine passes an int argument to a
-double function input without converting it (so ``-x`` of an int 0 stays 0, not -0.0).
+comparison, and beyond 2**63 on overflow).
+
+The lane storage primitives (slots, index checks, loop compaction) live in :mod:`.batch_lanes`
+and are re-exported here; the statement compiler is :class:`~.batch.BatchCompiler`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..chart.lang import ir
-from ..errors import Diagnostic, NcsError
-from .interp import ChartRuntimeError
+from ..errors import Diagnostic
+from .batch_lanes import (
+    NP,
+    BatchChartError,
+    BatchRuntimeError,
+    BatchSlots,
+    BFn,
+    BStmt,
+    CompactPlan,
+    bad_lane,
+    col,
+    compact,
+    dst_index,
+    expand,
+    labelled,
+    lanes_of,
+    loop_plan,
+    may_return,
+    src_index,
+    truth_fn,
+    uniform_int,
+)
 from .random import u01_np
 
-NP: dict[str, Any] = {"double": np.float64, "int": np.int64, "bool": np.bool_}
-BFn = Callable[[list[Any], np.ndarray], Any]
-BStmt = Callable[[list[Any], np.ndarray], "np.ndarray | None"]
+__all__ = [
+    "NP", "BFn", "BStmt", "BatchChartError", "BatchRuntimeError", "BatchSlots", "CompactPlan",
+    "ExprCompiler", "col", "compact", "dst_index", "expand", "labelled", "lanes_of", "loop_plan",
+    "may_return", "src_index", "uniform_int",
+]
+
 _INT_LIMIT = 2.0 ** 63
-
-
-class BatchChartError(NcsError, ValueError):
-    """A chart feature the batch engine cannot vectorise (the interpreted engine still runs it)."""
-
-    def __init__(self, diagnostic: Diagnostic):
-        self.diagnostic = diagnostic
-        super().__init__(str(diagnostic))
-
-
-class BatchRuntimeError(ChartRuntimeError):
-    """An action failed in a lane of a batch; ``line`` is the failing statement's chart line."""
-
-    def __init__(self, message: str, line: int = 0):
-        super().__init__(message)
-        self.line = line
-
-
-@dataclass(frozen=True)
-class BatchSlots:
-    """Where each storage key lives in ``S``, plus the engine's own slots."""
-
-    index: dict[str, int]
-    tick: int  # chart tick counter k (a Python int, the same in all lanes)
-    keys: int  # per-lane random stream keys, uint64 (L,)
-    occ: int  # per-site [last tick, per-lane occurrences]
-    offset: int  # per-lane chart time offset (s), float64 (L,)
-    all: int  # the read-only all-lanes mask (compared by identity)
-    ar: int  # arange(L)
-    nl: int  # L
-    forc: int  # {loop id: range bounds} once checked the same in all lanes
-    lc: int  # one-entry cache [mask, flatnonzero(mask)] (masks are never written in place)
-    lid: int  # each lane's number in the whole batch (for messages)
-    cfg: int  # the batch size from which sparse loops are compacted
-    sample_time: float
-    file: str
-
-    def __getitem__(self, key: str) -> int:
-        return self.index[key]
-
-
-def col(v: Any) -> Any:
-    """A per-lane scalar (L,) as a column (L, 1), to combine with (L, n) arrays."""
-    return v[:, None] if v.ndim == 1 else v
-
-
-def vtype(e: ir.Expr) -> ir.VType:
-    """The type of a value (only a call of a function without output has none)."""
-    assert e.type is not None, "a function without output used as a value"
-    return e.type
 
 
 def _f64(f: BFn) -> BFn:
@@ -99,95 +73,11 @@ def _colf(f: BFn) -> BFn:
     return lambda S, m: col(f(S, m))
 
 
-def _truth_fn(f: BFn, kind: str) -> BFn:
-    """Python truthiness per lane (nan is true, as in Python)."""
-    if kind == "bool":
-        return f
-    return lambda S, m: f(S, m) != 0
-
-
-def lanes_of(S: list[Any], m: np.ndarray, sl: BatchSlots) -> np.ndarray:
-    """The lane numbers in mask ``m`` (cached per mask object)."""
-    if m is S[sl.all]:
-        return S[sl.ar]
-    c = S[sl.lc]
-    if c[0] is not m:
-        c[0], c[1] = m, np.flatnonzero(m)
-    return c[1]
-
-
-def _out_of_range(S: list[Any], j: Any, n: int, key: str, line: int, lane: int | None,
-                  sl: BatchSlots) -> BatchRuntimeError:
-    where = "" if lane is None else f" in lane {int(S[sl.lid][lane])}"
-    return BatchRuntimeError(f"index {int(j)} out of range for '{key}' (size {n}){where}", line)
-
-
-def src_index(S: list[Any], m: np.ndarray, j: Any, n: int, key: str, line: int,
-              sl: BatchSlots) -> Any:
-    """An index to read with: an int (the same in every lane) or a per-lane array, valid in
-    every lane; fails if it is out of range in a lane of ``m``."""
-    if j.ndim == 0:
-        jj = int(j)
-        if 0 <= jj < n:
-            return jj
-        if np.count_nonzero(m):
-            raise _out_of_range(S, jj, n, key, line, None, sl)
-        return 0
-    j = j.astype(np.int64, copy=False)
-    bad = (j < 0) | (j >= n)
-    if np.count_nonzero(bad):
-        lane = _bad_lane(bad, m)
-        if lane is not None:
-            raise _out_of_range(S, j[lane], n, key, line, lane, sl)
-        j = np.where(bad, 0, j)
-    return j
-
-
-def dst_index(S: list[Any], m: np.ndarray, j: Any, n: int, key: str, line: int,
-              sl: BatchSlots) -> tuple[Any, Any] | None:
-    """Rows and columns to write for the lanes of ``m`` (rows a slice when all lanes write one
-    column); None when no lane writes. Fails if the index is out of range in a lane of ``m``."""
-    full = m is S[sl.all]
-    if j.ndim == 0:
-        jj = int(j)
-        if 0 <= jj < n:
-            return (slice(None) if full else lanes_of(S, m, sl)), jj
-        if np.count_nonzero(m):
-            raise _out_of_range(S, jj, n, key, line, None, sl)
-        return None
-    lanes = lanes_of(S, m, sl)
-    jl = j[lanes].astype(np.int64, copy=False)
-    bad = (jl < 0) | (jl >= n)
-    if np.count_nonzero(bad):
-        k = int(np.argmax(bad))
-        raise _out_of_range(S, jl[k], n, key, line, int(lanes[k]), sl)
-    return lanes, jl
-
-
-def _bad_lane(bad: np.ndarray, m: np.ndarray) -> int | None:
-    """The first lane in ``m`` where ``bad`` holds, or None."""
-    if bad.ndim == 0:
-        return 0 if bad and np.count_nonzero(m) else None
-    hit = bad & m
-    return int(np.argmax(hit)) if np.count_nonzero(hit) else None
-
-
-def may_return(stmts: tuple[ir.Stmt, ...]) -> bool:
-    for x in stmts:
-        if isinstance(x, ir.Return):
-            return True
-        if isinstance(x, ir.If) and (may_return(x.body) or may_return(x.orelse)):
-            return True
-        if isinstance(x, ir.For) and may_return(x.body):
-            return True
-    return False
-
-
 class ExprCompiler:
     """Turns IR expressions of one chart into lane-vectorised closures (statements: batch.py).
 
-    ``counts``: state name -> counter slot; ``funcs``: name -> (arg slots, arg dtypes, output slot
-    or None, body holder); ``data_arrays``/``local_arrays``: keys of array data and array locals.
+    ``counts``: state name -> counter slot; ``funcs``: name -> (arg slots, output slot or None,
+    body holder); ``data_arrays``/``local_arrays``: keys of array data and array locals.
     """
 
     def __init__(self, slots: BatchSlots, counts: dict[str, int], funcs: dict[str, Any],
@@ -211,7 +101,7 @@ class ExprCompiler:
     def operand(self, e: ir.Expr, array: bool) -> BFn:
         """An operand of an array-typed operation: scalars become columns."""
         f = self.expr(e)
-        return _colf(f) if array and not vtype(e).array else f
+        return _colf(f) if array and not e.type.array else f
 
     def _Const(self, e: ir.Const) -> BFn:
         try:
@@ -239,7 +129,7 @@ class ExprCompiler:
             return lambda S, m: -fx(S, m)
         if e.op == "pos":
             return fx
-        t = _truth_fn(fx, vtype(e.x).kind)
+        t = truth_fn(fx, e.x.type.kind)
         return lambda S, m: np.logical_not(t(S, m))
 
     def _Bin(self, e: ir.Bin) -> BFn:
@@ -272,7 +162,7 @@ class ExprCompiler:
             a, b = fa(S, m), fb(S, m)
             zero = b == 0
             if np.count_nonzero(zero):
-                lane = _bad_lane(zero, m)
+                lane = bad_lane(zero, m)
                 if lane is not None:
                     raise BatchRuntimeError(
                         what + (f" in lane {int(S[lid][lane])}" if b.ndim else ""), line)
@@ -310,11 +200,11 @@ class ExprCompiler:
         return or_
 
     def _BoolOp(self, e: ir.BoolOp) -> BFn:
-        return self._logic(e.op, [_truth_fn(self.expr(x), vtype(x).kind) for x in e.items])
+        return self._logic(e.op, [truth_fn(self.expr(x), x.type.kind) for x in e.items])
 
     def _IfExp(self, e: ir.IfExp) -> BFn:
         arr = e.type.array
-        ft = _truth_fn(self.expr(e.test), vtype(e.test).kind)
+        ft = truth_fn(self.expr(e.test), e.test.type.kind)
         fa, fb = self.operand(e.a, arr), self.operand(e.b, arr)
         dtype = NP[e.type.kind]
 
@@ -337,7 +227,7 @@ class ExprCompiler:
     def call(self, e: ir.Call) -> BFn:
         """A pure built-in over lanes; reductions run along each lane's row (axis 1)."""
         name, arr, dtype = e.name, e.type.array, NP[e.type.kind]
-        kind = vtype(e.args[0]).kind
+        kind = e.args[0].type.kind
         if name in ("min", "max") and len(e.args) == 2:
             fa, fb = self.operand(e.args[0], arr), self.operand(e.args[1], arr)
             if arr:
@@ -424,7 +314,7 @@ class ExprCompiler:
         if kind == "exponential":
             return lambda S, m: -fs[0](S, m) * np.log1p(-draw(S, m))
         if kind == "randint":
-            lo_f, hi_f = (self.to_int(f, vtype(a).kind)
+            lo_f, hi_f = (self.to_int(f, a.type.kind)
                           for f, a in zip(args, e.args, strict=True))
 
             def randint(S: list[Any], m: np.ndarray) -> Any:
@@ -451,7 +341,7 @@ class ExprCompiler:
             r = how(x)
             bad = ~(np.abs(r) < _INT_LIMIT)  # nan, inf, or too big for int64
             if np.count_nonzero(bad):
-                lane = _bad_lane(bad, m)
+                lane = bad_lane(bad, m)
                 if lane is not None:
                     v = float(np.asarray(x).reshape(-1)[lane if np.ndim(x) else 0])
                     if math.isfinite(v):
@@ -463,8 +353,10 @@ class ExprCompiler:
         return conv
 
     def _FCall(self, e: ir.FCall) -> BFn:
-        arg_slots, arg_dtypes, out_slot, holder = self.funcs[e.func]
-        triples = list(zip(arg_slots, arg_dtypes, [self.expr(a) for a in e.args], strict=True))
+        """Arguments are converted to their inputs' kinds, as assignments convert."""
+        arg_slots, out_slot, holder = self.funcs[e.func]
+        triples = list(zip(arg_slots, [NP[k] for k in e.casts], [self.expr(a) for a in e.args],
+                           strict=True))
         all_slot = self.sl.all
 
         def call(S: list[Any], m: np.ndarray) -> Any:
@@ -520,7 +412,7 @@ class ExprCompiler:
             if exact:
                 bad = bad | ~whole
             if np.count_nonzero(bad):
-                lane = _bad_lane(bad, m)
+                lane = bad_lane(bad, m)
                 if lane is not None:
                     bad_n = float(np.asarray(v, np.float64).reshape(-1)[lane if x.ndim else 0])
                     why = "is not a whole number of" if math.isfinite(bad_n) else \
@@ -554,129 +446,7 @@ class ExprCompiler:
         k, off, ts = self.sl.tick, self.sl.offset, self.sl.sample_time
         return lambda S, m: S[k] * ts + S[off]
 
+    def _SampleTime(self, e: ir.SampleTime) -> BFn:
+        ts = np.float64(self.sl.sample_time)  # the compiled model's: a diagram's override applies
+        return lambda S, m: ts
 
-@dataclass(frozen=True)
-class CompactPlan:
-    """The slots a loop reads or writes: data arrays written in place, other slots replaced."""
-
-    gather: tuple[int, ...]
-    write_arrays: tuple[int, ...]
-    write_values: tuple[int, ...]
-    sites: tuple[int, ...]
-
-
-def loop_plan(x: ir.For, func_defs: dict[str, Any], sl: BatchSlots, data_arrays: frozenset[str],
-              local_arrays: frozenset[str]) -> CompactPlan | None:
-    """What a compacted run of loop ``x`` reads and writes, with the functions it calls
-    (None: never compact it)."""
-    reads: set[str] = set()
-    writes: set[str] = {x.var}
-    sites: set[int] = set()
-    seen: set[str] = set()
-
-    def walk(n: Any) -> None:
-        if isinstance(n, ir.Load | ir.LoadIdx):
-            reads.add(n.key)
-        elif isinstance(n, ir.Assign):
-            writes.add(n.key)
-        elif isinstance(n, ir.For):
-            writes.add(n.var)
-        elif isinstance(n, ir.Rand):
-            sites.add(n.site)
-        elif isinstance(n, ir.Temporal | ir.TCount):
-            reads.add(f"{n.state}::__count")
-        elif isinstance(n, ir.FCall) and n.func not in seen:
-            seen.add(n.func)
-            f = func_defs[n.func]
-            writes.update(f"{f.name}::{a}" for a in (*f.inputs, *f.outputs))
-            walk(f.body.stmts)
-        if isinstance(n, tuple):
-            for y in n:
-                walk(y)
-        elif hasattr(n, "__dataclass_fields__"):
-            for name in n.__dataclass_fields__:
-                walk(getattr(n, name))
-
-    walk(x)
-    if writes & local_arrays:
-        return None  # an array local may change size inside: run such loops in full
-    slot = sl.index
-    return CompactPlan(tuple(sorted(slot[k] for k in reads | writes)),
-                       tuple(sorted(slot[k] for k in writes & data_arrays)),
-                       tuple(sorted(slot[k] for k in writes - data_arrays)),
-                       tuple(sorted(sites)))
-
-
-def compact(S: list[Any], lanes: np.ndarray, plan: CompactPlan, sl: BatchSlots) -> list[Any]:
-    """A storage of just ``lanes``, holding the slots of ``plan`` (the others are None)."""
-    sub: list[Any] = [None] * len(S)
-    for i in plan.gather:
-        v = S[i]
-        sub[i] = v if v.ndim == 0 else v[lanes]
-    n = lanes.shape[0]
-    full = np.ones(n, bool)
-    full.flags.writeable = False
-    occ = list(S[sl.occ])
-    for site in plan.sites:
-        t, c = occ[site]
-        occ[site] = [t, None if c is None else c[lanes]]
-    for k in (sl.tick, sl.forc, sl.cfg):
-        sub[k] = S[k]
-    sub[sl.keys], sub[sl.offset], sub[sl.lid] = (S[sl.keys][lanes], S[sl.offset][lanes],
-                                                 S[sl.lid][lanes])
-    sub[sl.all], sub[sl.ar], sub[sl.nl], sub[sl.lc], sub[sl.occ] = (
-        full, np.arange(n), n, [None, None], occ)
-    return sub
-
-
-def expand(S: list[Any], sub: list[Any], lanes: np.ndarray, plan: CompactPlan,
-           sl: BatchSlots) -> None:
-    """Write back what a compacted run changed."""
-    for i in plan.write_arrays:
-        S[i][lanes] = sub[i]
-    n = S[sl.nl]
-    for i in plan.write_values:
-        new = np.array(np.broadcast_to(S[i], (n,)))
-        new[lanes] = sub[i]
-        S[i] = new
-    k = S[sl.tick]
-    for site in plan.sites:
-        t, c = sub[sl.occ][site]
-        if t == k:
-            pt, pc = S[sl.occ][site]
-            new = pc.copy() if pt == k else np.zeros(n, np.int64)
-            new[lanes] = c
-            S[sl.occ][site] = [k, new]
-
-
-def uniform_int(v: Any, file: str, line: int) -> int:
-    """A range() bound, which must be the same in every lane."""
-    a = np.asarray(v)
-    first = a.reshape(-1)[0] if a.ndim else a
-    if a.ndim and not (a == first).all():
-        vals = sorted({int(x) for x in a.reshape(-1)})
-        shown = ", ".join(str(x) for x in vals[:4]) + (", ..." if len(vals) > 4 else "")
-        raise BatchChartError(Diagnostic(
-            file, line, "batch engine",
-            f"range() bounds differ between lanes (values {shown}); a loop must run the same "
-            "number of times in every lane, so give the parameters that set its bounds one "
-            "value for the whole batch (the interpreted engine runs it)"))
-    return int(first)
-
-
-def labelled(fn: Callable[[list[Any], np.ndarray], Any], label: str,
-             line: int) -> Callable[[list[Any], np.ndarray], Any]:
-    """Wrap a compiled block or condition so runtime failures name the chart place and line."""
-    def run(S: list[Any], m: np.ndarray) -> Any:
-        try:
-            return fn(S, m)
-        except BatchChartError:
-            raise
-        except ChartRuntimeError as exc:
-            if " (in " in str(exc):
-                raise
-            at = getattr(exc, "line", 0) or line
-            raise BatchRuntimeError(f"{exc} (in {label}, line {at})", at) from None
-        except (ValueError, IndexError, TypeError, OverflowError) as exc:
-            raise BatchRuntimeError(f"{exc} (in {label}, line {line})", line) from None
-    return run

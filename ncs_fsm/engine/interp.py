@@ -144,8 +144,8 @@ class Compiler:
 
     # ------------------------------------------------------------ expressions
     def expr(self, e: ir.Expr) -> Fn:
-        m = getattr(self, "_" + type(e).__name__)
-        return m(e)  # type: ignore[no-any-return]
+        m: Callable[[Any], Fn] = getattr(self, "_" + type(e).__name__)
+        return m(e)
 
     def _Const(self, e: ir.Const) -> Fn:
         v = float(e.value) if e.type.kind == "double" else e.value
@@ -323,8 +323,10 @@ class Compiler:
         return normal
 
     def _FCall(self, e: ir.FCall) -> Fn:
+        """Arguments are converted to their inputs' kinds (an int passed to a double input
+        becomes a float), as an assignment converts to its target's kind."""
         arg_slots, out_slot, holder = self.funcs[e.func]
-        fs = [self.expr(a) for a in e.args]
+        fs = [self._cast(self.expr(a), a.type, k) for a, k in zip(e.args, e.casts, strict=True)]
         pairs = list(zip(arg_slots, fs, strict=True))
 
         def call(s: list[Any]) -> Any:
@@ -384,6 +386,18 @@ class Compiler:
         k, off, ts = self.slots.tick, self.slots.offset, self.slots.sample_time
         return lambda s: s[k] * ts + s[off]
 
+    def _SampleTime(self, e: ir.SampleTime) -> Fn:
+        ts = float(self.slots.sample_time)  # the compiled model's: a diagram's override applies
+        return lambda s: ts
+
+    @staticmethod
+    def _cast(fv: Fn, t: ir.VType, kind: ir.Kind) -> Fn:
+        """``fv`` converted to ``kind`` (scalars whose kind differs only)."""
+        if kind == t.kind or t.array:
+            return fv
+        conv: Callable[[Any], Any] = {"double": float, "int": int, "bool": bool}[kind]
+        return lambda s: conv(fv(s))
+
     # ------------------------------------------------------------- statements
     def block(self, stmts: tuple[ir.Stmt, ...]) -> StmtFn:
         fs = [self.stmt(x) for x in stmts]
@@ -433,11 +447,7 @@ class Compiler:
 
     def assign(self, x: ir.Assign) -> StmtFn:
         i = self.slots[x.key]
-        fv = self.expr(x.value)
-        if x.cast != x.value.type.kind and not x.value.type.array:
-            conv = {"double": float, "int": int, "bool": bool}[x.cast]
-            raw = fv
-            fv = lambda s: conv(raw(s))  # noqa: E731
+        fv = self._cast(self.expr(x.value), x.value.type, x.cast)
         if x.index is None:
             if self._is_array_slot(x.key):
                 def fill(s: list[Any]) -> None:

@@ -1,10 +1,16 @@
-"""The fixed list of names the action language knows besides a chart's own data and functions."""
+"""The fixed list of names the action language knows besides a chart's own data and functions.
+
+Besides the functions and constants below, two read-only values come from the running chart:
+``t``, the chart time in seconds, and ``sample_time``, the chart's sample time in seconds (that of
+the model the engine runs, so a diagram stage's ``sample_time:`` override applies). Both are
+reserved, like every name here.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-from .ir import BOOL, DOUBLE, INT, VType
+from .ir import BOOL, DOUBLE, INT, Kind, VType
 
 # name -> (min args, max args)
 PURE: dict[str, tuple[int, int]] = {
@@ -23,13 +29,13 @@ CONSTANTS: dict[str, tuple[float, VType]] = {
 }
 RESERVED: frozenset[str] = frozenset(
     set(PURE) | set(RANDOM) | set(TEMPORAL) | set(CONSTANTS)
-    | {"temporalCount", "tick", "sec", "t", "range", "True", "False"}
+    | {"temporalCount", "tick", "sec", "t", "sample_time", "range", "True", "False"}
 )
 
 
 def _num(a: VType, b: VType) -> VType:
-    kind = "double" if "double" in (a.kind, b.kind) else "int"
-    return VType(kind, a.array or b.array)  # type: ignore[arg-type]
+    kind: Kind = "double" if "double" in (a.kind, b.kind) else "int"
+    return VType(kind, a.array or b.array)
 
 
 def _same_kind(a: VType) -> VType:

@@ -4,7 +4,7 @@ The parser (:mod:`.parse`) turns action text into these frozen nodes after check
 and permissions; the engines compile them: :mod:`ncs_fsm.engine.interp` to Python closures over one
 instance, the batch engine to numpy over many lanes. Storage is addressed by *keys*: ``x`` for a
 scalar or array datum, ``p.value``/``p.stamp``/``p.seq``/``p.valid`` for the fields of a packet,
-``f::x`` for a local of function ``f``.
+``f::x`` for a local of function ``f``. Every expression has a :class:`VType`.
 """
 
 from __future__ import annotations
@@ -27,6 +27,12 @@ class VType:
 DOUBLE = VType("double")
 INT = VType("int")
 BOOL = VType("bool")
+KINDS: dict[str, Kind] = {"double": "double", "int": "int", "bool": "bool"}
+
+
+def vtype_of(kind: str, array: bool = False) -> VType:
+    """The type of a kind named by the chart model (``DataDecl.kind_of``); KeyError if unknown."""
+    return VType(KINDS[kind], array)
 
 
 # ---------------------------------------------------------------- expressions
@@ -108,11 +114,18 @@ class Rand:
 
 @dataclass(frozen=True)
 class FCall:
-    """A call of one of the chart's own functions."""
+    """A call of one of the chart's own functions.
+
+    Each argument is converted to the kind of its input (``casts``), as an assignment converts a
+    value to its target's kind. A function without output is ``void``: the parser lets its call
+    stand only as a statement, never as a value, and ``type`` is then a placeholder.
+    """
 
     func: str
     args: tuple[Expr, ...]
-    type: VType | None  # None: the function has no output
+    casts: tuple[Kind, ...]  # the declared kind of each input
+    type: VType  # the output's type (a placeholder when ``void``)
+    void: bool = False
 
 
 @dataclass(frozen=True)
@@ -140,9 +153,20 @@ class Now:
     type: VType
 
 
+@dataclass(frozen=True)
+class SampleTime:
+    """``sample_time``: the running chart's sample time in seconds.
+
+    Taken from the model the engine compiled, not fixed by the parser: a diagram may run a chart
+    at another sample time than its file gives (``dataclasses.replace(model, sample_time=...)``).
+    """
+
+    type: VType
+
+
 Expr = (
     Const | Load | LoadIdx | Unary | Bin | Cmp | BoolOp | IfExp | Call | Rand | FCall
-    | Temporal | TCount | Now
+    | Temporal | TCount | Now | SampleTime
 )
 
 
