@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .analysis.metrics import step_metrics
-from .blocks.probe import PacketTrace
+from .blocks.probe import LinkCounts, PacketTrace
 from .diagram.build import Diagram, build
 from .diagram.file import DiagramSpec, load_diagram_spec
 from .diagram.schedule import run
@@ -59,30 +59,17 @@ class LinkStats:
         return d
 
 
-def link_stats(name: str, traces: Sequence[PacketTrace], max_delay_steps: int) -> LinkStats:
-    sent, dropped, discarded, received, flight = [], [], [], [], []
+def link_stats(name: str, counts: Sequence[LinkCounts], max_delay_steps: int) -> LinkStats:
+    """One link's counts over all chunks of a simulation."""
+    def cat(field: str) -> np.ndarray:
+        return np.concatenate([getattr(c, field) for c in counts])
+
     hist = np.zeros(max_delay_steps + 1, dtype=np.int64)
-    stages = traces[0].stages
-    for tr in traces:
-        s = tr.sent_mask()
-        sent.append(s.sum(axis=1))
-        r0 = tr.reached(0)
-        dropped.append((s & ~r0).sum(axis=1))
-        last = tr.delivered()
-        received.append(last.sum(axis=1))
-        judged = tr.judged()
-        flight.append((s & r0 & ~last & ~judged).sum(axis=1))
-        if len(stages) >= 2:
-            discarded.append((judged & ~last).sum(axis=1))
-            arrived = tr.reached(1) & r0
-            d = (tr.seen[1] - tr.seen[0])[arrived]
-            d = d[(d >= 0) & (d <= max_delay_steps)]
-            hist += np.bincount(d, minlength=hist.size)[:hist.size]
-        else:
-            discarded.append(np.zeros_like(sent[-1]))
-    return LinkStats(name, stages, np.concatenate(sent), np.concatenate(dropped),
-                     np.concatenate(discarded), np.concatenate(received), np.concatenate(flight),
-                     hist, traces[0].base_step)
+    for c in counts:
+        n = min(hist.size, c.delay_counts.size)
+        hist[:n] += c.delay_counts[:n]
+    return LinkStats(name, counts[0].stages, cat("sent"), cat("dropped"), cat("discarded"),
+                     cat("received"), cat("in_flight"), hist, counts[0].base_step)
 
 
 @dataclass(frozen=True)
@@ -192,7 +179,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     seeds = derive_seeds(seed, runs)
     started = time.perf_counter()
     per: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
-    traces_all: dict[str, list[PacketTrace]] = {k: [] for k in d.probes}
+    counts_all: dict[str, list[LinkCounts]] = {k: [] for k in d.probes}
     kept_signals: dict[str, np.ndarray] = {}
     kept_traces: dict[str, PacketTrace] = {}
     done = 0
@@ -209,7 +196,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
                   progress=chunk_progress if progress else None)
         if lo == 0:
             kept_signals = {k: v[:keep] for k, v in raw.logs.items()}
-            kept_traces = {k: _first_lanes(v, keep) for k, v in raw.traces.items()}
+            kept_traces = raw.traces
         for k in ("J", "IAE", "ISE", "ITAE", "ISCO"):  # NaN when the diagram has no cost block
             per[k].append(getattr(raw.cost, k) if raw.cost is not None else
                           np.full(len(part), math.nan))
@@ -218,19 +205,15 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
         for k in ("overshoot_pct", "rise_time", "settling_time"):
             per[k].append(np.array([getattr(m, k) for m in ms]) if ms else
                           np.full(len(part), math.nan))
-        for name, tr in raw.traces.items():
-            traces_all[name].append(tr)
+        for name, cnt in raw.counts.items():
+            counts_all[name].append(cnt)
         done += len(part)
     per_run = {k: np.concatenate(v) for k, v in per.items() if v}
     max_delay = int(round(float(d.params.get("delay_max", 1.0)) / d.base_step)) + 1 \
         if isinstance(d.params.get("delay_max"), int | float) else 1000
-    links = {name: link_stats(name, trs, max_delay) for name, trs in traces_all.items()}
+    links = {name: link_stats(name, cnts, max_delay) for name, cnts in counts_all.items()}
     scenario = {k: d.params.get(v) for k, v in SCENARIO_PARAMS.items() if v in d.params}
     scenario.update({"horizon": d.horizon, "network": network, "engine": engine, "seed": seed,
                      "base_step": d.base_step, "diagram": spec.name})
     return SimulationResult(raw.t, kept_signals, per_run, links, kept_traces, tuple(seeds),
                             scenario, d, time.perf_counter() - started)
-
-
-def _first_lanes(tr: PacketTrace, n: int) -> PacketTrace:
-    return tr.lanes(0, n)

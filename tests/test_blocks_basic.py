@@ -203,7 +203,7 @@ def out_value(runner: Runner, name: str, port: str) -> np.ndarray:
 
 def test_link_probe_traces_every_packet() -> None:
     d = build(load_diagram_spec(PAPER), {"p_drop": 0.4}, horizon=5.0)
-    runner = Runner(d, [11, 12, 13])
+    runner = Runner(d, [11, 12, 13], keep=3)
     for _ in range(d.ticks):
         runner.step()
     raw = runner.finish()
@@ -236,7 +236,7 @@ def test_link_probe_traces_every_packet() -> None:
 
 def test_link_probe_lane_view() -> None:
     d = build(load_diagram_spec(PAPER), horizon=1.0)
-    runner = Runner(d, [1, 2])
+    runner = Runner(d, [1, 2], keep=2)
     for _ in range(d.ticks):
         runner.step()
     tr = runner.finish().traces["sc"]

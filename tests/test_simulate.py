@@ -13,7 +13,7 @@ from reference_loop import solve_ivp_cost
 from ncs_fsm.blocks.probe import PacketTrace
 from ncs_fsm.diagram.build import build
 from ncs_fsm.diagram.file import load_diagram_spec
-from ncs_fsm.diagram.schedule import Runner
+from ncs_fsm.diagram.schedule import Runner, run
 from ncs_fsm.errors import ParameterError
 from ncs_fsm.simulate import (
     METRICS,
@@ -226,11 +226,11 @@ def chart_counter(runner: Runner, name: str, port: str) -> np.ndarray:
 def counted() -> tuple[dict[str, LinkStats], Runner]:
     """40 realisations over 5 s, run tick by tick so the charts' counters can be read."""
     d = build(load_diagram_spec(PAPER), horizon=5.0)
-    runner = Runner(d, list(range(100, 140)))
+    runner = Runner(d, list(range(100, 140)), keep=40)
     for _ in range(d.ticks):
         runner.step()
     raw = runner.finish()
-    return {k: link_stats(k, [tr], 25) for k, tr in raw.traces.items()}, runner
+    return {k: link_stats(k, [c], 25) for k, c in raw.counts.items()}, runner
 
 
 def test_probe_agrees_with_the_ooo_chart_counters(
@@ -274,3 +274,16 @@ def test_sets_and_gains_reach_the_diagram() -> None:
     assert res.scenario["kp"] == 0.2 and res.scenario["ki"] == 0.05
     ref = solve_ivp_cost(0.2, 0.05, dead_time=0.5, horizon=10.0)
     assert abs(res.J[0] - ref.J) <= 1e-6 * ref.J
+
+
+def test_online_link_counts_equal_the_per_packet_tables() -> None:
+    """The probe counts every lane online (rings of recent sequence numbers); for kept lanes it
+    also keeps per-packet tables. Both must give the same counts and delay histogram."""
+    d = build(load_diagram_spec(PAPER), horizon=8.0)
+    raw = run(d, list(range(300, 312)), keep=12)
+    for link, c in raw.counts.items():
+        t = raw.traces[link].counts(c.delay_counts.size - 1)
+        for field in ("sent", "dropped", "discarded", "received", "in_flight", "delay_counts"):
+            np.testing.assert_array_equal(getattr(c, field), getattr(t, field), err_msg=field)
+        assert c.sent.sum() > 0 and c.discarded.sum() > 0 and c.dropped.sum() > 0
+        np.testing.assert_array_equal(c.dropped + c.received + c.discarded + c.in_flight, c.sent)

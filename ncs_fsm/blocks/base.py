@@ -53,6 +53,7 @@ class RunContext:
     lanes: int
     seeds: tuple[int, ...]
     ticks: int
+    keep: int = 1  # lanes whose full logs (signals, per-packet tables) are kept
 
 
 class Block:

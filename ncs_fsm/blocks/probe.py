@@ -47,6 +47,25 @@ class PacketTrace:
     def delivered(self) -> np.ndarray:
         return self.reached(len(self.stages) - 1)
 
+    def counts(self, max_delay: int) -> LinkCounts:
+        """The same counts as a probe makes online, from the per-packet tables."""
+        sent = self.sent_mask()
+        r0 = self.reached(0)
+        last = self.delivered()
+        judged = self.judged()
+        hist = np.zeros(max_delay + 1, dtype=np.int64)
+        if len(self.stages) >= 2:
+            discarded = (judged & ~last).sum(axis=1)
+            arrived = self.reached(1) & r0
+            d = (self.seen[1] - self.seen[0])[arrived]
+            d = d[(d >= 0) & (d <= max_delay)]
+            hist += np.bincount(d, minlength=hist.size)[:hist.size]
+        else:
+            discarded = np.zeros(sent.shape[0], dtype=np.int64)
+        return LinkCounts(self.stages, sent.sum(axis=1), (sent & ~r0).sum(axis=1), discarded,
+                          last.sum(axis=1), (sent & r0 & ~last & ~judged).sum(axis=1), hist,
+                          self.base_step)
+
     def lane(self, i: int) -> PacketTrace:
         return self.lanes(i, i + 1)
 
@@ -55,13 +74,40 @@ class PacketTrace:
                            self.base_step, self.last_rate, self.ticks)
 
 
+@dataclass(frozen=True, eq=False)
+class LinkCounts:
+    """Per-lane packet counts of one link over a run (arrays of shape (L,)), and the pooled
+    histogram of the delay between leaving stage 0 and leaving stage 1, in base steps.
+
+    Every packet sent is exactly one of: dropped (never left stage 0), received (left the last
+    stage), discarded (reached the last stage, which stepped since, but was never passed), or
+    in flight at the horizon.
+    """
+
+    stages: tuple[str, ...]
+    sent: np.ndarray
+    dropped: np.ndarray
+    discarded: np.ndarray
+    received: np.ndarray
+    in_flight: np.ndarray
+    delay_counts: np.ndarray
+    base_step: float
+
+
+RING = 1024  # packets remembered per lane and stage: far more than can be in flight at once
+
+
 class LinkProbe(Block):
+    """Counts packets at each stage of a link for every lane (first sight per packet, in a ring
+    of the last RING sequence numbers), and keeps full per-packet tables for the first
+    ``keep`` lanes (for the packet logs and the Fig. 12 plot)."""
+
     type_name = "probe"
     outputs: tuple[Port, ...] = ()
 
     def __init__(self, name: str, stages: tuple[str, ...], kinds: tuple[PortKind, ...],
                  widths: tuple[int, ...], max_packets: int,
-                 rates: tuple[SampleTime, ...] = ()):
+                 rates: tuple[SampleTime, ...] = (), max_delay: int = 4096):
         """``rates``: the sample times of the producers of src and of each stage's output; an
         input is only examined at its producer's hits (it cannot change in between)."""
         self.name = name
@@ -72,38 +118,79 @@ class LinkProbe(Block):
         )
         self.feedthrough = frozenset(p.name for p in self.inputs)
         self.n = max_packets
+        self.max_delay = max_delay
 
     def start(self, ctx: RunContext, sig: list[Any]) -> None:
         self.base_step = ctx.base_step
-        self.sent = np.full((ctx.lanes, self.n), -1, dtype=np.int64)
-        self.seen = np.full((len(self.stages), ctx.lanes, self.n), -1, dtype=np.int64)
-        self.rows = np.arange(ctx.lanes)
+        lanes, s = ctx.lanes, len(self.stages)
+        self.keep = max(0, min(ctx.keep, lanes))
+        self.sent = np.full((self.keep, self.n), -1, dtype=np.int64)
+        self.seen = np.full((s, self.keep, self.n), -1, dtype=np.int64)
+        self.tag = np.full((s + 1, lanes, RING), -1, dtype=np.int64)  # seq held by each slot
+        self.first = np.zeros((s + 1, lanes, RING), dtype=np.int64)  # tick it was first seen
+        self.count = np.zeros((s + 1, lanes), dtype=np.int64)
+        self.late = np.zeros(lanes, dtype=np.int64)  # reached the last stage since its last step
+        self.hist = np.zeros(self.max_delay + 1, dtype=np.int64)
+        self.rows = np.arange(lanes)
 
-    def _mark(self, table: np.ndarray, pkt: Any, k: int) -> None:
-        valid, seq = pkt.valid, pkt.seq
+    def _new(self, level: int, pkt: Any, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Record the packets seen for the first time at ``level`` (0: sent, i + 1: stage i)."""
+        valid = pkt.valid
         if not valid.any():
-            return
+            return None
         if valid.ndim == 1:
-            m = valid & (seq >= 0) & (seq < self.n)
-            if not m.any():
-                return
-            rows, cols = self.rows[m], seq[m]
+            rows, seqs = self.rows[valid], pkt.seq[valid]
         else:
-            m = valid & (seq >= 0) & (seq < self.n)
-            if not m.any():
-                return
-            rows = np.broadcast_to(self.rows[:, None], m.shape)[m]
-            cols = seq[m]
-        cur = table[rows, cols]
-        table[rows, cols] = np.where(cur < 0, k, cur)
+            rows, seqs = np.nonzero(valid)[0], pkt.seq[valid]
+        slot = seqs % RING
+        tag = self.tag[level]
+        new = tag[rows, slot] != seqs
+        if not new.all():
+            rows, seqs, slot = rows[new], seqs[new], slot[new]
+            if rows.size == 0:
+                return None
+        tag[rows, slot] = seqs
+        self.first[level][rows, slot] = k
+        self.count[level] += np.bincount(rows, minlength=self.rows.size)
+        if self.keep:
+            kept = (rows < self.keep) & (seqs >= 0) & (seqs < self.n)
+            table = self.sent if level == 0 else self.seen[level - 1]
+            table[rows[kept], seqs[kept]] = k
+        return rows, slot
 
     def output(self, k: int, sig: list[Any]) -> None:
         rates = self.rates
         if rates[0].hit(k):
-            self._mark(self.sent, sig[self.in_ids[0]], k)
-        for i, iid in enumerate(self.in_ids[1:]):
-            if rates[i + 1].hit(k):
-                self._mark(self.seen[i], sig[iid], k)
+            self._new(0, sig[self.in_ids[0]], k)
+        last = len(self.stages)
+        for i, iid in enumerate(self.in_ids[1:], start=1):
+            if not rates[i].hit(k):
+                continue
+            got = self._new(i, sig[iid], k)
+            if got is None:
+                continue
+            rows, slot = got
+            if i == 2:  # left stage 1 (the delay): its delay since leaving stage 0
+                d = k - self.first[1][rows, slot]
+                d = d[(d >= 0) & (d <= self.max_delay)]
+                self.hist += np.bincount(d, minlength=self.hist.size)[:self.hist.size]
+            if i == last - 1 and last >= 2:
+                self.late += np.bincount(rows, minlength=self.rows.size)
+        if last >= 2 and rates[last].hit(k):
+            self.late[:] = 0  # the last stage has now seen everything that reached it
+
+    def counts(self) -> LinkCounts:
+        c = self.count
+        last = len(self.stages)
+        sent, r0, rlast = c[0], c[1], c[last]
+        if last >= 2:
+            discarded = c[last - 1] - rlast - self.late
+            in_flight = r0 - c[last - 1] + self.late
+        else:
+            discarded = np.zeros_like(sent)
+            in_flight = r0 - rlast
+        return LinkCounts(self.stages, sent.copy(), sent - r0, discarded, rlast.copy(),
+                          in_flight, self.hist.copy(), self.base_step)
 
     def trace(self, ticks: int) -> PacketTrace:
         return PacketTrace(self.stages, self.sent.copy(), self.seen.copy(), self.base_step,

@@ -232,7 +232,7 @@ class _Builder:
             kinds.append(out_port.kind)
             widths.append(out_port.width)
         probe = LinkProbe(f"{b.name}.probe", tuple(st.name for st, _ in stages), tuple(kinds),
-                          tuple(widths), self.ticks + 2)
+                          tuple(widths), self.ticks + 2, max_delay=self.ticks + 1)
         self.add(probe)
         self.probe_stages[probe.name] = [blk.name for _, blk in stages]
         self.probes[b.name] = probe

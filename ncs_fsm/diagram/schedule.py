@@ -17,7 +17,7 @@ import numpy as np
 
 from ..analysis.cost import CostResult
 from ..blocks.base import Block, RunContext
-from ..blocks.probe import PacketTrace
+from ..blocks.probe import LinkCounts, LinkProbe, PacketTrace
 from .build import Diagram
 
 
@@ -28,7 +28,8 @@ class RawRun:
     t: np.ndarray  # (ticks,)
     logs: dict[str, np.ndarray]  # name -> (kept, ticks); (lanes, ticks) for the ``full`` ones
     cost: CostResult | None
-    traces: dict[str, PacketTrace]
+    traces: dict[str, PacketTrace]  # the kept lanes
+    counts: dict[str, LinkCounts]  # every lane
     lanes: int
     seeds: tuple[int, ...]
 
@@ -48,17 +49,19 @@ class Runner:
     test-bed drives it from a wall clock). ``t_k = k * h`` from the integer tick counter."""
 
     def __init__(self, diagram: Diagram, seeds: Sequence[int], keep: int = 1,
-                 full: tuple[str, ...] = ()):
+                 full: tuple[str, ...] = (), probes: bool = True):
+        """``probes=False`` skips the link probes (no packet statistics; for tuning)."""
         self.diagram = diagram
         self.lanes = len(seeds)
         self.ticks = diagram.ticks
+        keep = max(0, min(keep, self.lanes))
         self.ctx = RunContext(diagram.base_step, self.lanes, tuple(int(s) for s in seeds),
-                              self.ticks)
+                              self.ticks, keep)
         self.sig: list[Any] = [None] * diagram.n_signals
-        self.blocks = diagram.blocks
+        self.probes = probes
+        self.blocks = [b for b in diagram.blocks if probes or not isinstance(b, LinkProbe)]
         for b in self.blocks:
             b.start(self.ctx, self.sig)
-        keep = max(0, min(keep, self.lanes))
         rows = {name: self.lanes if name in full else keep for name, _, _ in diagram.log}
         self.logs = {name: np.zeros((rows[name], self.ticks)) for name, _, _ in diagram.log}
         self.plan = [(self.logs[name], sid, kind, rows[name]) for name, sid, kind in diagram.log]
@@ -93,16 +96,18 @@ class Runner:
         n = min(self.k, self.ticks)
         t = np.arange(n) * d.base_step
         cost = d.cost.result() if d.cost is not None else None
-        traces = {name: p.trace(n) for name, p in d.probes.items()}
+        probes = d.probes if self.probes else {}
+        traces = {name: p.trace(n) for name, p in probes.items()}
+        counts = {name: p.counts() for name, p in probes.items()}
         logs = {k: v[:, :n] for k, v in self.logs.items()}
-        return RawRun(t, logs, cost, traces, self.lanes, self.ctx.seeds)
+        return RawRun(t, logs, cost, traces, counts, self.lanes, self.ctx.seeds)
 
 
 def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1, full: tuple[str, ...] = (),
-        progress: Callable[[int, int], None] | None = None) -> RawRun:
+        progress: Callable[[int, int], None] | None = None, probes: bool = True) -> RawRun:
     """Run ``len(seeds)`` lanes over the diagram's horizon; log the first ``keep`` lanes of every
     logged signal, and every lane of the signals named in ``full``."""
-    runner = Runner(diagram, seeds, keep, full)
+    runner = Runner(diagram, seeds, keep, full, probes)
     ticks = runner.ticks
     every = max(1, ticks // 100)
     step = runner.step

@@ -381,7 +381,7 @@ def merge(out_dir: str, plan: SplitPlan, cfg: TestbedConfig | None = None,
                     traces[link] = _trace(link, rest, z)
     dmax = plan.params.get("delay_max")
     max_delay = int(round(float(dmax) / h)) + 1 if isinstance(dmax, int | float) else 1000
-    links = {k: link_stats(k, [tr], max_delay) for k, tr in traces.items()}
+    links = {k: link_stats(k, [tr.counts(max_delay)], max_delay) for k, tr in traces.items()}
     udp = _udp(plan, nodes)
     scen = {"seed": cfg.scenario.seed if cfg else None, "horizon": plan.horizon,
             "base_step": h, "network": cfg.scenario.network if cfg else None,

@@ -76,7 +76,7 @@ def lane_costs(d: Diagram, gains: np.ndarray, seeds: Sequence[int], chunk: int) 
             hi = min(lo + chunk, p * m)
             pi.kp, pi.ki = kp[lo:hi], ki[lo:hi]
             with np.errstate(all="ignore"):
-                raw = run(d, [int(s) for s in lane_seeds[lo:hi]], keep=0)
+                raw = run(d, [int(s) for s in lane_seeds[lo:hi]], keep=0, probes=False)
             assert raw.cost is not None
             out[lo:hi] = raw.cost.J
     finally:
