@@ -460,20 +460,7 @@ def _called(stmts: tuple[Any, ...]) -> set[str]:
     """Names of chart functions called anywhere in a tree of IR nodes."""
     from .lang import ir
 
-    found: set[str] = set()
-
-    def walk(x: Any) -> None:
-        if isinstance(x, ir.FCall):
-            found.add(x.func)
-        if isinstance(x, tuple):
-            for y in x:
-                walk(y)
-        elif hasattr(x, "__dataclass_fields__"):
-            for f in x.__dataclass_fields__:
-                walk(getattr(x, f))
-
-    walk(stmts)
-    return found
+    return {n.func for n in ir.nodes(stmts) if isinstance(n, ir.FCall)}
 
 
 def _kind(v: Any) -> str:

@@ -9,6 +9,7 @@ scalar or array datum, ``p.value``/``p.stamp``/``p.seq``/``p.valid`` for the fie
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -220,3 +221,14 @@ class Block:
     source: str
     line: int
     label: str
+
+
+def nodes(tree: object) -> Iterator[object]:
+    """Every IR node in ``tree`` (a node, or a tuple of them), depth first, parents first."""
+    if isinstance(tree, tuple):
+        for item in tree:
+            yield from nodes(item)
+    elif hasattr(tree, "__dataclass_fields__"):
+        yield tree
+        for name in tree.__dataclass_fields__:
+            yield from nodes(getattr(tree, name))
