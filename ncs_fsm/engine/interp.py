@@ -158,16 +158,15 @@ class Compiler:
     def _LoadIdx(self, e: ir.LoadIdx) -> Fn:
         i = self.slots[e.key]
         fi = self.expr(e.index)
-        conv: Callable[[Any], Any] = {"double": float, "int": int, "bool": bool}[e.type.kind]
         line = self.line
 
         def load(s: list[Any]) -> Any:
             a = s[i]
             j = fi(s)
-            if not 0 <= j < a.shape[0]:
-                raise ChartRuntimeError(f"index {j} out of range for '{e.key}' "
-                                        f"(size {a.shape[0]})", line)
-            return conv(a[j])
+            if 0 <= j < len(a):
+                return a.item(j)  # a Python float/int/bool, like the scalar slots hold
+            raise ChartRuntimeError(f"index {j} out of range for '{e.key}' (size {len(a)})",
+                                    line)
         return load
 
     def _Unary(self, e: ir.Unary) -> Fn:
@@ -400,7 +399,16 @@ class Compiler:
 
     # ------------------------------------------------------------- statements
     def block(self, stmts: tuple[ir.Stmt, ...]) -> StmtFn:
-        fs = [self.stmt(x) for x in stmts]
+        fs: list[StmtFn] = []
+        i = 0
+        while i < len(stmts):
+            fused = self.packet_copy(stmts[i:i + 4])
+            if fused is not None:
+                fs.append(fused)
+                i += 4
+                continue
+            fs.append(self.stmt(stmts[i]))
+            i += 1
         if not fs:
             return lambda s: None
         if len(fs) == 1:
@@ -421,6 +429,8 @@ class Compiler:
             return self.assign(x)
         if isinstance(x, ir.If):
             ft, fb, fe = self.expr(x.test), self.block(x.body), self.block(x.orelse)
+            if not x.orelse:
+                return lambda s: fb(s) if ft(s) else None
             return lambda s: fb(s) if ft(s) else fe(s)
         if isinstance(x, ir.For):
             return self.for_loop(x)
@@ -471,6 +481,63 @@ class Compiler:
                                         line)
             a[j] = fv(s)
         return store
+
+    _FIELDS = ("value", "stamp", "seq", "valid")
+
+    def packet_copy(self, run: tuple[ir.Stmt, ...]) -> StmtFn | None:
+        """The parser writes ``q[i] = inp[j]`` as four field assignments; run them as one
+        statement (the same reads and writes in the same order, fewer Python calls)."""
+        if len(run) != 4 or not all(isinstance(x, ir.Assign) for x in run):
+            return None
+        xs: list[ir.Assign] = [x for x in run if isinstance(x, ir.Assign)]
+        dst = xs[0].key.rpartition(".")[0]
+        src_vals = [x.value for x in xs]
+        if not dst or [x.key for x in xs] != [f"{dst}.{f}" for f in self._FIELDS]:
+            return None
+        if any(x.index != xs[0].index for x in xs):
+            return None
+        di = xs[0].index
+        if di is not None and not isinstance(di, ir.Load | ir.Const):
+            return None
+        if all(isinstance(v, ir.LoadIdx) for v in src_vals):
+            idx = [v.index for v in src_vals if isinstance(v, ir.LoadIdx)]
+            si: ir.Expr | None = idx[0]
+            if any(j != si for j in idx) or not isinstance(si, ir.Load | ir.Const):
+                return None
+        elif all(isinstance(v, ir.Load) for v in src_vals):
+            si = None
+        else:
+            return None
+        src = [v.key for v in src_vals if isinstance(v, ir.Load | ir.LoadIdx)]
+        if src[0].rpartition(".")[0] == dst or [k.rpartition(".")[2] for k in src] != \
+                list(self._FIELDS):
+            return None  # a copy within one array keeps the field-by-field form
+        d_slots = [self.slots[x.key] for x in xs]
+        s_slots = [self.slots[k] for k in src]
+        fdi = self.expr(di) if di is not None else None
+        fsi = self.expr(si) if si is not None else None
+        line = xs[0].line
+        pairs = list(zip(d_slots, s_slots, strict=True))
+
+        def check(a: Any, j: int, key: str) -> None:
+            if not 0 <= j < len(a):
+                raise ChartRuntimeError(f"index {j} out of range for '{key}' (size {len(a)})",
+                                        line)
+
+        def copy(s: list[Any]) -> None:
+            j = fsi(s) if fsi is not None else None
+            t = fdi(s) if fdi is not None else None
+            if j is not None:
+                check(s[s_slots[0]], j, src[0])
+            if t is not None:
+                check(s[d_slots[0]], t, xs[0].key)
+            for d, o in pairs:
+                v = s[o].item(j) if j is not None else s[o]
+                if t is None:
+                    s[d] = v
+                else:
+                    s[d][t] = v
+        return copy
 
     def _is_array_slot(self, key: str) -> bool:
         return key in self.array_keys
