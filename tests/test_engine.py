@@ -540,3 +540,33 @@ def test_a_call_without_output_is_no_value() -> None:
     assert load_errors(RESERVED_BASE.replace("ACTION", "y = init() + 1.0")) == [
         "x.yaml:11: states.S.during: function 'init' has no output, so it has no value; call it "
         "on its own line or give it 'outputs:'"]
+
+
+PACKET_COPY = """\
+chart: copies
+sample_time: 0.1
+data:
+  inp:  {scope: input, type: packet}
+  q:    {scope: local, type: packet, size: 3}
+  out:  {scope: output, type: packet}
+  i:    {scope: input, type: int}
+default: S
+states:
+  S:
+    during: |
+      q[i] = inp
+      out = q[i]
+"""
+
+
+def test_packet_copies_move_every_field_and_check_the_index() -> None:
+    from ncs_fsm.packets import Packet
+
+    inst = ChartInstance(load_text(PACKET_COPY))
+    inst.step({"inp": Packet(1.0, 0.5, 7, True), "i": 0})  # first tick: default transition
+    out = inst.step({"inp": Packet(2.5, 0.25, 9, True), "i": 2})["out"]
+    assert out == Packet(2.5, 0.25, 9, True)
+    assert inst.get("q").seq.tolist() == [0, 0, 9]
+    with pytest.raises(ChartRuntimeError) as info:
+        inst.step({"inp": Packet(3.0, 0.3, 10, True), "i": 3})
+    assert str(info.value) == "index 3 out of range for 'q.value' (size 3) (in S.during, line 12)"
