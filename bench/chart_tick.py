@@ -3,8 +3,10 @@
 
 Run: python bench/chart_tick.py [--ticks N] [--repeats R]
 Prints the median over R repeats of the time per tick, and each chart's ratio to the bare
-self-transition. Inputs are realistic: a packet every 10 ticks for the 0.01 s charts (as the
-sampler feeds them in the paper loop), frames with 0-3 packets for ooo_removal.
+self-transition. Inputs are the ones each chart sees in the paper loop: the held sensor packet,
+a new one every 10 ticks, for packet_drop; the packets packet_drop passes for random_delay; and
+for ooo_removal the frames of packets random_delay delivered between two of its steps (made by
+running the two charts upstream with the paper's settings, seed 1).
 """
 
 from __future__ import annotations
@@ -14,7 +16,6 @@ import os
 import statistics
 import time
 
-import numpy as np
 from transitions import Machine
 
 from ncs_fsm.chart.loader import load_chart
@@ -38,24 +39,36 @@ def bare_machine(ticks: int) -> float:
     return (time.perf_counter() - t0) / ticks
 
 
-def chart_inputs(name: str, ticks: int) -> list[dict]:
-    rng = np.random.default_rng(1)
-    if name == "ooo_removal":
-        out = []
-        for k in range(ticks):
-            f = PacketFrame.empty(8)
-            for j in range(int(rng.integers(0, 4))):
-                f.value[j], f.stamp[j], f.seq[j], f.valid[j] = k, 0.1 * k - 0.1 * j, k - j, True
-            out.append({"inp": f})
-        return out
-    held = name == "packet_drop"
-    rows = []
+def upstream(ticks: int) -> tuple[list[dict], list[dict]]:
+    """Inputs of random_delay and of ooo_removal in the paper loop, from the real upstream
+    charts fed with the sensor's held packet (a new one every 10 ticks)."""
+    drop = ChartInstance(CompiledChart(load_chart(os.path.join(CHARTS, "packet_drop.yaml"))),
+                         seed=1)
+    delay = ChartInstance(CompiledChart(load_chart(os.path.join(CHARTS, "random_delay.yaml"))),
+                          seed=1)
+    to_delay: list[dict] = []
+    frames: list[dict] = []
+    pending: list[Packet] = []
     for k in range(ticks):
         seq = k // 10
-        new = k % 10 == 0
-        pkt = Packet(float(seq), seq * 0.1, seq, True) if (held or new) else Packet()
-        rows.append({"inp": pkt})
-    return rows
+        out = drop.step({"inp": Packet(float(seq), seq * 0.1, seq, True)})["out"]
+        to_delay.append({"inp": out})
+        pending.extend(delay.step({"inp": out})["out"].packets())
+        if k % 10 == 0:
+            f = PacketFrame.empty(8)
+            for j, p in enumerate(pending[:8]):
+                f.value[j], f.stamp[j], f.seq[j], f.valid[j] = p.value, p.stamp, p.seq, True
+            frames.append({"inp": f})
+            pending = []
+    return to_delay, frames
+
+
+def chart_inputs(name: str, ticks: int) -> list[dict]:
+    if name == "ooo_removal":
+        return upstream(ticks * 10)[1]
+    if name == "random_delay":
+        return upstream(ticks)[0]
+    return [{"inp": Packet(float(k // 10), (k // 10) * 0.1, k // 10, True)} for k in range(ticks)]
 
 
 def chart_tick(name: str, ticks: int) -> float:
