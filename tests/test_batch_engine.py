@@ -690,3 +690,204 @@ def test_random_delay_counts_steps_of_its_sample_time(ts: float | None,
     assert hist[0]["delay"].tolist() == [w * model.sample_time for w in want]
     left = [next(k for k, o in enumerate(hist) if o["out"].valid[i].any()) for i in range(lanes)]
     assert left == want
+
+
+# --------------------------------------------------------------- fast paths
+def _ooo_frames(lanes: int, width: int, seed: int) -> Callable[[int], dict[str, Any]]:
+    rng = np.random.default_rng(seed)
+
+    def frames(k: int) -> dict[str, Any]:
+        rate = 0.6 if k % 3 == 0 else 0.04  # some steps, packets arrive in few lanes
+        valid = rng.random((lanes, width)) < rng.uniform(0.0, rate, (lanes, 1))
+        stamp = k * 0.1 + rng.uniform(-0.4, 0.1, (lanes, width))
+        seqs = k * width + np.broadcast_to(np.arange(width), (lanes, width))
+        return {"inp": (rng.standard_normal((lanes, width)), stamp, seqs, valid)}
+    return frames
+
+
+def test_row_reductions_on_fewer_rows_match(monkeypatch: pytest.MonkeyPatch) -> None:
+    """first/argmax/any/... of a row-local argument, computed on just the executing rows (few
+    lanes) or a block of rows at a time (large arrays), still give every lane's own value."""
+    from ncs_fsm.engine import batch_ops
+    monkeypatch.setattr(batch_ops, "_ROWS_MIN", 0)  # small test batches take both paths
+    monkeypatch.setattr(batch_ops, "_BLOCK", 20)
+    real = batch_ops.row_storage
+    seen: list[str] = []
+
+    def spy(S: list[Any], rows: Any, n: int, *args: Any) -> list[Any]:
+        seen.append("block" if isinstance(rows, slice) else "rows")
+        return real(S, rows, n, *args)
+    monkeypatch.setattr(batch_ops, "row_storage", spy)
+    lanes = 24
+    rng = np.random.default_rng(8)
+    delay = load_chart(str(CHARTS / "random_delay.yaml"))
+    run_both(delay, lanes, {"delay_max": rng.uniform(0.0, 0.35, lanes), "queue_size": 12},
+             list(range(lanes)), packet_inputs(rng, lanes, np.full(lanes, 4),
+                                               np.zeros(lanes, bool)), 120)
+    assert {"block", "rows"} <= set(seen)
+    seen.clear()
+    ooo = load_chart(str(CHARTS / "ooo_removal.yaml"))
+    hist = run_both(ooo, lanes, {"buffer_size": 30, "in_width": 4}, list(range(lanes)),
+                    _ooo_frames(lanes, 4, 9), 80)
+    assert {"block", "rows"} <= set(seen) and (hist[-1]["passed"] > 0).all()
+    seen.clear()
+    u = rng.standard_normal((80, 8)) * 1.5
+    hist = run_both(load_chart_text(ROWS), 8, {}, list(range(8)), lambda k: {"u": u[k]}, 80)
+    assert {"block", "rows"} <= set(seen)
+    for key in ("p", "q", "r", "p2"):  # the reductions really vary between lanes and ticks
+        assert len(np.unique([h[key] for h in hist])) > 2, key
+
+
+ROWS = """
+chart: rows
+sample_time: 0.1
+data:
+  u:  {scope: input, type: double}
+  a:  {scope: local, type: double, size: 6}
+  b:  {scope: local, type: int, size: 6}
+  p:  {scope: output, type: int, initial: 0}
+  q:  {scope: output, type: int, initial: 0}
+  r:  {scope: output, type: int, initial: 0}
+  c:  {scope: output, type: int, initial: 0}
+  s:  {scope: output, type: double, initial: 0.0}
+  f1: {scope: output, type: bool, initial: false}
+  f2: {scope: output, type: bool, initial: false}
+  p2: {scope: output, type: int, initial: -5}
+  m2: {scope: output, type: double, initial: 0.0}
+functions:
+  fill:
+    body: |
+      for i in range(6):
+          a[i] = u * (i - 2.5) + 0.1 * b[i]
+          b[i] = (b[i] * 3 + i + 1) % 5
+default: S
+states:
+  S:
+    during: |
+      fill()
+      p = first((a > 0.3) & (b != 1))
+      q = argmax(where(a > 0.0, a, -inf))
+      r = argmin(abs(a) + b)
+      c = count((a < u) | (b > 2))
+      s = max(a * 2.0 - b) + min(-a) + max(sqrt(abs(a)))
+      f1 = any(a > t)
+      f2 = all((b >= 0) & (a > -9.0))
+      if u > 1.2:
+          p2 = first(a > b * u)
+          m2 = max(where(b > 1, a, 0.0 - a))
+"""
+
+
+def _unmasked_keys(model: ChartModel) -> dict[str, list[str]]:
+    from ncs_fsm.engine.batch_lanes import unmasked_stores
+    from ncs_fsm.engine.batch_storage import lane_layout
+    arrays = lane_layout(model).local_arrays
+    found: dict[str, list[str]] = {}
+
+    def walk(stmts: tuple[Any, ...], u: Any, out: list[str]) -> None:
+        for x in stmts:
+            if id(x) in u.assigns:
+                out.append(f"{x.key}@{x.line}")
+            if id(x) in u.loops:
+                out.append(f"for {x.var}")
+            for sub in ("body", "orelse"):
+                walk(getattr(x, sub, ()), u, out)
+    for f in model.functions:
+        u = unmasked_stores(f.name, f.outputs, f.body.stmts, arrays)
+        out: list[str] = []
+        walk(f.body.stmts, u, out)
+        if out:
+            found[f.name] = sorted(out)
+    return found
+
+
+def test_stores_that_need_no_mask_are_found() -> None:
+    """A local every read of which follows its assignment at the top of a function (or loop)
+    body, or a loop variable read only in its loop, may be written in every lane; nothing read
+    before it is assigned, after a possible return (outputs), or only sometimes assigned."""
+    flow = _flow_model()
+    line = {text.strip(): k + 1 for k, text in enumerate(FLOW.splitlines())}
+    got = _unmasked_keys(flow)
+    assert got == {
+        "find": sorted([f"find::j@{line['j = -1']}", "for find::i"]),  # not j = i, not j = -2
+        "hunt": sorted([f"hunt::h@{line['h = -1']}", "for hunt::i"]),  # not h = i
+        "mixer": sorted([f"mixer::acc@{line['acc = 0.0']}", "for mixer::i"]),  # acc = acc + ..
+        "scramble": ["for scramble::i"],
+    }  # classify and noisy assign in branches; stats writes data and array locals
+
+    def at(chart: str, text: str) -> int:
+        lines = (CHARTS / f"{chart}.yaml").read_text().splitlines()
+        return next(k + 1 for k, t in enumerate(lines) if t.strip() == text)
+    sel = at("random_delay", "n = first(q.valid & (q_due <= now))")
+    delay = _unmasked_keys(_delay_model())
+    assert delay == {"pop": ["for pop::j", f"pop::n@{at('random_delay', 'n = sel_q()')}"],
+                     "sel_q": [f"sel_q::n@{sel}"]}
+    ooo = _unmasked_keys(load_chart(str(CHARTS / "ooo_removal.yaml")))
+    first_n = at("ooo_removal", "n = -1")  # not the second n = -1, inside an if
+    assert ooo == {"in_q": ["for in_q::j"], "sel_q": [f"sel_q::n@{first_n}"]}
+
+
+LONG_TAIL = """
+chart: tails
+sample_time: 0.1
+data:
+  x: {scope: input, type: int}
+  y: {scope: output, type: int, initial: 0}
+functions:
+  walk:
+    body: |
+      y = 0
+      for i in range(40):
+          if i >= x:
+              return
+          y += i
+default: S
+states:
+  S:
+    during: walk()
+"""
+
+
+def test_loops_are_compacted_only_when_their_tails_are_long(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A loop that keeps running for many iterations in few lanes finishes on compacted lanes
+    every time; one whose few remaining lanes soon stop (random_delay's pop loop) after the
+    first time no longer pays for compacting. Results are the same either way."""
+    calls: list[int] = []
+    real = batch_module.compact
+
+    def counting(S: list[Any], lanes: np.ndarray, *args: Any) -> list[Any]:
+        calls.append(len(lanes))
+        return real(S, lanes, *args)
+    monkeypatch.setattr(batch_module, "compact", counting)
+    lanes, ticks = 16, 30
+    x = np.where(np.arange(lanes) == 5, 40, np.arange(lanes) % 3)
+    hist = run_both(load_chart_text(LONG_TAIL), lanes, {}, [0] * lanes, lambda k: {"x": x},
+                    ticks, compact_lanes=4)
+    assert hist[-1]["y"][5] == sum(range(40)) and len(calls) == ticks - 1
+    calls.clear()
+    rng = np.random.default_rng(6)
+    lanes = 64
+    run_both(_delay_model(), lanes, {"delay_max": rng.uniform(0.0, 0.3, lanes)},
+             list(range(lanes)), packet_inputs(rng, lanes, np.full(lanes, 10),
+                                               np.zeros(lanes, bool)), 100,
+             compact_lanes=16)
+    assert 1 <= len(calls) <= 5  # compacting every tick, as before, made about 90 calls
+
+
+def test_temporal_tests_the_same_in_every_lane_are_decided_once() -> None:
+    """A state all lanes entered together keeps one counter (a numpy scalar) and every(ratio)
+    with one ratio for the batch is one Python test; the lanes still match one by one."""
+    model = load_chart(str(CHARTS / "packet_drop.yaml"))
+    lanes = 12
+    rng = np.random.default_rng(10)
+    params = {"p": rng.uniform(0.0, 0.9, lanes), "ratio": 4}
+    period = np.array([4, 1, 3, 7] * 3)
+    hist = run_both(model, lanes, params, list(range(lanes)),
+                    packet_inputs(rng, lanes, period, np.arange(lanes) % 2 == 0), 120)
+    assert (hist[-1]["sent"] > 0).all() and hist[-1]["dropped"].max() > 0
+    batch = BatchChart(model, lanes, params)
+    for k in range(9):
+        batch.step({"inp": (1.0, 0.01 * k, k, True)})
+    assert np.ndim(batch.S[batch.compiled.layout.counts["Sample"]]) == 0
+    assert batch.get("sent").tolist() == [3] * lanes  # ticks 0, 4 and 8

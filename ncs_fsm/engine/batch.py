@@ -3,8 +3,9 @@
 Each chart is compiled from the same :class:`~ncs_fsm.chart.model.ChartModel` and IR as the
 interpreted engine (:mod:`.instance`), never rewritten by hand. Data get a leading lane dimension
 (scalars ``(L,)``, arrays ``(L, n)``), the active state is an int array of state indices, each
-state's temporal counter an int array, conditions become masks and branches masked assignments
-(:mod:`.batch_ops`). Lane ``i`` has its own parameters, its own random stream
+state's temporal counter an int array (a numpy scalar while every lane entered the state at the
+same tick, so temporal tests are then decided once), conditions become masks and branches
+masked assignments (:mod:`.batch_ops`). Lane ``i`` has its own parameters, its own random stream
 ``stream_key(seeds[i], name)`` and its own per-site occurrence counters, so it reproduces
 ``ChartInstance(seed=seeds[i], name=name)`` bit for bit.
 
@@ -31,14 +32,17 @@ from typing import Any
 import numpy as np
 
 from ..chart.lang import ir
-from ..chart.model import PACKET_FIELDS, ChartModel, DataDecl
+from ..chart.model import ChartModel, DataDecl
 from ..errors import ParameterError, did_you_mean
 from .batch_lanes import (
+    NO_UNMASKED,
     NP,
     BatchChartError,
     BatchRuntimeError,
     BFn,
     BStmt,
+    PacketCopy,
+    check_loops,
     col,
     compact,
     dst_index,
@@ -46,10 +50,15 @@ from .batch_lanes import (
     labelled,
     lanes_of,
     loop_plan,
+    mark_dirty,
     may_return,
+    packet_copy,
+    put,
+    row_positions,
     src_index,
     truth_fn,
     uniform_int,
+    unmasked_stores,
 )
 from .batch_ops import ExprCompiler
 from .batch_storage import (
@@ -62,11 +71,15 @@ from .batch_storage import (
     read_datum,
 )
 from .instance import CompiledChart
-from .interp import ChartRuntimeError
 from .random import stream_key
 
 __all__ = ["BatchChart", "BatchChartError", "BatchRuntimeError", "CompiledBatchChart"]
 
+# A loop left running in at most a quarter of the lanes of a large batch finishes on a compacted
+# copy of just those lanes, unless such tails of this loop have lasted fewer than _TAIL iterations
+# on average (the first time, it compacts): gathering the lanes' data and writing it back costs
+# about as much as a few iterations over all lanes with a sparse mask.
+_TAIL = 4
 _COMPILED: weakref.WeakKeyDictionary[CompiledChart, CompiledBatchChart] = \
     weakref.WeakKeyDictionary()
 
@@ -78,7 +91,7 @@ class BatchCompiler(ExprCompiler):
         fs: list[BStmt] = []
         k = 0
         while k < len(stmts):
-            group = _packet_copy(stmts[k:k + 4])
+            group = packet_copy(stmts[k:k + 4])
             fs.append(self.copy_packet(group) if group else self.stmt(stmts[k]))
             k += 4 if group else 1
         if not fs:
@@ -114,6 +127,8 @@ class BatchCompiler(ExprCompiler):
             return self.for_loop(x)
         if isinstance(x, ir.ExprStmt):
             f = self.expr(x.value)
+            if isinstance(x.value, ir.FCall) and self.funcs[x.value.func][1] is None:
+                return f  # a call of a function without outputs already returns None
 
             def call(S: list[Any], m: np.ndarray) -> None:
                 f(S, m)
@@ -131,7 +146,8 @@ class BatchCompiler(ExprCompiler):
             if t.ndim == 0:  # the same in every lane
                 return fb(S, m) if t else fe(S, m)
             full, n_lanes = S[all_slot], S[nl]
-            mt = m & t
+            # in all lanes the test is the mask (bool values are never written in place)
+            mt = t if m is full else m & t
             nt = int(np.count_nonzero(mt))
             r1 = r2 = None
             if nt:  # a branch no lane takes is skipped
@@ -139,7 +155,7 @@ class BatchCompiler(ExprCompiler):
             if has_else:
                 nm = n_lanes if m is full else int(np.count_nonzero(m))
                 if nm > nt:
-                    r2 = fe(S, full if nm - nt == n_lanes else m ^ mt)
+                    r2 = fe(S, full if nm == n_lanes and not nt else m ^ mt)
             if r1 is None:
                 return r2
             return r1 if r2 is None else r1 | r2
@@ -153,40 +169,53 @@ class BatchCompiler(ExprCompiler):
         body = self.block(x.body)
         rets = may_return(x.body)
         sl, file, line = self.sl, self.sl.file, x.line
+        all_slot, nl, forc = sl.all, sl.nl, sl.forc
         plan = loop_plan(x, self.func_defs, self.sl, self.data_arrays, self.local_arrays)
+        # a variable read only in the loop body may hold the iteration's value in every lane
+        scoped = id(x) in self.unmasked.loops
+        tail_key = -1 - loop_id  # S[forc] entry: [mean iterations left once few lanes run]
 
-        def run(S: list[Any], m: np.ndarray, rng: range) -> np.ndarray | None:
-            full = S[sl.all]
+        def run(S: list[Any], m: np.ndarray, rng: range, t0: int) -> tuple[Any, int]:
+            """Iterations t0.. of ``rng``: the lanes that returned, and where the loop stopped."""
+            full = S[all_slot]
             ret = None
             cur = m
-            for t, i in enumerate(rng):
-                if plan is not None and cur is not full and S[sl.nl] >= S[sl.cfg] \
-                        and np.count_nonzero(cur) * 4 <= S[sl.nl]:
-                    # few lanes still run: finish the loop on a batch of just those lanes
-                    lanes = lanes_of(S, cur, sl)
-                    sub = compact(S, lanes, plan, sl)
-                    r = run(sub, sub[sl.all], rng[t:])
-                    expand(S, sub, lanes, plan, sl)
-                    if r is not None:
-                        back = np.zeros(S[sl.nl], bool)
-                        back[lanes] = r
-                        ret = back if ret is None else ret | back
-                    return ret
-                S[v] = np.int64(i) if cur is full else np.where(cur, np.int64(i), S[v])
+            since, tail = -1, None  # the iteration from which few lanes ran, and such tails
+            stop = len(rng)
+            for t in range(t0, stop):
+                if tail is None and plan is not None and cur is not full \
+                        and S[nl] >= S[sl.cfg] and np.count_nonzero(cur) * 4 <= S[nl]:
+                    since = t
+                    tail = S[forc].setdefault(tail_key, [float(_TAIL)])
+                    if tail[0] >= _TAIL:  # such tails ran long enough to pay for compacting
+                        lanes = lanes_of(S, cur, sl)
+                        sub = compact(S, lanes, plan, sl)
+                        r, stop = run(sub, sub[all_slot], rng, t)
+                        expand(S, sub, lanes, plan, sl)
+                        if r is not None:
+                            back = np.zeros(S[nl], bool)
+                            back[lanes] = r
+                            ret = back if ret is None else ret | back
+                        break
+                i = np.int64(rng[t])
+                S[v] = i if cur is full or scoped else np.where(cur, i, S[v])
                 r = body(S, cur)
                 if rets and r is not None:
                     ret = r if ret is None else ret | r
                     cur = cur & ~r
                     if not np.count_nonzero(cur):
+                        stop = t + 1
                         break
-            return ret
+            if tail is not None:  # running mean of how many iterations such a tail lasts
+                tail[0] += (stop - since - tail[0]) / 4
+            return ret, stop
 
         def loop(S: list[Any], m: np.ndarray) -> np.ndarray | None:
-            b = S[sl.forc].get(loop_id)
+            b = S[forc].get(loop_id)
             if b is None:  # bounds are constants and parameters: checked once per batch
                 b = range(*(uniform_int(f(S, m), file, line) for f in (f0, f1, f2)))
-                S[sl.forc][loop_id] = b
-            return run(S, m, b)
+                S[forc][loop_id] = b
+            return run(S, m, b, 0)[0]
         return loop
 
     def assign(self, x: ir.Assign) -> BStmt:
@@ -197,8 +226,11 @@ class BatchCompiler(ExprCompiler):
         if x.index is not None:
             return self.store_idx(i, x.key, self.expr(x.index), fv)
         if x.key in self.data_arrays:  # whole-array write, in place as in the interpreted engine
+            sl = self.sl
+
             def fill(S: list[Any], m: np.ndarray) -> None:
                 v = col(fv(S, m))
+                mark_dirty(S, i, sl)
                 if m is S[all_slot]:
                     S[i][...] = v
                 else:
@@ -213,9 +245,11 @@ class BatchCompiler(ExprCompiler):
                     S[i] = np.where(m[:, None], v, S[i]).astype(dtype, copy=False)
             return copy
 
+        everywhere = id(x) in self.unmasked.assigns  # lanes not executing never read it
+
         def store(S: list[Any], m: np.ndarray) -> None:
             v = fv(S, m)
-            if m is S[all_slot]:  # a value the same in all lanes stays a numpy scalar
+            if everywhere or m is S[all_slot]:  # a value the same in all lanes stays a scalar
                 S[i] = dtype(v) if v.ndim == 0 else np.asarray(v).astype(dtype, copy=False)
             else:
                 S[i] = np.where(m, v, S[i]).astype(dtype, copy=False)
@@ -229,10 +263,11 @@ class BatchCompiler(ExprCompiler):
             at = dst_index(S, m, fi(S, m), a.shape[1], key, line, sl)  # checked before fv runs
             if at is not None:
                 v = fv(S, m)
-                a[at] = v[at[0]] if v.ndim else v
+                put(a, at, v[at[0]] if v.ndim else v)
+                mark_dirty(S, i, sl)
         return store_idx
 
-    def copy_packet(self, group: _PacketCopy) -> BStmt:
+    def copy_packet(self, group: PacketCopy) -> BStmt:
         """``p = q[i]``, ``q[i] = p`` or ``q[i] = r[j]`` (four field assignments from the parser)
         as one op: the indices, plain loads or constants, are evaluated and checked once."""
         sl, first, src = self.sl, group.dst[0], group.src[0]
@@ -256,55 +291,28 @@ class BatchCompiler(ExprCompiler):
             if fsi is None:  # only the rows written are read
                 vals = [v[rows] if v.ndim else v for v in (S[k] for k in srcs)]
             else:
-                j = src_index(S, m, fsi(S, m), S[srcs[0]].shape[1], skey, line, sl)
-                if type(j) is not int:
-                    j = j[rows]
-                    rows = S[sl.ar] if type(rows) is slice else rows
-                vals = [S[k][rows, j] for k in srcs]
+                j, width = fsi(S, m), S[srcs[0]].shape[1]
+                if j.ndim == 0:
+                    jj = src_index(S, m, j, width, skey, line, sl)
+                    vals = [S[k][rows, jj] for k in srcs]
+                else:  # the rows' indices only, checked once for the four fields
+                    pos = row_positions(S, rows, j, width, skey, line, sl)
+                    vals = [S[k].reshape(-1)[pos] for k in srcs]
+            if at is not None and type(at[1]) is not int \
+                    and all(S[d].flags.c_contiguous for d, _ in dst):
+                at = (None, at[0] * S[dst[0][0]].shape[1] + at[1])  # flat positions, once
             for (d, dt), v in zip(dst, vals, strict=True):
                 if at is not None:
-                    S[d][at] = v
+                    put(S[d], at, v)
+                    mark_dirty(S, d, sl)
                 elif full:
                     S[d] = np.array(v, dt) if v.ndim else dt(v)
                 else:
-                    new = np.array(np.broadcast_to(S[d], (S[sl.nl],)), dt)
+                    old = S[d]
+                    new = np.full(S[sl.nl], old, dt) if old.ndim == 0 else old.astype(dt)
                     new[rows] = v
                     S[d] = new
         return copy
-
-
-@dataclass(frozen=True)
-class _PacketCopy:
-    """The parser's four field assignments of a whole-packet copy, and the loads they copy."""
-
-    dst: tuple[ir.Assign, ...]
-    src: tuple[ir.Load | ir.LoadIdx, ...]
-
-
-def _packet_copy(stmts: tuple[ir.Stmt, ...]) -> _PacketCopy | None:
-    """The parser's expansion of a whole-packet copy, if ``stmts`` (four statements) is one."""
-    group = tuple(x for x in stmts[:4] if isinstance(x, ir.Assign))
-    if len(group) < 4:
-        return None
-    a0, v0 = group[0], group[0].value
-    if not isinstance(v0, ir.Load | ir.LoadIdx) or "." not in a0.key or "." not in v0.key:
-        return None
-    dbase, sbase = a0.key.split(".")[0], v0.key.split(".")[0]
-    written = {f"{dbase}.{f}" for f in PACKET_FIELDS}
-    for idx in (a0.index, getattr(v0, "index", None)):  # evaluated once: must be unchanged
-        if idx is not None and not (isinstance(idx, ir.Const)
-                                    or isinstance(idx, ir.Load) and idx.key not in written):
-            return None
-    srcs: list[ir.Load | ir.LoadIdx] = []
-    for a, f in zip(group, PACKET_FIELDS, strict=True):
-        v = a.value
-        if (a.key != f"{dbase}.{f}" or a.index != a0.index or a.line != a0.line
-                or not isinstance(v, ir.Load | ir.LoadIdx) or type(v) is not type(v0)
-                or v.key != f"{sbase}.{f}"
-                or getattr(v, "index", None) != getattr(v0, "index", None)):
-            return None
-        srcs.append(v)
-    return _PacketCopy(group, tuple(srcs))
 
 
 @dataclass(frozen=True)
@@ -342,7 +350,9 @@ class CompiledBatchChart:
         comp = BatchCompiler(self.slots, lay.counts, funcs, lay.data_arrays, lay.local_arrays)
         comp.func_defs = {f.name: f for f in model.functions}
         for f in model.functions:
+            comp.unmasked = unmasked_stores(f.name, f.outputs, f.body.stmts, lay.local_arrays)
             holders[f.name][0] = labelled(comp.block(f.body.stmts), f.body.label, f.body.line)
+        comp.unmasked = NO_UNMASKED
         self.default_action = self._block(comp, model.default.action)
         names = [st.name for st in model.states]
         self.default_target = names.index(model.default.target)
@@ -408,7 +418,7 @@ class BatchChart:
             raise ParameterError(f"a batch needs at least one lane, not {lanes}")
         self.lanes = L = int(lanes)
         # a loop still running in at most a quarter of the lanes of a batch this large finishes
-        # on a compacted copy of just those lanes (None: never)
+        # on a compacted copy of just those lanes, while that pays (see _TAIL; None: never)
         self.compact_lanes = int(compact_lanes) if compact_lanes is not None else 1 << 62
         self.name = name or c.model.name
         seed_list = [int(seeds)] * L if isinstance(seeds, int | np.integer) else \
@@ -424,6 +434,7 @@ class BatchChart:
         self._all.flags.writeable = False
         self._names = np.array([st.name for st in c.states], dtype=object)
         self._writers = {n: self._writer(d) for n, d in c.inputs.items()}
+        self._decls = {d.name: d for d in c.model.data}
         self.reset()
 
     # ----------------------------------------------------------------- storage
@@ -435,23 +446,12 @@ class BatchChart:
                                                               self.compact_lanes))
         self._active = np.full(L, -1, np.int64)
         self._started = False
-        self._check_loops()
-
-    def _check_loops(self) -> None:
-        """Reject loops whose bounds differ between lanes now rather than mid-run."""
-        for loop_id, line, *fns in self.compiled.fors:
-            try:
-                with np.errstate(all="ignore"):
-                    vals = [f(self.S, self._all) for f in fns]
-            except (ChartRuntimeError, ArithmeticError, ValueError, TypeError):
-                continue  # fails at run time, with the interpreted engine's message
-            bounds = [uniform_int(v, self.compiled.model.file, line) for v in vals]
-            if bounds[2] != 0:
-                self.S[self.compiled.slots.forc][loop_id] = range(*bounds)
+        check_loops(self.S, c.fors, c.model.file, c.slots)
 
     def _writer(self, d: DataDecl) -> Callable[[Any], None]:
         keys = d.keys()
         idx = [(self.compiled.slots[k], NP[d.kind_of(k)], k) for k in keys]
+        shape = (self.lanes,)
 
         def write(v: Any) -> None:
             fields = v if d.dtype == "packet" else (v,)
@@ -461,6 +461,8 @@ class BatchChart:
             for (i, dt, k), x in zip(idx, fields, strict=True):
                 if d.is_array:
                     self.S[i][...] = x  # (L, n) or one (n,) row for every lane
+                elif type(x) is np.ndarray and x.dtype == dt and x.shape == shape:
+                    self.S[i] = x.copy()  # the common case, quickly
                 else:
                     self.S[i] = lane_array(x, dt, self.lanes, k)
         return write
@@ -501,7 +503,8 @@ class BatchChart:
 
         ``copy=False`` returns the engine's own arrays (read-only use, valid until the next
         tick): the fast path for a scheduler copying outputs into its signals."""
-        return self._read(self.compiled.model.datum(name), copy)
+        d = self._decls.get(name)
+        return self._read(d if d is not None else self.compiled.model.datum(name), copy)
 
     def step(self, inputs: Mapping[str, Any] | None = None,
              events: Mapping[str, Any] | Iterable[str] | None = None) -> dict[str, Any]:
@@ -521,8 +524,9 @@ class BatchChart:
 
     def _enter(self, st: _BState, m: np.ndarray) -> None:
         S = self.S
-        S[st.count] = np.zeros(self.lanes, np.int64) if m is self._all else \
-            np.where(m, 0, S[st.count])
+        # a counter the same in every lane (all entered together) stays a numpy scalar, so
+        # temporal tests on it are decided once for the whole batch
+        S[st.count] = np.int64(0) if m is self._all else np.where(m, 0, S[st.count])
         if st.entry is not None:
             st.entry(S, m)
 
@@ -547,7 +551,7 @@ class BatchChart:
                     continue
                 if n == L:
                     ms = full
-            S[st.count] = S[st.count] + ms
+            S[st.count] = S[st.count] + 1 if ms is full else S[st.count] + ms
             pending, npend = ms, n
             for tr in st.transitions:
                 cand = pending
@@ -557,7 +561,12 @@ class BatchChart:
                         continue
                     cand = cand & present
                 if tr.cond is not None:
-                    cand = cand & tr.cond(S, cand)
+                    c = tr.cond(S, cand)
+                    if c.ndim == 0:  # the same in every lane
+                        if not c:
+                            continue
+                    else:
+                        cand = cand & c
                 nf = int(np.count_nonzero(cand))
                 if nf == 0:
                     continue
@@ -578,7 +587,12 @@ class BatchChart:
             if st.during is not None:
                 st.during(S, pending)
             for test, body in st.on:
-                hit = pending & test(S, pending)
+                h = test(S, pending)
+                if h.ndim == 0 and h.dtype == np.bool_:  # the same in every lane
+                    if h:
+                        body(S, pending)
+                    continue
+                hit = pending & h
                 nh = int(np.count_nonzero(hit))
                 if nh:
                     body(S, full if nh == L else hit)

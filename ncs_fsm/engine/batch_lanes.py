@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..chart.lang import ir
+from ..chart.model import PACKET_FIELDS
 from ..errors import Diagnostic, NcsError
 from .interp import ChartRuntimeError
 
@@ -55,6 +56,8 @@ class BatchSlots:
     lc: int  # one-entry cache [mask, flatnonzero(mask)] (masks are never written in place)
     lid: int  # each lane's number in the whole batch (for messages)
     cfg: int  # the batch size from which sparse loops are compacted
+    dirty: int  # None, or in a compacted storage the set of data-array slots written in place
+    base: int  # in a compacted storage: the gathered values of the plan's write_values
     sample_time: float
     file: str
 
@@ -80,7 +83,7 @@ def lanes_of(S: list[Any], m: np.ndarray, sl: BatchSlots) -> np.ndarray:
         return S[sl.ar]
     c = S[sl.lc]
     if c[0] is not m:
-        c[0], c[1] = m, np.flatnonzero(m)
+        c[0], c[1] = m, m.nonzero()[0]
     return c[1]
 
 
@@ -132,6 +135,34 @@ def dst_index(S: list[Any], m: np.ndarray, j: Any, n: int, key: str, line: int,
     return lanes, jl
 
 
+def row_positions(S: list[Any], rows: Any, j: np.ndarray, n: int, key: str, line: int,
+                  sl: BatchSlots) -> np.ndarray:
+    """Flat positions, in an (L, n) array, of element ``j[lane]`` of each lane of ``rows`` (an
+    index array, or ``slice(None)``: every lane); fails like :func:`src_index` for the first of
+    these lanes whose index is out of range. Only the rows' indices are looked at."""
+    lanes = S[sl.ar] if type(rows) is slice else rows
+    jl = (j if type(rows) is slice else j[rows]).astype(np.int64, copy=False)
+    bad = (jl < 0) | (jl >= n)
+    if np.count_nonzero(bad):
+        k = int(np.argmax(bad))
+        raise _out_of_range(S, jl[k], n, key, line, int(lanes[k]), sl)
+    return lanes * n + jl
+
+
+def put(a: np.ndarray, at: tuple[Any, Any], v: Any) -> None:
+    """``a[rows, cols] = v`` for ``at`` from :func:`dst_index`, by the cheapest indexing
+    (``rows`` None: ``cols`` are positions in the contiguous ``a`` flattened)."""
+    rows, cols = at
+    if type(cols) is int:
+        a[:, cols][rows] = v  # a column view, then one index
+    elif rows is None:
+        a.reshape(-1)[cols] = v
+    elif a.flags.c_contiguous:
+        a.reshape(-1)[rows * a.shape[1] + cols] = v  # a view: writes go through
+    else:  # pragma: no cover - data arrays are always contiguous
+        a[rows, cols] = v
+
+
 def bad_lane(bad: np.ndarray, m: np.ndarray) -> int | None:
     """The first lane in ``m`` where ``bad`` holds, or None."""
     if bad.ndim == 0:
@@ -151,6 +182,102 @@ def may_return(stmts: tuple[ir.Stmt, ...]) -> bool:
         if isinstance(x, ir.For) and may_return(x.body):
             return True
     return False
+
+
+def _loads(n: Any, counts: dict[str, int]) -> dict[str, int]:
+    """Add the number of reads of each key in IR node(s) ``n`` to ``counts``."""
+    if isinstance(n, tuple):
+        for y in n:
+            _loads(y, counts)
+    elif hasattr(n, "__dataclass_fields__"):
+        if isinstance(n, ir.Load | ir.LoadIdx):
+            counts[n.key] = counts.get(n.key, 0) + 1
+        for name in n.__dataclass_fields__:
+            _loads(getattr(n, name), counts)
+    return counts
+
+
+@dataclass(frozen=True)
+class Unmasked:
+    """Stores of one function that may write every lane, not just the executing ones.
+
+    A value a lane never reads is free to hold anything. ``assigns``: ids of assignments
+    ``k = ...`` (k a scalar local of the function) at the top of the function body or of a loop
+    body B, where every read of k anywhere in the function comes after them in B: whatever
+    another lane holds there, it assigns k again before reading it (an output also must not be
+    preceded by a possible ``return``, since the caller reads it). ``loops``: ids of loops whose
+    variable is read only inside the loop's body. A function's inputs are assigned at every call
+    and read only inside it, so argument stores are always unmasked (``ExprCompiler._FCall``).
+    """
+
+    assigns: frozenset[int]
+    loops: frozenset[int]
+
+
+NO_UNMASKED = Unmasked(frozenset(), frozenset())
+
+
+def unmasked_stores(name: str, outputs: tuple[str, ...], body: tuple[ir.Stmt, ...],
+                    arrays: frozenset[str]) -> Unmasked:
+    """The unmasked stores of function ``name`` (``arrays``: keys of array locals, never
+    unmasked: they hold their own copies)."""
+    prefix = name + "::"
+    total = _loads(body, {})
+    outs = {prefix + o for o in outputs}
+    assigns: set[int] = set()
+    loops: set[int] = set()
+
+    def visit(stmts: tuple[ir.Stmt, ...], top: bool, is_body: bool) -> None:
+        for a, x in enumerate(stmts):
+            if is_body and isinstance(x, ir.Assign) and x.index is None \
+                    and x.key.startswith(prefix) and x.key not in arrays \
+                    and _loads(stmts[a + 1:], {}).get(x.key, 0) == total.get(x.key, 0) \
+                    and (x.key not in outs or top and not may_return(stmts[:a])):
+                assigns.add(id(x))
+            if isinstance(x, ir.For):
+                if x.var.startswith(prefix) and \
+                        _loads(x.body, {}).get(x.var, 0) == total.get(x.var, 0):
+                    loops.add(id(x))
+                visit(x.body, False, True)
+            elif isinstance(x, ir.If):
+                visit(x.body, False, False)
+                visit(x.orelse, False, False)
+    visit(body, True, True)
+    return Unmasked(frozenset(assigns), frozenset(loops))
+
+
+@dataclass(frozen=True)
+class PacketCopy:
+    """The parser's four field assignments of a whole-packet copy, and the loads they copy."""
+
+    dst: tuple[ir.Assign, ...]
+    src: tuple[ir.Load | ir.LoadIdx, ...]
+
+
+def packet_copy(stmts: tuple[ir.Stmt, ...]) -> PacketCopy | None:
+    """The parser's expansion of a whole-packet copy, if ``stmts`` (four statements) is one."""
+    group = tuple(x for x in stmts[:4] if isinstance(x, ir.Assign))
+    if len(group) < 4:
+        return None
+    a0, v0 = group[0], group[0].value
+    if not isinstance(v0, ir.Load | ir.LoadIdx) or "." not in a0.key or "." not in v0.key:
+        return None
+    dbase, sbase = a0.key.split(".")[0], v0.key.split(".")[0]
+    written = {f"{dbase}.{f}" for f in PACKET_FIELDS}
+    for idx in (a0.index, getattr(v0, "index", None)):  # evaluated once: must be unchanged
+        if idx is not None and not (isinstance(idx, ir.Const)
+                                    or isinstance(idx, ir.Load) and idx.key not in written):
+            return None
+    srcs: list[ir.Load | ir.LoadIdx] = []
+    for a, f in zip(group, PACKET_FIELDS, strict=True):
+        v = a.value
+        if (a.key != f"{dbase}.{f}" or a.index != a0.index or a.line != a0.line
+                or not isinstance(v, ir.Load | ir.LoadIdx) or type(v) is not type(v0)
+                or v.key != f"{sbase}.{f}"
+                or getattr(v, "index", None) != getattr(v0, "index", None)):
+            return None
+        srcs.append(v)
+    return PacketCopy(group, tuple(srcs))
 
 
 @dataclass(frozen=True)
@@ -224,18 +351,32 @@ def compact(S: list[Any], lanes: np.ndarray, plan: CompactPlan, sl: BatchSlots) 
                                                  S[sl.lid][lanes])
     sub[sl.all], sub[sl.ar], sub[sl.nl], sub[sl.lc], sub[sl.occ] = (
         full, np.arange(n), n, [None, None], occ)
+    sub[sl.dirty] = set()
+    sub[sl.base] = [sub[i] for i in plan.write_values]
     return sub
 
 
 def expand(S: list[Any], sub: list[Any], lanes: np.ndarray, plan: CompactPlan,
            sl: BatchSlots) -> None:
-    """Write back what a compacted run changed."""
+    """Write back what a compacted run changed.
+
+    Only what it changed: a data array the run never wrote in place (not in its ``dirty`` set)
+    and a value slot still holding the very object gathered (value slots are only ever
+    replaced, never written in place) are left alone."""
+    dirty, outer = sub[sl.dirty], S[sl.dirty]
     for i in plan.write_arrays:
-        S[i][lanes] = sub[i]
+        if i in dirty:
+            S[i][lanes] = sub[i]
+            if outer is not None:
+                outer.add(i)
     n = S[sl.nl]
-    for i in plan.write_values:
-        new = np.array(np.broadcast_to(S[i], (n,)))
-        new[lanes] = sub[i]
+    for i, was in zip(plan.write_values, sub[sl.base], strict=True):
+        v = sub[i]
+        if v is was:
+            continue
+        old = S[i]
+        new = np.full(n, old) if old.ndim == 0 else old.copy()
+        new[lanes] = v
         S[i] = new
     k = S[sl.tick]
     for site in plan.sites:
@@ -245,6 +386,13 @@ def expand(S: list[Any], sub: list[Any], lanes: np.ndarray, plan: CompactPlan,
             new = pc.copy() if pt == k else np.zeros(n, np.int64)
             new[lanes] = c
             S[sl.occ][site] = [k, new]
+
+
+def mark_dirty(S: list[Any], i: int, sl: BatchSlots) -> None:
+    """Note that data array ``i`` was written in place (for a compacted run's write-back)."""
+    d = S[sl.dirty]
+    if d is not None:
+        d.add(i)
 
 
 def uniform_int(v: Any, file: str, line: int) -> int:
@@ -260,6 +408,21 @@ def uniform_int(v: Any, file: str, line: int) -> int:
             "number of times in every lane, so give the parameters that set its bounds one "
             "value for the whole batch (the interpreted engine runs it)"))
     return int(first)
+
+
+def check_loops(S: list[Any], fors: tuple[tuple[int, int, Any, Any, Any], ...], file: str,
+                sl: BatchSlots) -> None:
+    """Reject loops whose bounds differ between lanes now rather than mid-run (``fors``: loop
+    id, line and the start, stop and step closures); note the bounds of the others."""
+    for loop_id, line, *fns in fors:
+        try:
+            with np.errstate(all="ignore"):
+                vals = [f(S, S[sl.all]) for f in fns]
+        except (ChartRuntimeError, ArithmeticError, ValueError, TypeError):
+            continue  # fails at run time, with the interpreted engine's message
+        bounds = [uniform_int(v, file, line) for v in vals]
+        if bounds[2] != 0:
+            S[sl.forc][loop_id] = range(*bounds)
 
 
 def labelled(fn: Callable[[list[Any], np.ndarray], Any], label: str,

@@ -10,7 +10,12 @@ closure returns the mask of lanes that ran ``return`` (or None).
 
 Rules the closures keep (they make aliasing harmless): a scalar slot is never written in place (an
 assignment stores a new array); data arrays are written in place, as in the interpreted engine;
-array locals always hold their own copy; values read from an array element are copies.
+array locals always hold their own copy; values read from an array element are copies. A value
+in a lane outside the mask may be anything (it is never stored where a lane reads it), which the
+fast paths use: stores that no other lane can read skip the mask (function arguments, and see
+:class:`~.batch_lanes.Unmasked`), and a row reduction of a pure argument is computed on only the
+executing rows when they are few, or a block of rows at a time when the arrays are large
+(:meth:`ExprCompiler.rowwise`; each row's value is the same either way).
 
 Floating point: the same IEEE operations in the same order and the same numpy functions as
 :mod:`.interp` (numpy's vector and scalar paths of sqrt/exp/log/log1p/cos/power, floor_divide,
@@ -34,6 +39,7 @@ import numpy as np
 from ..chart.lang import ir
 from ..errors import Diagnostic
 from .batch_lanes import (
+    NO_UNMASKED,
     NP,
     BatchChartError,
     BatchRuntimeError,
@@ -63,6 +69,11 @@ __all__ = [
 ]
 
 _INT_LIMIT = 2.0 ** 63
+_ROW_REDUCTIONS = frozenset({"min", "max", "any", "all", "argmax", "argmin", "first", "count"})
+_TO_INT = frozenset({"floor", "ceil", "round", "int"})
+_PURE_CALLS = _ROW_REDUCTIONS | _TO_INT | {"where", "sqrt", "exp", "log", "abs", "float", "size"}
+_ROWS_MIN = 1 << 14  # elements of an argument worth computing on the executing rows only
+_BLOCK = 1 << 16  # elements of an argument computed at a time when it is larger than twice this
 
 
 def _f64(f: BFn) -> BFn:
@@ -71,6 +82,37 @@ def _f64(f: BFn) -> BFn:
 
 def _colf(f: BFn) -> BFn:
     return lambda S, m: col(f(S, m))
+
+
+def first_of_few(x: np.ndarray) -> np.ndarray:
+    """first() of a bool (L, n) array holding few True: the column of each row's first True
+    (-1: none), from the True positions in row-major order."""
+    n = x.shape[1]
+    at = x.reshape(-1).nonzero()[0]
+    out = np.full(x.shape[0], -1, np.int64)
+    if at.size:
+        row = at // n
+        lead = np.empty(at.size, bool)  # the first True of its row
+        lead[0] = True
+        np.not_equal(row[1:], row[:-1], out=lead[1:])
+        out[row[lead]] = at[lead] - row[lead] * n
+    return out
+
+
+def row_storage(S: list[Any], rows: Any, n: int, reads: list[int], sl: BatchSlots) -> list[Any]:
+    """A storage of the ``n`` lanes ``rows`` (an index array or a slice) for an expression that
+    reads only the slots ``reads`` and never writes (the other lane-dimensioned slots are left
+    as they are and must not be read)."""
+    sub = S.copy()
+    for i in reads:
+        v = S[i]
+        if v.ndim:
+            sub[i] = v[rows]
+    full = np.ones(n, bool)
+    full.flags.writeable = False
+    sub[sl.all], sub[sl.ar], sub[sl.nl], sub[sl.lc], sub[sl.lid] = (
+        full, np.arange(n), n, [None, None], S[sl.lid][rows])
+    return sub
 
 
 class ExprCompiler:
@@ -90,6 +132,7 @@ class ExprCompiler:
         self.line = 0  # the chart line of the statement being compiled (for errors)
         self.fors: list[tuple[int, int, BFn, BFn, BFn]] = []  # (id, line, start, stop, step)
         self.func_defs: dict[str, Any] = {}  # name -> FunctionDef
+        self.unmasked = NO_UNMASKED  # the stores of the function being compiled that need no mask
 
     def fail(self, msg: str) -> BatchChartError:
         return BatchChartError(Diagnostic(self.sl.file, self.line, "batch engine", msg))
@@ -119,8 +162,9 @@ class ExprCompiler:
 
         def load(S: list[Any], m: np.ndarray) -> Any:
             a = S[i]
-            j = src_index(S, m, fi(S, m), a.shape[1], key, line, sl)
-            return a[:, j].copy() if type(j) is int else a[S[sl.ar], j]
+            n = a.shape[1]
+            j = src_index(S, m, fi(S, m), n, key, line, sl)
+            return a[:, j].copy() if type(j) is int else a.reshape(-1)[S[sl.ar] * n + j]
         return load
 
     def _Unary(self, e: ir.Unary) -> BFn:
@@ -222,7 +266,90 @@ class ExprCompiler:
         return ifexp
 
     def _Call(self, e: ir.Call) -> BFn:
-        return self.call(e)
+        f = self.call(e)
+        if e.name in _ROW_REDUCTIONS and len(e.args) == 1 and e.args[0].type.array \
+                and not isinstance(e.args[0], ir.Load):
+            reads = self.row_reads(e.args[0])
+            if reads is not None and reads[1]:
+                return self.rowwise(f, reads[0], reads[1][0], NP[e.type.kind])
+        return f
+
+    def row_reads(self, e: ir.Expr) -> tuple[list[int], list[int]] | None:
+        """The slots read by ``e`` and those of them holding arrays, when each row of its value
+        depends only on the same row of what it reads, and it neither draws, calls, nor fails
+        (so it may be evaluated on any rows, in any lanes); else None."""
+        slots: set[int] = set()
+        arrays: set[int] = set()
+        sl = self.sl
+
+        def ok(x: ir.Expr) -> bool:
+            if isinstance(x, ir.Const | ir.SampleTime):
+                return True
+            if isinstance(x, ir.Load):
+                slots.add(sl[x.key])
+                if x.type.array:
+                    arrays.add(sl[x.key])
+                return True
+            if isinstance(x, ir.Now):
+                slots.add(sl.offset)
+                return True
+            if isinstance(x, ir.TCount) or isinstance(x, ir.Temporal) and \
+                    isinstance(x.n, ir.Const):
+                slots.add(self.counts[x.state])
+                return True
+            if isinstance(x, ir.Unary):
+                return ok(x.x)
+            if isinstance(x, ir.Bin | ir.Cmp):  # scalar // and % fail on zero
+                return (x.type.array or x.op not in ("//", "%")) and ok(x.a) and ok(x.b)
+            if isinstance(x, ir.BoolOp):
+                return all(ok(y) for y in x.items)
+            if isinstance(x, ir.IfExp):
+                return ok(x.test) and ok(x.a) and ok(x.b)
+            if isinstance(x, ir.Call):
+                if x.name not in _PURE_CALLS or x.name in _TO_INT and not x.type.array \
+                        and x.args[0].type.kind == "double":  # fails on nan, inf
+                    return False
+                return all(ok(y) for y in x.args)
+            return False  # LoadIdx (index checks), Rand, FCall
+        return (sorted(slots), sorted(arrays)) if ok(e) else None
+
+    def rowwise(self, f: BFn, reads: list[int], arr: int, dtype: Any) -> BFn:
+        """A row reduction ``f`` of a row-local argument over (L, n) arrays, evaluated on fewer
+        rows at a time where that is cheaper (same values: each row is computed alone anyway).
+
+        When at most a quarter of the lanes execute and the arrays are not small, only their
+        rows are gathered and computed (the other lanes get 0, never read); when the arrays are
+        large, the rows are computed a block at a time, so the argument's temporaries stay in
+        cache instead of going through memory."""
+        sl = self.sl
+        all_slot, nl = sl.all, sl.nl
+
+        def rows_of(S: list[Any], rows: Any, n: int) -> Any:
+            sub = row_storage(S, rows, n, reads, sl)
+            return f(sub, sub[all_slot])
+
+        def run(S: list[Any], m: np.ndarray) -> Any:
+            n_lanes = S[nl]
+            size = n_lanes * S[arr].shape[1]
+            if size < _ROWS_MIN:
+                return f(S, m)
+            if m is not S[all_slot]:
+                nm = int(np.count_nonzero(m))
+                if nm * 4 <= n_lanes:
+                    out = np.zeros(n_lanes, dtype)
+                    if nm:
+                        rows = lanes_of(S, m, sl)
+                        out[rows] = rows_of(S, rows, nm)
+                    return out
+            if size < 2 * _BLOCK:
+                return f(S, m)
+            step = max(1, _BLOCK * n_lanes // size)
+            out = np.empty(n_lanes, dtype)
+            for a in range(0, n_lanes, step):
+                b = min(a + step, n_lanes)
+                out[a:b] = rows_of(S, slice(a, b), b - a)
+            return out
+        return run
 
     def call(self, e: ir.Call) -> BFn:
         """A pure built-in over lanes; reductions run along each lane's row (axis 1)."""
@@ -273,8 +400,12 @@ class ExprCompiler:
 
             def first(S: list[Any], m: np.ndarray) -> Any:
                 x = fa(S, m)
-                j = np.argmax(x, axis=1)
-                return np.where(x[S[ar], j], j, -1).astype(np.int64)
+                if x.dtype == np.bool_ and x.shape[1] <= 256 \
+                        and np.count_nonzero(x) * 4 <= x.shape[0]:
+                    return first_of_few(x)  # argmax would scan the many all-false rows
+                j = x.argmax(axis=1)
+                hit = x.reshape(-1)[S[ar] * x.shape[1] + j]
+                return np.where(hit, j, -1).astype(np.int64, copy=False)
             return first
         if name == "count":
             return lambda S, m: np.count_nonzero(fa(S, m), axis=1).astype(np.int64)
@@ -357,16 +488,14 @@ class ExprCompiler:
         arg_slots, out_slot, holder = self.funcs[e.func]
         triples = list(zip(arg_slots, [NP[k] for k in e.casts], [self.expr(a) for a in e.args],
                            strict=True))
-        all_slot = self.sl.all
 
         def call(S: list[Any], m: np.ndarray) -> Any:
-            full = m is S[all_slot]
+            # inputs are assigned at every call and read only inside the function: lanes not
+            # calling never read theirs, so the value is stored in every lane (a value the same
+            # in all lanes stays a numpy scalar)
             for slot, dtype, f in triples:
                 v = f(S, m)
-                if full:  # a value the same in all lanes stays a numpy scalar
-                    S[slot] = dtype(v) if v.ndim == 0 else np.asarray(v, dtype)
-                else:
-                    S[slot] = np.where(m, v, S[slot]).astype(dtype, copy=False)
+                S[slot] = dtype(v) if v.ndim == 0 else np.asarray(v, dtype)
             holder[0](S, m)
             return S[out_slot] if out_slot is not None else None
         return call
@@ -426,6 +555,10 @@ class ExprCompiler:
         def temporal(S: list[Any], m: np.ndarray) -> Any:
             n = steps(S, m)
             cnt = S[c]
+            if n.ndim == 0 and cnt.ndim == 0:  # the same in every lane: Python ints
+                k, i = int(n), int(cnt)
+                return np.bool_(i >= k if op == "after" else i < k if op == "before"
+                                else i == k if op == "at" else k > 0 and i > 0 and i % k == 0)
             if op == "after":
                 return cnt >= n
             if op == "before":

@@ -57,10 +57,11 @@ def lane_layout(model: ChartModel) -> LaneLayout:
     n = len(keys)
     slots = BatchSlots({k: i for i, k in enumerate(keys)}, tick=n, keys=n + 1, occ=n + 2,
                        offset=n + 3, all=n + 4, ar=n + 5, nl=n + 6, forc=n + 7, lc=n + 8,
-                       lid=n + 9, cfg=n + 10, sample_time=model.sample_time, file=model.file)
+                       lid=n + 9, cfg=n + 10, dirty=n + 11, base=n + 12,
+                       sample_time=model.sample_time, file=model.file)
     data_arrays = frozenset(k for d in model.data if d.is_array for k in d.keys())
     local_arrays = frozenset(k for k, (_, d, arr) in kinds.items() if d is None and arr)
-    return LaneLayout(kinds, counts, slots, n + 11, data_arrays, local_arrays)
+    return LaneLayout(kinds, counts, slots, n + 13, data_arrays, local_arrays)
 
 
 def lane_param(d: DataDecl, v: Any, lanes: int) -> np.ndarray:
@@ -159,6 +160,7 @@ def initial_storage(lay: LaneLayout, model: ChartModel, setup: LaneSetup) -> lis
     S[sl.lc] = [None, None]
     S[sl.lid] = S[sl.ar]
     S[sl.cfg] = setup.compact_lanes
+    S[sl.dirty] = None
     return S
 
 
@@ -191,9 +193,9 @@ def lane_events(model: ChartModel, events: Mapping[str, Any] | Iterable[str],
 def _slot(S: list[Any], i: int, lanes: int, copy: bool) -> np.ndarray:
     """A slot's value with the lane dimension (lane-uniform scalars are broadcast)."""
     v = S[i]
-    if np.ndim(v) == 0:
-        return np.full(lanes, v) if copy else np.broadcast_to(v, (lanes,))
-    return np.array(v) if copy else np.asarray(v)
+    if v.ndim == 0:
+        return np.full(lanes, v)
+    return v.copy() if copy else v
 
 
 def read_datum(S: list[Any], slots: BatchSlots, d: DataDecl, lanes: int, copy: bool) -> Any:
