@@ -94,7 +94,8 @@ class LinkCounts:
     base_step: float
 
 
-RING = 1024  # packets remembered per lane and stage: far more than can be in flight at once
+RING = 256  # sequence numbers remembered per lane and stage (25.6 s of packets at 0.1 s): a
+# packet is counted once as long as it reappears within RING packets, far beyond any delay here
 
 
 class LinkProbe(Block):
@@ -126,8 +127,8 @@ class LinkProbe(Block):
         self.keep = max(0, min(ctx.keep, lanes))
         self.sent = np.full((self.keep, self.n), -1, dtype=np.int64)
         self.seen = np.full((s, self.keep, self.n), -1, dtype=np.int64)
-        self.tag = np.full((s + 1, lanes, RING), -1, dtype=np.int64)  # seq held by each slot
-        self.first = np.zeros((s + 1, lanes, RING), dtype=np.int64)  # tick it was first seen
+        self.tag = np.full((s + 1, lanes, RING), -1, dtype=np.int32)  # seq held by each slot
+        self.left0 = np.zeros((lanes, RING), dtype=np.int32)  # tick each packet left stage 0
         self.count = np.zeros((s + 1, lanes), dtype=np.int64)
         self.late = np.zeros(lanes, dtype=np.int64)  # reached the last stage since its last step
         self.hist = np.zeros(self.max_delay + 1, dtype=np.int64)
@@ -150,7 +151,8 @@ class LinkProbe(Block):
             if rows.size == 0:
                 return None
         tag[rows, slot] = seqs
-        self.first[level][rows, slot] = k
+        if level == 1:
+            self.left0[rows, slot] = k
         self.count[level] += np.bincount(rows, minlength=self.rows.size)
         if self.keep:
             kept = (rows < self.keep) & (seqs >= 0) & (seqs < self.n)
@@ -171,7 +173,7 @@ class LinkProbe(Block):
                 continue
             rows, slot = got
             if i == 2:  # left stage 1 (the delay): its delay since leaving stage 0
-                d = k - self.first[1][rows, slot]
+                d = k - self.left0[rows, slot]
                 d = d[(d >= 0) & (d <= self.max_delay)]
                 self.hist += np.bincount(d, minlength=self.hist.size)[:self.hist.size]
             if i == last - 1 and last >= 2:
