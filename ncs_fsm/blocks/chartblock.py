@@ -81,6 +81,11 @@ class ChartBlock(Block):
             d = self.model.datum(port.name)
             sig[oid] = _zeros(port, ctx.lanes, _DTYPE[d.dtype])
         self._plan()
+        # Blocks update their output signals in place after start(), so the batch path can bind
+        # its input mapping and output arrays once instead of rebuilding them every tick.
+        self.batch_inputs = {p.name: sig[i] for p, i in zip(self.inputs, self.in_ids, strict=True)}
+        self.batch_outputs = [(p.kind, p.name, sig[o])
+                              for p, o in zip(self.outputs, self.out_ids, strict=True)]
         if self.engine != "batch":
             for i in range(ctx.lanes):
                 self._read(i, sig)
@@ -112,13 +117,11 @@ class ChartBlock(Block):
 
     def output(self, k: int, sig: list[Any]) -> None:
         if self.engine == "batch":
-            self.batch.set_inputs({p.name: sig[i] for p, i in zip(self.inputs, self.in_ids,
-                                                                   strict=True)})
+            self.batch.set_inputs(self.batch_inputs)
             self.batch.tick()
-            for port, oid in zip(self.outputs, self.out_ids, strict=True):
-                v = self.batch.get(port.name, copy=False)
-                dst = sig[oid]
-                if port.kind == "value":
+            for kind, name, dst in self.batch_outputs:
+                v = self.batch.get(name, copy=False)
+                if kind == "value":
                     dst[:] = v
                 else:
                     for a, b in zip(dst, v, strict=True):
