@@ -350,3 +350,33 @@ def test_chart_block_ports() -> None:
     d2 = build(load_diagram_spec(str(PAPER)), {"sc.ooo_removal.in_width": 5})
     p2 = d2.charts["sc.ooo_removal"].port("inp", False)
     assert p2 is not None and p2.width == 5
+
+
+def test_boolean_block_parameters_from_strings() -> None:
+    from ncs_fsm.blocks.basic import Wire
+    from ncs_fsm.diagram.build import build as build_diagram
+    from ncs_fsm.simulate import load
+
+    d = build_diagram(load(), {"sc.network": "false"})
+    assert isinstance(next(b for b in d.blocks if b.name == "sc"), Wire)
+    assert "ca" in d.links and "sc" not in d.links
+    with pytest.raises(ValueError, match="'network' must be true or false"):
+        from ncs_fsm.diagram.build import _flag
+        _flag("maybe", "network")
+
+
+def test_logging_a_dense_port_is_a_build_error(tmp_path: Path) -> None:
+    from ncs_fsm.diagram.build import build as build_diagram
+    from ncs_fsm.errors import LoadError
+
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "charts" / "paper_loop.yaml").read_text(encoding="utf-8")
+    text = text.replace("  u_rx: u_rx.out\n", "  u_rx: u_rx.out\n  yd: plant.dense\n")
+    for name in ("packet_drop.yaml", "random_delay.yaml", "ooo_removal.yaml"):
+        (tmp_path / name).write_text((root / "charts" / name).read_text(encoding="utf-8"))
+    path = tmp_path / "loop.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(LoadError) as info:
+        build_diagram(load_diagram_spec(str(path)))
+    assert "log.yd: 'plant.dense' is a dense signal; only value and packet signals can be " \
+           "logged" in str(info.value)

@@ -221,7 +221,7 @@ class _Builder:
         first_st, first = stages[0]
         self.inputs_of[(b.name, "in")] = [(first.name, first_st.input)]
         for (st_a, a), (st_b, bb) in zip(stages, stages[1:], strict=False):
-            self.chain(a, st_a.output, bb, st_b.input, int(p["frame_width"]), st_b.line, place)
+            self.chain(a, st_a.output, bb, st_b.input, st_b.line, place)
         last_st, last = stages[-1]
         self.output_of[(b.name, "out")] = (last.name, last_st.output)
         kinds: list[PortKind] = []
@@ -240,8 +240,8 @@ class _Builder:
         for i, (st, blk) in enumerate(stages):
             self.bind[(probe.name, f"s{i}")] = (blk.name, st.output)
 
-    def chain(self, a: ChartBlock, a_port: str, b: ChartBlock, b_port: str, width: int,
-              line: int, place: str) -> None:
+    def chain(self, a: ChartBlock, a_port: str, b: ChartBlock, b_port: str, line: int,
+              place: str) -> None:
         pa, pb = a.port(a_port, True), b.port(b_port, False)
         assert pa is not None and pb is not None
         ta, tb = a.sample.period or 1, b.sample.period or 1

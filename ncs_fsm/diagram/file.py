@@ -24,7 +24,7 @@ BLOCK_TYPES: dict[str, dict[str, Any]] = {
     "unpack": {"initial": 0.0},
     "cost": {"w1": 1.0, "w2": 1.0},
     "chart": {"file": None, "set": {}, "sample_time": ""},  # "": the chart's own
-    "link": {"charts": None, "network": True, "frame_width": 16},
+    "link": {"charts": None, "network": True},
 }
 STAGE_KEYS = ("chart", "name", "set", "sample_time", "input", "output")
 TOP_KEYS = ("diagram", "description", "base_step", "horizon", "parameters", "blocks", "wires",
