@@ -326,3 +326,36 @@ def test_wire_extension_round_trip(key: bytes | None) -> None:
     assert decode(encode(SyncMsg(1, 9))).message == SyncMsg(1, 9, count=None)
     with pytest.raises(ValueError):
         SyncMsg(1, 1, count=-1)
+
+
+def test_probe_counter_columns_equal_the_per_packet_tables() -> None:
+    """The per-step link columns of a node log (from the probe's running counts) equal the
+    counts read off the probe's per-packet tables, at every tick."""
+    import math
+
+    import numpy as np
+
+    from ncs_fsm.diagram.build import build
+    from ncs_fsm.diagram.schedule import Runner
+    from ncs_fsm.simulate import load
+    from ncs_fsm.testbed.logfile import ProbeCounter
+
+    d = build(load(), horizon=6.0)
+    runner = Runner(d, [5], keep=1)
+    counters = [ProbeCounter(name, p, d.base_step) for name, p in d.probes.items()]
+    delays_seen = 0
+    for _ in range(d.ticks):
+        k = runner.step()
+        for pc in counters:
+            p = pc.probe
+            sent, seen = p.sent[0] >= 0, p.seen[:, 0]
+            r0, last = seen[0] >= 0, seen[-1] >= 0
+            now = np.flatnonzero(seen[1] == k)
+            delay = float((k - seen[0, now]).max() * d.base_step) if now.size else math.nan
+            expected = [int(sent.sum()), int((sent & ~r0).sum()),
+                        int(((seen[-2] >= 0) & ~last).sum()), int(last.sum())]
+            got = pc.values(k)
+            assert got[:4] == expected, (pc.link, k)
+            assert (math.isnan(got[4]) and math.isnan(delay)) or got[4] == delay
+            delays_seen += not math.isnan(delay)
+    assert delays_seen > 50

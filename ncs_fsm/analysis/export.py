@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
 from typing import Any
 
@@ -10,6 +11,20 @@ import numpy as np
 import scipy.io
 
 from ..blocks.probe import PacketTrace
+
+
+def json_plain(x: Any) -> Any:
+    """Plain JSON values: tuples become lists, numpy scalars Python numbers, NaN and infinities
+    null (so ``json.dumps(..., allow_nan=False)`` always works)."""
+    if isinstance(x, dict):
+        return {str(k): json_plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def packet_table(name: str, tr: PacketTrace, run: int = 0) -> dict[str, np.ndarray]:

@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-import numpy as np
+from ..analysis.export import json_plain
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -75,17 +75,7 @@ def _scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
             "sets": parse_sets(args.set)}
 
 
-def json_clean(x: Any) -> Any:
-    """Plain JSON: numpy scalars become Python numbers, NaN and infinities become null."""
-    if isinstance(x, dict):
-        return {str(k): json_clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [json_clean(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
+json_clean = json_plain  # the CLI's name for it
 
 
 def _number(text: str) -> float:

@@ -126,25 +126,26 @@ class ProbeCounter:
 
     def __init__(self, link: str, probe: LinkProbe, base_step: float) -> None:
         self.link, self.probe, self.h = link, probe, base_step
+        self.left_delay = -1  # stage-1 departures already looked at
 
     def columns(self) -> list[str]:
         return [f"{self.link}.{f}" for f in PROBE_FIELDS]
 
     def values(self, k: int) -> list[Any]:
         p = self.probe
-        sent = p.sent[0] >= 0
-        seen = p.seen[:, 0]
-        r0 = seen[0] >= 0
-        last = seen[-1] >= 0
-        dropped = int(np.count_nonzero(sent & ~r0))
-        if seen.shape[0] >= 2:
-            discarded = int(np.count_nonzero((seen[-2] >= 0) & ~last))
-            now = np.flatnonzero(seen[1] == k)
-            delay = float((k - seen[0, now]).max() * self.h) if now.size else float("nan")
+        c = p.count[:, 0]  # the probe's running counts of lane 0: sent, then after each stage
+        stages = c.size - 1
+        delay = float("nan")
+        if stages >= 2:
+            discarded = int(c[stages - 1] - c[stages])
+            if c[2] != self.left_delay:  # a packet left the delay stage: find it (rare)
+                self.left_delay = int(c[2])
+                now = np.flatnonzero(p.seen[1, 0] == k)
+                if now.size:
+                    delay = float((k - p.seen[0, 0, now]).max() * self.h)
         else:
-            discarded, delay = 0, float("nan")
-        return [int(np.count_nonzero(sent)), dropped, discarded, int(np.count_nonzero(last)),
-                delay]
+            discarded = 0
+        return [int(c[0]), int(c[0] - c[1]), discarded, int(c[stages]), delay]
 
 
 def stats_ms(values_ns: Sequence[int]) -> dict[str, float]:
@@ -154,17 +155,6 @@ def stats_ms(values_ns: Sequence[int]) -> dict[str, float]:
     a = np.asarray(values_ns, dtype=np.int64).astype(np.float64) / 1e6
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
             "max": float(a.max())}
-
-
-def json_safe(x: Any) -> Any:
-    """Plain JSON values: tuples become lists, NaN and infinities null."""
-    if isinstance(x, dict):
-        return {str(k): json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def node_columns(signals: Sequence[str], rx_labels: Sequence[str],

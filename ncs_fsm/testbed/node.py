@@ -65,11 +65,12 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.export import json_plain
 from ..blocks.control import PlantBlock
 from ..engine.random import derive_seeds
 from ..simulate import SCENARIO_PARAMS, load
 from .clock import DEFAULT_SPIN_S, OverrunPolicy, Pacer, SimulatedClock, WallClock
-from .logfile import ProbeCounter, StepLog, json_safe, node_columns, stats_ms
+from .logfile import ProbeCounter, StepLog, node_columns, stats_ms
 from .netblocks import Inbox
 from .split import PhasedRunner, build_node, split, warm_up
 from .transport import Address, SyncReceiver, SyncStatus, UdpEndpoint
@@ -331,7 +332,7 @@ class _Node:
                          cost, self.np.cost_metrics, self.safe, self.files, self.sched, stages)
         tmp = self.files["status.json"] + ".tmp"
         with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(json_safe(rep.as_dict()), fh, indent=1)
+            json.dump(json_plain(rep.as_dict()), fh, indent=1)
         os.replace(tmp, self.files["status.json"])
         return rep
 
