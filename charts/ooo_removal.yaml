@@ -4,7 +4,13 @@ description: >
   Out-of-order packet removal (paper Fig. 5). Runs at the packet rate. Stores the time-stamped
   packets received (the last buffer_size of them) and at every step outputs the buffered packet
   with the highest time stamp if it is newer than the last one passed; otherwise it holds the last
-  output. Packets not passed are discarded and counted.
+  output. Packets not passed are discarded and counted. The search looks at this step's arrivals
+  only, which gives the same packet as searching the whole buffer: every packet stored at an
+  earlier step had a stamp at most last_stamp when that step ended (it was passed, or it lost to
+  the packet passed, or to last_stamp), and last_stamp never decreases, so the buffer's newest
+  packet is newer than last_stamp exactly when the newest arrival is, and is then that arrival
+  (with buffer_size >= in_width every arrival is still in the buffer; a smaller buffer still
+  judges every arrival). Ties between equal stamps go to the first in the frame.
 sample_time: 0.1
 data:
   inp:          {scope: input, type: packet, size: in_width, description: packets arrived since the last step}
@@ -41,22 +47,22 @@ functions:
   sel_q:
     outputs: {n: int}
     description: >
-      index of the buffered packet with the highest time stamp, or -1 when it is not newer than
-      the last one passed. Only searched when packets arrived: every packet already in the buffer
-      was at most last_stamp when it came, and last_stamp never decreases.
+      frame slot of the newest packet that arrived at this step, or -1 when none arrived or it is
+      not newer than the last one passed (see the chart's description for why the rest of the
+      buffer need not be searched)
     body: |
       n = -1
       if arrived > 0:
-          n = argmax(where(buf.valid, buf.stamp, -inf))
-          if buf[n].stamp <= last_stamp:
+          n = argmax(where(inp.valid, inp.stamp, -inf))
+          if inp[n].stamp <= last_stamp:
               n = -1
   out_q:
     inputs: {n: int}
     body: |
       fresh = False
       if n >= 0:
-          out = buf[n]
-          last_stamp = buf[n].stamp
+          out = inp[n]
+          last_stamp = inp[n].stamp
           fresh = True
           passed += 1
           discarded += arrived - 1

@@ -149,23 +149,28 @@ class Collect(Block):
         sig[self.out_ids[0]] = self.frame
         self.count = np.zeros(ctx.lanes, dtype=np.int64)
         self.overflow = np.zeros(ctx.lanes, dtype=np.int64)
-        self.lanes = np.arange(ctx.lanes)
+        self.flat = [f.reshape(-1) for f in self.frame]  # views: the frame is C-contiguous
 
     def output(self, k: int, sig: list[Any]) -> None:
         src = sig[self.in_ids[0]]
-        valid = src.valid if src.valid.ndim == 2 else src.valid[:, None]
-        used = np.flatnonzero(valid.any(axis=0))  # slots holding a packet in some lane
-        if used.size == 0:
+        valid = src.valid
+        if valid.ndim == 1:  # one packet per lane
+            if valid.any():
+                self._take(valid, tuple(src))
             return
-        cols = [f if f.ndim == 2 else f[:, None] for f in src]
-        for j in used:
-            m = valid[:, j]
-            room = m & (self.count < self.width)
-            self.overflow += m & ~room
-            rows, slot = self.lanes[room], self.count[room]
-            for dst, col in zip(self.frame, cols, strict=True):
-                dst[rows, slot] = col[room, j]
-            self.count += room
+        used = np.flatnonzero(valid.any(axis=0))  # slots holding a packet in some lane
+        for j in used:  # in slot order: lane i's packets go to its next free slots in order
+            self._take(valid[:, j], tuple(f[:, j] for f in src))
+
+    def _take(self, valid: np.ndarray, fields: tuple[np.ndarray, ...]) -> None:
+        count, width = self.count, self.width
+        room = valid & (count < width)
+        self.overflow += valid & ~room
+        rows = np.flatnonzero(room)
+        at = rows * width + count[rows]
+        for dst, f in zip(self.flat, fields, strict=True):
+            dst[at] = f[rows]
+        count += room
 
     def update(self, k: int, sig: list[Any]) -> None:
         if k >= self.phase and (k - self.phase) % self.every == 0:

@@ -83,9 +83,10 @@ class ChartBlock(Block):
         self._plan()
         # Blocks update their output signals in place after start(), so the batch path can bind
         # its input mapping and output arrays once instead of rebuilding them every tick.
-        self.batch_inputs = {p.name: sig[i] for p, i in zip(self.inputs, self.in_ids, strict=True)}
-        self.batch_outputs = [(p.kind, p.name, sig[o])
-                              for p, o in zip(self.outputs, self.out_ids, strict=True)]
+        if self.engine == "batch":
+            self.batch_step = self.batch.bind(
+                {p.name: sig[i] for p, i in zip(self.inputs, self.in_ids, strict=True)},
+                {p.name: sig[o] for p, o in zip(self.outputs, self.out_ids, strict=True)})
         if self.engine != "batch":
             for i in range(ctx.lanes):
                 self._read(i, sig)
@@ -117,15 +118,7 @@ class ChartBlock(Block):
 
     def output(self, k: int, sig: list[Any]) -> None:
         if self.engine == "batch":
-            self.batch.set_inputs(self.batch_inputs)
-            self.batch.tick()
-            for kind, name, dst in self.batch_outputs:
-                v = self.batch.get(name, copy=False)
-                if kind == "value":
-                    dst[:] = v
-                else:
-                    for a, b in zip(dst, v, strict=True):
-                        a[...] = b
+            self.batch_step()
             return
         for i, inst in enumerate(self.insts):
             s = inst.s

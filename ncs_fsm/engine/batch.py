@@ -467,6 +467,54 @@ class BatchChart:
                     self.S[i] = lane_array(x, dt, self.lanes, k)
         return write
 
+    def bind(self, inputs: Mapping[str, Any], outputs: Mapping[str, Any]) -> Callable[[], None]:
+        """A tick wired to fixed arrays: the returned function copies ``inputs`` (name -> (L,)
+        array or PacketFrame, read in place at every call) into the chart, ticks, and writes
+        every output into ``outputs`` (name -> array or PacketFrame of the output's shape,
+        written in place). An output slot still holding the object copied last time, and not
+        written in place since, is not copied again (value slots are only ever replaced)."""
+        slots, L = self.compiled.slots, self.lanes
+        ins: list[tuple[int, np.ndarray, Any]] = []  # slot, source, None / in place / dtype
+        for name, v in inputs.items():
+            d = self.compiled.inputs.get(name)
+            if d is None:
+                raise ParameterError(f"chart '{self.compiled.model.name}' has no input '{name}'"
+                                     + did_you_mean(name, list(self.compiled.inputs)))
+            fields = tuple(v) if d.dtype == "packet" else (v,)
+            for k, x in zip(d.keys(), fields, strict=True):
+                dt = NP[d.kind_of(k)]
+                want = (L, self.S[slots[k]].shape[1]) if d.is_array else (L,)
+                if not isinstance(x, np.ndarray) or x.shape != want:
+                    raise ParameterError(f"input '{k}': bind needs an array of shape {want}")
+                ins.append((slots[k], x, True if d.is_array else (None if x.dtype == dt else dt)))
+        outs: list[tuple[int, np.ndarray]] = []
+        for name, v in outputs.items():
+            d = self.compiled.outputs[name]
+            fields = tuple(v) if d.dtype == "packet" else (v,)
+            outs.extend((slots[k], x) for k, x in zip(d.keys(), fields, strict=True))
+        last: list[Any] = [None] * len(outs)
+        S, dirty_slot = self.S, slots.dirty
+
+        def step() -> None:
+            if self.S is not S:
+                raise BatchRuntimeError("the chart was reset after bind(); bind it again")
+            for i, x, how in ins:
+                if how is None:
+                    S[i] = x.copy()
+                elif how is True:
+                    S[i][...] = x
+                else:
+                    S[i] = x.astype(how)
+            self.tick()
+            dirty = S[dirty_slot]
+            for j, (i, dst) in enumerate(outs):
+                v = S[i]
+                if v is not last[j] or i in dirty:
+                    dst[...] = v
+                    last[j] = v
+            dirty.clear()
+        return step
+
     def _read(self, d: DataDecl, copy: bool = True) -> Any:
         return read_datum(self.S, self.compiled.slots, d, self.lanes, copy)
 

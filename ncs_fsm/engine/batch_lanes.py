@@ -56,7 +56,7 @@ class BatchSlots:
     lc: int  # one-entry cache [mask, flatnonzero(mask)] (masks are never written in place)
     lid: int  # each lane's number in the whole batch (for messages)
     cfg: int  # the batch size from which sparse loops are compacted
-    dirty: int  # None, or in a compacted storage the set of data-array slots written in place
+    dirty: int  # the set of data-array slots written in place (cleared by whoever reads it)
     base: int  # in a compacted storage: the gathered values of the plan's write_values
     sample_time: float
     file: str

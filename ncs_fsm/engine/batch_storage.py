@@ -160,7 +160,7 @@ def initial_storage(lay: LaneLayout, model: ChartModel, setup: LaneSetup) -> lis
     S[sl.lc] = [None, None]
     S[sl.lid] = S[sl.ar]
     S[sl.cfg] = setup.compact_lanes
-    S[sl.dirty] = None
+    S[sl.dirty] = set()  # data arrays written in place (read by BatchChart.bind)
     return S
 
 
