@@ -44,7 +44,7 @@ The loop (``charts/paper_loop.yaml``), base step h = 0.01 s, packets every ``RAT
     0.01 s, reading the held values from the table at the packet ticks.
   - the unpack blocks hold the value of the last packet passed (0 before the first).
 
-The charts' finite sizes never bind here (queue 64, frames of 8, 1000-packet buffer): at most
+The charts' finite sizes never bind here (queue 16, frames of 8, 1000-packet buffer): at most
 ``ceil(delay_max / 0.1) + 1`` packets are in flight per link; :func:`run_handwritten` refuses
 scenarios where a frame of 8 could overflow, and horizons beyond the 1000-packet buffer.
 

@@ -18,7 +18,7 @@ data:
   delay_max:  {scope: parameter, type: double, initial: 0.2, description: upper bound (s)}
   delay_mean: {scope: parameter, type: double, initial: 0.1, description: "mean before truncation, exponential law (s)"}
   law:        {scope: parameter, type: enum, values: [uniform, exponential, constant], initial: uniform}
-  queue_size: {scope: parameter, type: int, initial: 64}
+  queue_size: {scope: parameter, type: int, initial: 16, description: "packets in flight at once (16 holds delay bounds up to 1.5 s at 0.1 s packets; more are lost and counted in overflow)"}
   out_width:  {scope: parameter, type: int, initial: 8}
   q:          {scope: local, type: packet, size: queue_size, description: packets in flight}
   q_due:      {scope: local, type: int, size: queue_size, description: chart step at which each leaves}

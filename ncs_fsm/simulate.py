@@ -110,6 +110,13 @@ class SimulationResult:
     scenario: dict[str, Any]
     diagram: Diagram = field(repr=False)
     seconds: float = 0.0
+    overflow: dict[str, int] = field(default_factory=dict)  # block -> packets lost, all runs
+
+    def warnings(self) -> list[str]:
+        """Packets a finite queue or frame lost (a block's ``overflow`` output), if any."""
+        return [f"{name}: {n} packet(s) lost to a full queue or frame over {self.runs} run(s); "
+                "raise its size parameter (e.g. queue_size, out_width)"
+                for name, n in self.overflow.items() if n]
 
     @property
     def runs(self) -> int:
@@ -183,6 +190,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     kept_signals: dict[str, np.ndarray] = {}
     kept_traces: dict[str, PacketTrace] = {}
     done = 0
+    overflow: dict[str, int] = {}
     for lo in range(0, runs, chunk):
         part = seeds[lo:lo + chunk]
         offset = done
@@ -207,6 +215,8 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
                           np.full(len(part), math.nan))
         for name, cnt in raw.counts.items():
             counts_all[name].append(cnt)
+        for name, lost in raw.overflow.items():
+            overflow[name] = overflow.get(name, 0) + int(lost.sum())
         done += len(part)
     per_run = {k: np.concatenate(v) for k, v in per.items() if v}
     max_delay = int(round(float(d.params.get("delay_max", 1.0)) / d.base_step)) + 1 \
@@ -216,4 +226,4 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     scenario.update({"horizon": d.horizon, "network": network, "engine": engine, "seed": seed,
                      "base_step": d.base_step, "diagram": spec.name})
     return SimulationResult(raw.t, kept_signals, per_run, links, kept_traces, tuple(seeds),
-                            scenario, d, time.perf_counter() - started)
+                            scenario, d, time.perf_counter() - started, overflow)

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ncs_fsm.blocks.base import Block, Port, ProtocolError, RunContext, SampleTime, check_protocol
 from ncs_fsm.blocks.basic import Collect, Packetize, Step, Sum, Unpack, Wire
@@ -243,3 +245,37 @@ def test_link_probe_lane_view() -> None:
     one = tr.lane(1)
     np.testing.assert_array_equal(one.sent[0], tr.sent[1])
     np.testing.assert_array_equal(one.seen[:, 0], tr.seen[:, 1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 5),
+       st.lists(st.lists(st.lists(st.booleans(), min_size=5, max_size=5), min_size=3,
+                         max_size=3), min_size=1, max_size=6))
+def test_collect_matches_a_slot_by_slot_reference(width: int, in_width: int,
+                                                  ticks: list[list[list[bool]]]) -> None:
+    """Any pattern of valid slots: the frame and the overflow equal a plain loop's."""
+    c = Collect("c", "frame", in_width, width, None, 0, every=1000, phase=999)
+    sig = wire_up(c, 1, 1)
+    c.start(ctx(3), sig)
+    ref: list[list[int]] = [[], [], []]
+    lost = [0, 0, 0]
+    n = 0
+    for k, lanes in enumerate(ticks):
+        valid = np.array([row[:in_width] for row in lanes])
+        seq = np.arange(n, n + valid.size).reshape(valid.shape)
+        n += valid.size
+        sig[0] = PacketFrame(seq * 1.0, seq * 0.5, seq, valid)
+        c.output(k, sig)
+        for i in range(3):
+            for j in range(in_width):
+                if valid[i, j]:
+                    if len(ref[i]) < width:
+                        ref[i].append(int(seq[i, j]))
+                    else:
+                        lost[i] += 1
+        for i in range(3):
+            got = sig[1].seq[i][sig[1].valid[i]]
+            assert list(got) == ref[i]
+            np.testing.assert_array_equal(sig[1].value[i][sig[1].valid[i]], got * 1.0)
+            np.testing.assert_array_equal(sig[1].stamp[i][sig[1].valid[i]], got * 0.5)
+        assert list(c.overflow) == lost

@@ -69,7 +69,7 @@ def _check_exact_delays(tr: Trace) -> None:
 def test_defaults() -> None:
     inst = instance("random_delay")
     assert inst.params == {"delay_max": 0.2, "delay_mean": 0.1, "law": "uniform",
-                           "queue_size": 64, "out_width": 8}
+                           "queue_size": 16, "out_width": 8}
 
 
 @pytest.mark.parametrize("law", ["uniform", "exponential", "constant"])

@@ -287,3 +287,16 @@ def test_online_link_counts_equal_the_per_packet_tables() -> None:
             np.testing.assert_array_equal(getattr(c, field), getattr(t, field), err_msg=field)
         assert c.sent.sum() > 0 and c.discarded.sum() > 0 and c.dropped.sum() > 0
         np.testing.assert_array_equal(c.dropped + c.received + c.discarded + c.in_flight, c.sent)
+
+
+def test_packets_lost_to_a_full_queue_are_reported() -> None:
+    ok = simulate(runs=20, horizon=10.0)
+    assert ok.warnings() == [] and set(ok.overflow) >= {"sc.random_delay", "ca.random_delay"}
+    assert all(n == 0 for n in ok.overflow.values())
+    # 2.5 s delay bound at 0.1 s packets: up to 26 in flight, more than the queue of 16
+    lossy = simulate(runs=20, horizon=10.0, delay_max=2.5)
+    assert lossy.overflow["sc.random_delay"] > 0 and lossy.overflow["ca.random_delay"] > 0
+    assert any("sc.random_delay" in w and "queue_size" in w for w in lossy.warnings())
+    roomy = simulate(runs=20, horizon=10.0, delay_max=2.5,
+                     sets={"sc.random_delay.queue_size": 32, "ca.random_delay.queue_size": 32})
+    assert roomy.warnings() == []

@@ -154,23 +154,30 @@ class Collect(Block):
     def output(self, k: int, sig: list[Any]) -> None:
         src = sig[self.in_ids[0]]
         valid = src.valid
-        if valid.ndim == 1:  # one packet per lane
-            if valid.any():
-                self._take(valid, tuple(src))
+        at = np.flatnonzero(valid)  # row-major: by lane, then by slot
+        if at.size == 0:
             return
-        used = np.flatnonzero(valid.any(axis=0))  # slots holding a packet in some lane
-        for j in used:  # in slot order: lane i's packets go to its next free slots in order
-            self._take(valid[:, j], tuple(f[:, j] for f in src))
-
-    def _take(self, valid: np.ndarray, fields: tuple[np.ndarray, ...]) -> None:
         count, width = self.count, self.width
-        room = valid & (count < width)
-        self.overflow += valid & ~room
-        rows = np.flatnonzero(room)
-        at = rows * width + count[rows]
-        for dst, f in zip(self.flat, fields, strict=True):
-            dst[at] = f[rows]
-        count += room
+        if valid.ndim == 1:  # one packet per lane
+            rows = at
+            pos = count[rows]
+        else:  # lane i's packets, in slot order, go to its next free slots in order
+            w_in = valid.shape[1]
+            rows = at // w_in
+            idx = np.arange(at.size)
+            lead = np.empty(at.size, bool)  # the first packet of its lane
+            lead[0] = True
+            np.not_equal(rows[1:], rows[:-1], out=lead[1:])
+            rank = idx - np.maximum.accumulate(np.where(lead, idx, 0))
+            pos = count[rows] + rank
+        ok = pos < width
+        if not ok.all():  # no room left in the frame: counted, not stored
+            np.add.at(self.overflow, rows[~ok], 1)
+            at, rows, pos = at[ok], rows[ok], pos[ok]
+        dst_at = rows * width + pos
+        for dst, f in zip(self.flat, src, strict=True):
+            dst[dst_at] = f.reshape(-1)[at]
+        np.add.at(count, rows, 1)
 
     def update(self, k: int, sig: list[Any]) -> None:
         if k >= self.phase and (k - self.phase) % self.every == 0:

@@ -140,9 +140,11 @@ class LinkProbe(Block):
         if not valid.any():
             return None
         if valid.ndim == 1:
-            rows, seqs = self.rows[valid], pkt.seq[valid]
-        else:
-            rows, seqs = np.nonzero(valid)[0], pkt.seq[valid]
+            rows = np.flatnonzero(valid)
+            seqs = pkt.seq[rows]
+        else:  # flat positions: much cheaper than a 2-D nonzero or boolean index
+            at = np.flatnonzero(valid)
+            rows, seqs = at // valid.shape[1], pkt.seq.reshape(-1)[at]
         slot = seqs % RING
         tag = self.tag[level]
         new = tag[rows, slot] != seqs

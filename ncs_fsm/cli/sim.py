@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -65,6 +66,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                        progress=bar, **_scenario_kwargs(args))
     finally:
         bar.close()
+    for w in res.warnings():
+        print(f"ncs-fsm simulate: warning: {w}", file=sys.stderr)
     if args.out:
         meta = res.summary().as_dict()
         meta.pop("links")

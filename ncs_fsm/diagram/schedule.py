@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..analysis.cost import CostResult
 from ..blocks.base import Block, RunContext
+from ..blocks.basic import Collect
 from ..blocks.probe import LinkCounts, LinkProbe, PacketTrace
 from .build import Diagram
 
@@ -32,6 +33,7 @@ class RawRun:
     counts: dict[str, LinkCounts]  # every lane
     lanes: int
     seeds: tuple[int, ...]
+    overflow: dict[str, np.ndarray] = field(default_factory=dict)  # chart -> its (L,) overflow
 
 
 def _due_lists(blocks: list[Block], ticks: int) -> tuple[int, int, list[list[Block]]]:
@@ -100,7 +102,11 @@ class Runner:
         traces = {name: p.trace(n) for name, p in probes.items()}
         counts = {name: p.counts() for name, p in probes.items()}
         logs = {k: v[:, :n] for k, v in self.logs.items()}
-        return RawRun(t, logs, cost, traces, counts, self.lanes, self.ctx.seeds)
+        overflow = {b.name: np.asarray(self.sig[oid], dtype=np.int64).copy()
+                    for b in self.blocks for p, oid in zip(b.outputs, b.out_ids, strict=True)
+                    if p.name == "overflow" and p.kind == "value"}
+        overflow.update((b.name, b.overflow.copy()) for b in self.blocks if isinstance(b, Collect))
+        return RawRun(t, logs, cost, traces, counts, self.lanes, self.ctx.seeds, overflow)
 
 
 def run(diagram: Diagram, seeds: Sequence[int], keep: int = 1, full: tuple[str, ...] = (),
