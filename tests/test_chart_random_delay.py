@@ -166,9 +166,9 @@ def _quantised_moments(law: str, bound: float, mean: float) -> tuple[float, floa
 def test_mean_delay_of_each_law(law: str, bound: float, mean: float) -> None:
     n = 5000
     inst = instance("random_delay", seed=77, law=law, delay_max=bound, delay_mean=mean,
-                    out_width=64)
+                    out_width=64, queue_size=64)
     delays = np.empty(n)
-    for k in range(n):  # one packet per tick: many samples quickly
+    for k in range(n):  # one packet per tick (up to 21 in flight): many samples quickly
         delays[k] = inst.step({"inp": packet(k)})["delay"]
     assert inst.outputs()["overflow"] == 0
     mu, sd = _quantised_moments(law, bound, mean)
