@@ -191,6 +191,17 @@ def run_session(rate_hz: float, seconds: float, a: argparse.Namespace) -> Sessio
     )
 
 
+def steal_ms() -> float | None:
+    """CPU time the hypervisor gave to other guests (all CPUs, /proc/stat "steal"), in ms;
+    None where not available. Steps cannot run while their vCPU is stolen."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _pct(x: np.ndarray) -> str:
     if x.size == 0:
         return "n/a"
@@ -221,7 +232,9 @@ def main() -> int:
         f"{sys.version.split()[0]}, {setup}, spin {a.spin_ms} ms, "
         f"gc {'off' if a.no_gc else 'on'} in loop"
     )
+    steal0 = steal_ms()
     s = run_session(a.rate, a.seconds, a)
+    steal1 = steal_ms()
     ps = s.pacer
     print(f"\n## {a.rate:g} Hz for {a.seconds:g} s: master SYNC every step -> slave process ack")
     print(f"steps {ps.steps} (incl. final stop step)  overruns {ps.overruns}  skipped {ps.skipped}")
@@ -236,6 +249,8 @@ def main() -> int:
     )
     print(f"SYNC one-way (master send -> slave receive): {_pct(s.one_way_ms)}")
     print(f"pulses {s.pulses}  acks {s.acks}  slave exit {s.slave_exit}")
+    if steal0 is not None and steal1 is not None:
+        print(f"hypervisor steal during the run (both vCPUs, /proc/stat): {steal1 - steal0:.0f} ms")
 
     lt = run_linktest(a.rate, min(a.seconds, 10.0), mode="process")
     print(f"\n## DATA link test, {a.rate:g} Hz for {lt.duration_s:g} s, receiver process")
