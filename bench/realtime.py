@@ -10,7 +10,11 @@ latency on loopback.
 Printed: at ``--rate`` (100 Hz) over ``--seconds`` (60): lateness median / p99
 / max, overruns, skipped steps, TET; SYNC one-way latency and ack round trip;
 a short DATA link test; then the highest step rate in ``--search`` sustained
-with zero overruns and zero skipped steps (``--search-seconds`` each).
+with zero overruns and zero skipped steps (``--search-seconds`` each); last, the
+real nodes (``ncs-fsm testbed run``: plant and controller processes with the
+paper's charts, 100 Hz) for ``--nodes-seconds`` (60) of plant time, pinned to
+separate CPUs (the default) and not pinned, side by side, with the hypervisor
+steal time of each run.
 
     python bench/realtime.py --seconds 20
     python bench/realtime.py --seconds 20 --fifo 50 --pin   # SCHED_FIFO, pinned CPUs
@@ -202,6 +206,22 @@ def steal_ms() -> float | None:
         return None
 
 
+def nodes_run(seconds: float, pin: bool) -> tuple[dict[str, object], float | None]:
+    """``ncs-fsm testbed run`` for ``seconds`` of plant time: its JSON summary and the
+    hypervisor steal time (ms) during it."""
+    argv = [sys.executable, "-m", "ncs_fsm.cli", "testbed", "run", "--horizon", repr(seconds),
+            "--json", "--pin" if pin else "--no-pin"]
+    s0 = steal_ms()
+    proc = subprocess.run(argv, capture_output=True, text=True, check=False, cwd=str(ROOT))
+    s1 = steal_ms()
+    if proc.returncode != 0:
+        raise RuntimeError(f"testbed run failed ({proc.returncode}): {proc.stderr.strip()}")
+    import json
+
+    steal = s1 - s0 if s0 is not None and s1 is not None else None
+    return json.loads(proc.stdout.strip().splitlines()[-1]), steal
+
+
 def _pct(x: np.ndarray) -> str:
     if x.size == 0:
         return "n/a"
@@ -219,6 +239,8 @@ def main() -> int:
     p.add_argument("--fifo", type=int, default=None, help="SCHED_FIFO priority (root)")
     p.add_argument("--pin", action="store_true", help="pin master to cpu1, slave to cpu0")
     p.add_argument("--no-gc", action="store_true", help="disable the GC in the timed loop")
+    p.add_argument("--nodes-seconds", type=float, default=60.0,
+                   help="plant time of the real-node runs (0: skip them)")
     p.add_argument("--sync-from", default="")
     p.add_argument("--ack-to", default="")
     p.add_argument("--silence", type=float, default=3.0)
@@ -285,6 +307,22 @@ def main() -> int:
         if best
         else "highest rate with zero overruns: none of the tested rates"
     )
+    if a.nodes_seconds > 0:
+        print(f"\n## the real nodes: ncs-fsm testbed run, 100 Hz, {a.nodes_seconds:g} s of plant "
+              "time (paper charts in both nodes)")
+        print("pinning      overruns  late_replies  late_median_ms  late_p99_ms  late_max_ms  "
+              "tet_median_ms  tet_p99_ms  tet_max_ms  steal_ms  J")
+        for pin in (True, False):
+            d, steal = nodes_run(a.nodes_seconds, pin)
+            f = {k: float(d[k]) for k in ("lateness_median_ms", "lateness_p99_ms",  # type: ignore
+                                          "lateness_max_ms", "tet_median_ms", "tet_p99_ms",
+                                          "tet_max_ms", "J_mean")}
+            st = f"{steal:8.0f}" if steal is not None else "     n/a"
+            print(f"{'separate CPUs' if pin else 'not pinned':13s} {d['overruns']:8d}  "
+                  f"{d['late_replies']:12d}  {f['lateness_median_ms']:14.4f}  "
+                  f"{f['lateness_p99_ms']:11.4f}  {f['lateness_max_ms']:11.4f}  "
+                  f"{f['tet_median_ms']:13.4f}  {f['tet_p99_ms']:10.4f}  {f['tet_max_ms']:10.4f}  "
+                  f"{st}  {f['J_mean']:.10f}")
     return 0
 
 

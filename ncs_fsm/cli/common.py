@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -31,6 +32,19 @@ def parse_sets(items: Sequence[str] | None, option: str = "--set") -> dict[str, 
             raise UsageError(f"{option} {item!r}: expected name=value")
         out[name.strip()] = value.strip()
     return out
+
+
+def _cpu(text: str) -> int:
+    """A CPU this process may run on."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a CPU number, got {text!r}") from None
+    allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
+    if v not in allowed:
+        raise argparse.ArgumentTypeError(f"CPU {v} is not available here (allowed: "
+                                         f"{', '.join(map(str, allowed))})")
+    return v
 
 
 def _positive_int(text: str) -> int:

@@ -11,6 +11,7 @@ from .common import (
     EXIT_FAIL,
     EXIT_OK,
     UsageError,
+    _cpu,
     _number,
     _Parser,
     _positive,
@@ -55,7 +56,7 @@ def cmd_testbed_node(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as exc:
             raise UsageError(f"--config: {exc}") from None
     for name in ("key_file", "clock", "peer_timeout", "start_timeout", "reply_timeout",
-                 "data_wait", "safe_u", "flush_every", "out", "fifo"):
+                 "data_wait", "safe_u", "flush_every", "out", "fifo", "cpu"):
         if getattr(args, name) is None and name in conf:
             setattr(args, name, conf[name])
     scenario, key = _testbed_common(args)
@@ -64,7 +65,7 @@ def cmd_testbed_node(args: argparse.Namespace) -> int:
                            start_timeout_s=float(args.start_timeout or 20.0),
                            reply_timeout_s=args.reply_timeout, data_wait_s=args.data_wait,
                            safe_u=args.safe_u, flush_every=int(args.flush_every or 1),
-                           ready_file=args.ready_file, fifo=args.fifo)
+                           ready_file=args.ready_file, fifo=args.fifo, cpu=args.cpu)
     from dataclasses import replace
 
     addrs: dict[str, Any] = {}
@@ -101,7 +102,7 @@ def cmd_testbed_run(args: argparse.Namespace) -> int:
     scenario, key = _testbed_common(args)
     cfg = TestbedConfig(scenario, args.out, clock=args.clock, key=key, netns=args.netns,
                         peer_timeout_s=args.peer_timeout, reply_timeout_s=args.reply_timeout,
-                        fifo=args.fifo)
+                        fifo=args.fifo, pin=args.pin)
     try:
         res = run_testbed(cfg)
     except NetnsUnavailable as exc:
@@ -196,6 +197,7 @@ def add_commands(sub: Any) -> None:
         p.add_argument("--ready-file", help=argparse.SUPPRESS)
         p.add_argument("--fifo", type=_positive_int, metavar="PRIO",
                        help="run with SCHED_FIFO priority PRIO (needs root)")
+        p.add_argument("--cpu", type=_cpu, metavar="N", help="pin the node to CPU N")
         p.add_argument("--no-network", action="store_true", help="links replaced by wires")
         p.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
     r = tsub.add_parser("run", help="run both nodes here, merge the logs, compute J")
@@ -210,6 +212,9 @@ def add_commands(sub: Any) -> None:
     r.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
     r.add_argument("--fifo", type=_positive_int, metavar="PRIO",
                    help="both nodes with SCHED_FIFO priority PRIO (needs root)")
+    r.add_argument("--pin", action=argparse.BooleanOptionalAction, default=True,
+                   help="pin the plant node to the last CPU and the controller node to the "
+                   "first, where there are two or more (default: on)")
     r.set_defaults(func=cmd_testbed_run)
     lt = tsub.add_parser("linktest", help="continuous packets: loss, one-way latency, jitter")
     lt.add_argument("--rate", type=_positive, default=100.0, help="packets per second")

@@ -170,6 +170,7 @@ class NodeOptions:
     ready_file: str | None = None
     warmup_ticks: int = 20
     fifo: int | None = None  # SCHED_FIFO priority for the run (needs root / CAP_SYS_NICE)
+    cpu: int | None = None  # pin the node to this CPU
 
 
 def default_options(node: str, out_dir: str, host: str = LOOPBACK,
@@ -341,14 +342,23 @@ class _Node:
         self.sync.close()
 
 
-def _realtime(fifo: int | None) -> str:
+def _realtime(fifo: int | None, cpu: int | None = None) -> str:
+    notes = []
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+            notes.append(f"pinned to CPU {cpu}")
+        except (OSError, AttributeError, ValueError) as exc:
+            notes.append(f"CPU {cpu} refused ({exc})")
     if fifo is None:
-        return "default scheduling"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo))
-    except (OSError, AttributeError, ValueError) as exc:
-        return f"SCHED_FIFO {fifo} refused ({exc}); default scheduling"
-    return f"SCHED_FIFO {fifo}"
+        notes.append("default scheduling")
+    else:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo))
+            notes.append(f"SCHED_FIFO {fifo}")
+        except (OSError, AttributeError, ValueError) as exc:
+            notes.append(f"SCHED_FIFO {fifo} refused ({exc}); default scheduling")
+    return ", ".join(notes)
 
 
 def _rejects(ep: UdpEndpoint) -> str:
@@ -564,7 +574,7 @@ def run_node(node: str, scenario: NodeScenario, opts: NodeOptions) -> NodeReport
     if main:
         for sig in (signal.SIGINT, signal.SIGTERM):
             old[sig] = signal.signal(sig, n.signals)
-    n.sched = _realtime(opts.fifo)
+    n.sched = _realtime(opts.fifo, opts.cpu)
     gc.collect()
     gc.freeze()  # what start-up made is never scanned again: shorter collector pauses
     try:

@@ -65,6 +65,7 @@ class TestbedConfig:
     reply_timeout_s: float | None = None
     start_timeout_s: float = 30.0
     fifo: int | None = None  # SCHED_FIFO priority of both nodes
+    pin: bool = True  # with 2+ CPUs: plant node on the last CPU, controller node on the first
     extra_args: tuple[str, ...] = ()  # appended to both node command lines
 
 
@@ -205,6 +206,10 @@ def node_argv(node: str, cfg: TestbedConfig, out_dir: str, addrs: dict[str, str]
         argv += ["--ready-file", ready]
     if cfg.fifo is not None:
         argv += ["--fifo", str(cfg.fifo)]
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if cfg.pin and len(cpus) >= 2:  # each node keeps its CPU's caches and never waits for the
+        # other to be scheduled off (60 s at 100 Hz here: 0 overruns pinned, 1-4 unpinned)
+        argv += ["--cpu", str(cpus[-1] if node == "plant" else cpus[0])]
     return argv + list(cfg.extra_args)
 
 
