@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import argparse
 import gc
+import json
 import os
 import subprocess
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -206,7 +208,7 @@ def steal_ms() -> float | None:
         return None
 
 
-def nodes_run(seconds: float, pin: bool) -> tuple[dict[str, object], float | None]:
+def nodes_run(seconds: float, pin: bool) -> tuple[dict[str, Any], float | None]:
     """``ncs-fsm testbed run`` for ``seconds`` of plant time: its JSON summary and the
     hypervisor steal time (ms) during it."""
     argv = [sys.executable, "-m", "ncs_fsm.cli", "testbed", "run", "--horizon", repr(seconds),
@@ -216,8 +218,6 @@ def nodes_run(seconds: float, pin: bool) -> tuple[dict[str, object], float | Non
     s1 = steal_ms()
     if proc.returncode != 0:
         raise RuntimeError(f"testbed run failed ({proc.returncode}): {proc.stderr.strip()}")
-    import json
-
     steal = s1 - s0 if s0 is not None and s1 is not None else None
     return json.loads(proc.stdout.strip().splitlines()[-1]), steal
 
@@ -314,7 +314,7 @@ def main() -> int:
               "tet_median_ms  tet_p99_ms  tet_max_ms  steal_ms  J")
         for pin in (True, False):
             d, steal = nodes_run(a.nodes_seconds, pin)
-            f = {k: float(d[k]) for k in ("lateness_median_ms", "lateness_p99_ms",  # type: ignore
+            f = {k: float(d[k]) for k in ("lateness_median_ms", "lateness_p99_ms",
                                           "lateness_max_ms", "tet_median_ms", "tet_p99_ms",
                                           "tet_max_ms", "J_mean")}
             st = f"{steal:8.0f}" if steal is not None else "     n/a"

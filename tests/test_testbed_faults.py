@@ -264,3 +264,21 @@ def test_silent_master_stops_the_controller(tmp_path: Path) -> None:
     # Resumed, the plant finds its controller gone and holds the configured safe input.
     pst = _status(tmp_path, "plant")
     assert plant_code == EXIT_PEER_LOST and pst["safe_output"] == {"plant.in": 0.25}
+
+
+def test_nodes_are_pinned_to_separate_cpus_unless_told_not_to(tmp_path: Path) -> None:
+    cpus = sorted(os.sched_getaffinity(0))
+    addrs = {"data": "127.0.0.1:1", "sync": "127.0.0.1:2", "peer-data": "127.0.0.1:3",
+             "peer-sync": "127.0.0.1:4"}
+    sc = NodeScenario.make(seed=1, horizon=1.0)
+
+    def cpu_of(node: str, pin: bool) -> str | None:
+        argv = node_argv(node, TestbedConfig(sc, str(tmp_path), pin=pin), str(tmp_path), addrs)
+        return argv[argv.index("--cpu") + 1] if "--cpu" in argv else None
+
+    if len(cpus) >= 2:
+        assert cpu_of("plant", True) == str(cpus[-1])
+        assert cpu_of("controller", True) == str(cpus[0])
+    else:
+        assert cpu_of("plant", True) is None  # one CPU: nothing to separate
+    assert cpu_of("plant", False) is None and cpu_of("controller", False) is None

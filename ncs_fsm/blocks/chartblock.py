@@ -87,7 +87,7 @@ class ChartBlock(Block):
             self.batch_step = self.batch.bind(
                 {p.name: sig[i] for p, i in zip(self.inputs, self.in_ids, strict=True)},
                 {p.name: sig[o] for p, o in zip(self.outputs, self.out_ids, strict=True)})
-        if self.engine != "batch":
+        else:
             for i in range(ctx.lanes):
                 self._read(i, sig)
 

@@ -33,7 +33,8 @@ class RawRun:
     counts: dict[str, LinkCounts]  # every lane
     lanes: int
     seeds: tuple[int, ...]
-    overflow: dict[str, np.ndarray] = field(default_factory=dict)  # chart -> its (L,) overflow
+    # block -> packets it lost per lane (L,): a chart's `overflow` output, a collector's count
+    overflow: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _due_lists(blocks: list[Block], ticks: int) -> tuple[int, int, list[list[Block]]]:

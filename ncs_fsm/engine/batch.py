@@ -474,19 +474,25 @@ class BatchChart:
         written in place). An output slot still holding the object copied last time, and not
         written in place since, is not copied again (value slots are only ever replaced)."""
         slots, L = self.compiled.slots, self.lanes
-        ins: list[tuple[int, np.ndarray, Any]] = []  # slot, source, None / in place / dtype
+        in_place: list[tuple[int, np.ndarray]] = []  # array inputs: written into the chart's
+        copies: list[tuple[int, np.ndarray]] = []  # value inputs of the chart's dtype
+        casts: list[tuple[int, np.ndarray, Any]] = []  # value inputs of another dtype
         for name, v in inputs.items():
-            d = self.compiled.inputs.get(name)
-            if d is None:
-                raise ParameterError(f"chart '{self.compiled.model.name}' has no input '{name}'"
-                                     + did_you_mean(name, list(self.compiled.inputs)))
+            if name not in self._writers:
+                raise self._no_input(name)
+            d = self.compiled.inputs[name]
             fields = tuple(v) if d.dtype == "packet" else (v,)
             for k, x in zip(d.keys(), fields, strict=True):
                 dt = NP[d.kind_of(k)]
                 want = (L, self.S[slots[k]].shape[1]) if d.is_array else (L,)
                 if not isinstance(x, np.ndarray) or x.shape != want:
                     raise ParameterError(f"input '{k}': bind needs an array of shape {want}")
-                ins.append((slots[k], x, True if d.is_array else (None if x.dtype == dt else dt)))
+                if d.is_array:
+                    in_place.append((slots[k], x))
+                elif x.dtype == dt:
+                    copies.append((slots[k], x))
+                else:
+                    casts.append((slots[k], x, dt))
         outs: list[tuple[int, np.ndarray]] = []
         for name, v in outputs.items():
             d = self.compiled.outputs[name]
@@ -498,13 +504,12 @@ class BatchChart:
         def step() -> None:
             if self.S is not S:
                 raise BatchRuntimeError("the chart was reset after bind(); bind it again")
-            for i, x, how in ins:
-                if how is None:
-                    S[i] = x.copy()
-                elif how is True:
-                    S[i][...] = x
-                else:
-                    S[i] = x.astype(how)
+            for i, x in in_place:
+                S[i][...] = x
+            for i, x in copies:
+                S[i] = x.copy()
+            for i, x, dt in casts:
+                S[i] = x.astype(dt)
             self.tick()
             dirty = S[dirty_slot]
             for j, (i, dst) in enumerate(outs):
@@ -538,9 +543,12 @@ class BatchChart:
         for name, v in inputs.items():
             w = self._writers.get(name)
             if w is None:
-                raise ParameterError(f"chart '{self.compiled.model.name}' has no input '{name}'"
-                                     + did_you_mean(name, list(self._writers)))
+                raise self._no_input(name)
             w(v)
+
+    def _no_input(self, name: str) -> ParameterError:
+        return ParameterError(f"chart '{self.compiled.model.name}' has no input '{name}'"
+                              + did_you_mean(name, list(self._writers)))
 
     def outputs(self) -> dict[str, Any]:
         """Copies of every output, with the lane dimension first."""

@@ -367,8 +367,7 @@ def expand(S: list[Any], sub: list[Any], lanes: np.ndarray, plan: CompactPlan,
     for i in plan.write_arrays:
         if i in dirty:
             S[i][lanes] = sub[i]
-            if outer is not None:
-                outer.add(i)
+            outer.add(i)
     n = S[sl.nl]
     for i, was in zip(plan.write_values, sub[sl.base], strict=True):
         v = sub[i]
@@ -389,10 +388,9 @@ def expand(S: list[Any], sub: list[Any], lanes: np.ndarray, plan: CompactPlan,
 
 
 def mark_dirty(S: list[Any], i: int, sl: BatchSlots) -> None:
-    """Note that data array ``i`` was written in place (for a compacted run's write-back)."""
-    d = S[sl.dirty]
-    if d is not None:
-        d.add(i)
+    """Note that data array ``i`` was written in place (read by a compacted run's write-back
+    and by :meth:`~.batch.BatchChart.bind`, which copies an output only when it changed)."""
+    S[sl.dirty].add(i)
 
 
 def uniform_int(v: Any, file: str, line: int) -> int:

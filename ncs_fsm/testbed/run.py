@@ -207,8 +207,8 @@ def node_argv(node: str, cfg: TestbedConfig, out_dir: str, addrs: dict[str, str]
     if cfg.fifo is not None:
         argv += ["--fifo", str(cfg.fifo)]
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    if cfg.pin and len(cpus) >= 2:  # each node keeps its CPU's caches and never waits for the
-        # other to be scheduled off (60 s at 100 Hz here: 0 overruns pinned, 1-4 unpinned)
+    if cfg.pin and len(cpus) >= 2:  # the two nodes never compete for one CPU; measured side
+        # by side with unpinned runs by bench/realtime.py
         argv += ["--cpu", str(cpus[-1] if node == "plant" else cpus[0])]
     return argv + list(cfg.extra_args)
 
