@@ -16,6 +16,12 @@ paper's charts, 100 Hz) for ``--nodes-seconds`` (60) of plant time, pinned to
 separate CPUs (the default) and not pinned, side by side, with the hypervisor
 steal time of each run.
 
+First, the machine's own floor: a pure spin loop (no syscalls, no sockets, no sleeping) pinned to
+each CPU in turn, then to both CPUs at once, for ``--probe-seconds`` each, counts the gaps in its
+reading of the clock: time during which the loop did not run. No program on this machine can
+step through a gap longer than its period, so an overrun that coincides with one is the
+machine's, not the test-bed's; the counts say how often that happens here.
+
     python bench/realtime.py --seconds 20
     python bench/realtime.py --seconds 20 --fifo 50 --pin   # SCHED_FIFO, pinned CPUs
 """
@@ -105,6 +111,58 @@ def slave_main(a: argparse.Namespace) -> int:
             rx.send(DataMsg(SLAVE, ACK_LINK, w.k, w.pulse.rx_ns, 0.0))
             if w.status is SyncStatus.STOP:
                 return 0
+
+
+# -- stall probe process ------------------------------------------------------------
+GAP_EDGES_MS = (0.1, 1.0, 5.0, 10.0)
+
+
+def probe_main(a: argparse.Namespace) -> int:
+    """Spin on the clock for ``a.probe_seconds`` on CPU ``a.probe_cpu``; print one JSON line of
+    the gaps (ms) between successive clock readings longer than 0.1 ms."""
+    os.sched_setaffinity(0, {a.probe_cpu})
+    gc.disable()
+    clock = time.perf_counter
+    gaps: list[float] = []
+    last = clock()
+    end = last + a.probe_seconds
+    while last < end:
+        now = clock()
+        if now - last > 1e-4:
+            gaps.append((now - last) * 1e3)
+        last = now
+    print(json.dumps({"cpu": a.probe_cpu, "gaps_ms": gaps}))
+    return 0
+
+
+def stall_probe(cpus: list[int], seconds: float) -> tuple[list[dict[str, Any]], float | None]:
+    """The spin probe on each CPU of ``cpus`` at once: their gap lists and the steal time."""
+    argv = [sys.executable, str(Path(__file__).resolve()), "--role", "probe",
+            "--probe-seconds", repr(seconds)]
+    s0 = steal_ms()
+    procs = [subprocess.Popen(argv + ["--probe-cpu", str(c)], stdout=subprocess.PIPE, text=True)
+             for c in cpus]
+    outs = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+    s1 = steal_ms()
+    return outs, (s1 - s0 if s0 is not None and s1 is not None else None)
+
+
+def print_stall_probe(seconds: float) -> None:
+    cpus = sorted(os.sched_getaffinity(0))
+    print(f"\n## the machine's floor: a pure spin loop pinned to a CPU, {seconds:g} s each")
+    print("spinning on      cpu   gaps>" + "  gaps>".join(f"{e:g}ms" for e in GAP_EDGES_MS)
+          + "  longest_ms  steal_ms")
+    runs = [[c] for c in cpus] + ([cpus] if len(cpus) > 1 else [])
+    for group in runs:
+        outs, steal = stall_probe(group, seconds)
+        label = "both CPUs" if len(group) > 1 else "one CPU"
+        for o in outs:
+            g = np.asarray(o["gaps_ms"])
+            counts = "".join(f"  {int((g > e).sum()):{len(f'gaps>{e:g}ms')}d}"
+                             for e in GAP_EDGES_MS)
+            st = f"{steal:8.0f}" if steal is not None else "     n/a"
+            print(f"{label:15s} {o['cpu']:4d} {counts}  {g.max() if g.size else 0.0:10.2f}  {st}")
+    print("a gap longer than the step period is an overrun for any program that steps then")
 
 
 # -- master side -----------------------------------------------------------------------
@@ -230,7 +288,7 @@ def _pct(x: np.ndarray) -> str:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--role", choices=("master", "slave"), default="master")
+    p.add_argument("--role", choices=("master", "slave", "probe"), default="master")
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--rate", type=float, default=100.0)
     p.add_argument("--search", default="100,200,500,1000,2000,5000")
@@ -241,12 +299,17 @@ def main() -> int:
     p.add_argument("--no-gc", action="store_true", help="disable the GC in the timed loop")
     p.add_argument("--nodes-seconds", type=float, default=60.0,
                    help="plant time of the real-node runs (0: skip them)")
+    p.add_argument("--probe-seconds", type=float, default=20.0,
+                   help="seconds of the spin probe per CPU (0: skip it)")
+    p.add_argument("--probe-cpu", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--sync-from", default="")
     p.add_argument("--ack-to", default="")
     p.add_argument("--silence", type=float, default=3.0)
     a = p.parse_args()
     if a.role == "slave":
         return slave_main(a)
+    if a.role == "probe":
+        return probe_main(a)
 
     setup = _realtime_setup(a.fifo, 1 if a.pin else None)
     print(
@@ -254,6 +317,8 @@ def main() -> int:
         f"{sys.version.split()[0]}, {setup}, spin {a.spin_ms} ms, "
         f"gc {'off' if a.no_gc else 'on'} in loop"
     )
+    if a.probe_seconds > 0 and hasattr(os, "sched_getaffinity"):
+        print_stall_probe(a.probe_seconds)
     steal0 = steal_ms()
     s = run_session(a.rate, a.seconds, a)
     steal1 = steal_ms()
