@@ -199,3 +199,26 @@ def test_runner_step_by_step_equals_run() -> None:
     for name in raw.logs:
         np.testing.assert_array_equal(raw.logs[name], raw2.logs[name])
     np.testing.assert_array_equal(raw.t, raw2.t)
+
+
+def test_a_second_run_frees_the_first_runs_chart_storage_at_once() -> None:
+    """Repeated runs of one diagram peak at one run's storage: a chart block drops its previous
+    batch before building the next, and nothing (no closure over the batch) keeps it alive
+    until a cyclic collection, which is switched off here to prove it."""
+    import gc
+    import weakref
+
+    from ncs_fsm.blocks.chartblock import ChartBlock
+    from ncs_fsm.simulate import load
+
+    d = build(load(PAPER), engine="batch", horizon=0.5)
+    run(d, [1, 2, 3], keep=0)
+    charts = [b for b in d.blocks if isinstance(b, ChartBlock)]
+    assert len(charts) == 6
+    first = [weakref.ref(b.batch) for b in charts]
+    gc.disable()
+    try:
+        run(d, [4, 5, 6], keep=0)
+        assert [w() for w in first] == [None] * len(first)
+    finally:
+        gc.enable()

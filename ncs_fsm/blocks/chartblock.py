@@ -65,15 +65,20 @@ class ChartBlock(Block):
         self.sample = SampleTime(period, offset)
         self.engine = engine
         self.offset_s = 0.0
+        self.insts: list[ChartInstance] = []
 
     def start(self, ctx: RunContext, sig: list[Any]) -> None:
+        # the previous run's lanes go before this run's are built, so that repeated runs of one
+        # diagram peak at one run's storage, not two
+        vars(self).pop("batch", None)
+        vars(self).pop("batch_step", None)
+        self.insts = []
         offset = self.sample.offset * ctx.base_step
         if self.engine == "batch":
             from ..engine.batch import BatchChart
 
             self.batch = BatchChart(self.compiled, ctx.lanes, self.params, list(ctx.seeds),
                                     name=self.name, offset=offset)
-            self.insts: list[ChartInstance] = []
         else:
             self.insts = [ChartInstance(self.compiled, self.params, seed=s, name=self.name,
                                         offset=offset) for s in ctx.seeds]

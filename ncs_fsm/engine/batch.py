@@ -433,7 +433,9 @@ class BatchChart:
         self._all = np.ones(L, bool)
         self._all.flags.writeable = False
         self._names = np.array([st.name for st in c.states], dtype=object)
-        self._writers = {n: self._writer(d) for n, d in c.inputs.items()}
+        # plain data, no closures over self: a batch dropped by its owner is freed at once,
+        # not at the next cyclic collection (a large batch's storage is hundreds of MiB)
+        self._writers = {n: (d, self._write_plan(d)) for n, d in c.inputs.items()}
         self._decls = {d.name: d for d in c.model.data}
         self.reset()
 
@@ -448,24 +450,21 @@ class BatchChart:
         self._started = False
         check_loops(self.S, c.fors, c.model.file, c.slots)
 
-    def _writer(self, d: DataDecl) -> Callable[[Any], None]:
-        keys = d.keys()
-        idx = [(self.compiled.slots[k], NP[d.kind_of(k)], k) for k in keys]
-        shape = (self.lanes,)
+    def _write_plan(self, d: DataDecl) -> list[tuple[int, Any, str]]:
+        return [(self.compiled.slots[k], NP[d.kind_of(k)], k) for k in d.keys()]
 
-        def write(v: Any) -> None:
-            fields = v if d.dtype == "packet" else (v,)
-            if len(fields) != len(idx):
-                raise ParameterError(f"input '{d.name}' is a packet: give (value, stamp, seq, "
-                                     "valid)")
-            for (i, dt, k), x in zip(idx, fields, strict=True):
-                if d.is_array:
-                    self.S[i][...] = x  # (L, n) or one (n,) row for every lane
-                elif type(x) is np.ndarray and x.dtype == dt and x.shape == shape:
-                    self.S[i] = x.copy()  # the common case, quickly
-                else:
-                    self.S[i] = lane_array(x, dt, self.lanes, k)
-        return write
+    def _write(self, d: DataDecl, plan: list[tuple[int, Any, str]], v: Any) -> None:
+        fields = v if d.dtype == "packet" else (v,)
+        if len(fields) != len(plan):
+            raise ParameterError(f"input '{d.name}' is a packet: give (value, stamp, seq, valid)")
+        S, L = self.S, self.lanes
+        for (i, dt, k), x in zip(plan, fields, strict=True):
+            if d.is_array:
+                S[i][...] = x  # (L, n) or one (n,) row for every lane
+            elif type(x) is np.ndarray and x.dtype == dt and x.shape == (L,):
+                S[i] = x.copy()  # the common case, quickly
+            else:
+                S[i] = lane_array(x, dt, L, k)
 
     def bind(self, inputs: Mapping[str, Any], outputs: Mapping[str, Any]) -> Callable[[], None]:
         """A tick wired to fixed arrays: the returned function copies ``inputs`` (name -> (L,)
@@ -544,7 +543,7 @@ class BatchChart:
             w = self._writers.get(name)
             if w is None:
                 raise self._no_input(name)
-            w(v)
+            self._write(*w, v)
 
     def _no_input(self, name: str) -> ParameterError:
         return ParameterError(f"chart '{self.compiled.model.name}' has no input '{name}'"
