@@ -57,7 +57,7 @@ seed tried; ``tests/test_handwritten_loop.py`` allows 1e-12 relative).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,7 +79,7 @@ FRAME_WIDTH = 8  # collector frame / ooo_removal in_width
 BUFFER_SIZE = 1000  # ooo_removal buffer_size
 LINKS = ("sc", "ca")
 
-__all__ = ["HandwrittenResult", "LinkSchedule", "link_schedule", "run_handwritten"]
+__all__ = ["HandwrittenResult", "LinkSchedule", "link_schedule", "period", "run_handwritten"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,6 +161,24 @@ def link_schedule(seeds: Sequence[int], link: str, n_packets: int, n_steps: int,
     return LinkSchedule(accepted, steps, held)
 
 
+def period(add_step: Callable[[int, FloatArray, FloatArray], None], ticks: range, x: FloatArray,
+           integ: FloatArray, plant: tuple[float, float, FloatArray], ua: FloatArray,
+           ua_dense: FloatArray, kpe: FloatArray, kie: FloatArray,
+           u_slope: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Plant, PI and cost over the base ticks of one packet period, on the inputs held over it
+    (plant input ``ua``, PI error terms ``kpe``, ``kie``); the plant state and PI integral
+    after it."""
+    ad, bd, cphi = plant
+    for k in ticks:
+        y_dense = x[:, None] * cphi
+        y_dense += ua_dense
+        u_dense = u_slope + (kpe + integ)[:, None]
+        add_step(k, 1.0 - y_dense, u_dense)
+        x = x * ad + ua * bd
+        integ = integ + kie * H
+    return x, integ
+
+
 def run_handwritten(seeds: Sequence[int], *, kp: ArrayLike = 0.1563, ki: ArrayLike = 0.0939,
                     p_drop: ArrayLike = 0.1, delay_max: ArrayLike = 0.2,
                     delay_law: str = "uniform", horizon: float = 30.0) -> HandwrittenResult:
@@ -219,14 +237,8 @@ def run_handwritten(seeds: Sequence[int], *, kp: ArrayLike = 0.1563, ki: ArrayLi
         u_rx[:, m] = u_sent[rows, held_ca[:, m]]
         ua = u_rx[:, m - dead_blocks] if m >= dead_blocks else zero_in  # applied (dead time)
         ua_dense = ua[:, None] * cgam if m >= dead_blocks else zero_dense
-        u_slope = kie[:, None] * taus
-        for k in range(k0, min(k0 + RATIO, n_ticks)):
-            y_dense = x[:, None] * cphi
-            y_dense += ua_dense
-            u_dense = u_slope + (kpe + integ)[:, None]
-            add_step(k, 1.0 - y_dense, u_dense)
-            x = x * ad + ua * bd
-            integ = integ + kie * H
+        x, integ = period(add_step, range(k0, min(k0 + RATIO, n_ticks)), x, integ,
+                          (ad, bd, cphi), ua, ua_dense, kpe, kie, kie[:, None] * taus)
     res = acc.result()
     return HandwrittenResult(res.J, res.IAE, res.ISE, res.ITAE, res.ISCO,
                              tuple(int(s) for s in seeds), sched)

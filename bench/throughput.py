@@ -6,7 +6,10 @@ own):
 * the interpreted engine, one realisation per run (``--interp-runs`` repeats);
 * the batch engine at 1, 100, 1000 and 10,000 lanes;
 * ``bench/handwritten.py`` (the paper loop written directly in numpy, the practical limit) at the
-  same lane counts and on the same run seeds (the mean J column shows they agree).
+  same lane counts and on the same run seeds (the mean J column shows they agree);
+* ``bench/handwritten_tick.py``: the same by hand, but with the network stepped at every tick as
+  a chart engine must (no timing computed up front): the bound for any per-tick engine. Its rate
+  and the batch engine's ratio to it are printed at 1000 lanes and above (J is checked equal).
 
 A realisation is 30 s of simulated time at the 0.01 s base step (3000 ticks). The engines are
 timed as the tuner calls them: ``ncs_fsm.diagram.schedule.run(diagram, seeds, keep=0)`` on a
@@ -99,6 +102,11 @@ def worker(kind: str, lanes: int, repeats: int, horizon: float) -> dict[str, Any
 
         def once(seeds: list[int]) -> Any:
             return run_handwritten(seeds, horizon=horizon).J
+    elif kind == "tick":
+        from handwritten_tick import run_handwritten_tick
+
+        def once(seeds: list[int]) -> Any:
+            return run_handwritten_tick(seeds, horizon=horizon)
     else:
         def once(seeds: list[int]) -> Any:
             raw = run(d, seeds, keep=0)
@@ -158,10 +166,13 @@ def main(argv: list[str] | None = None) -> int:
     base = measure("baseline", 1, 0, HORIZON)
     interp = measure("interpreted", 1, n_interp, HORIZON)
     rows: list[tuple[Measurement, Measurement]] = []
+    ticked: list[tuple[Measurement, Measurement]] = []
     for n in lanes_list:
         b = measure("batch", n, reps_large if n >= 10_000 else reps, HORIZON)
         h = measure("hand", n, reps, HORIZON)
         rows.append((b, h))
+        if n >= 1000:
+            ticked.append((b, measure("tick", n, reps, HORIZON)))
     wall = time.perf_counter() - started
 
     print(f"paper loop throughput: {HORIZON:g} s of simulated time per realisation, base step "
@@ -188,6 +199,15 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(b.seconds):>4} | {h.rate:12.1f} {h.median_s:8.3f} {h.peak_rss_mib:8.0f} "
               f"{len(h.seconds):>4} | {b.rate / h.rate:10.3f} | {b.mean_j:12.6f} "
               f"{h.mean_j:12.6f}")
+    print()
+    print("hand-written with the network stepped every tick (bench/handwritten_tick.py), the bound "
+          "for a per-tick engine:")
+    hand = {h.lanes: h for _, h in rows}
+    for b, t in ticked:
+        same = "mean J = batch's" if t.mean_j == b.mean_j else f"mean J DIFFERS: {t.mean_j!r}"
+        print(f"{b.lanes:>6} lanes: {t.rate:8.1f} real/s ({t.median_s:.3f} s/run, "
+              f"{len(t.seconds)} reps, {t.peak_rss_mib:.0f} MiB); batch/per-tick "
+              f"{b.rate / t.rate:.3f}, per-tick/hand {t.rate / hand[b.lanes].rate:.3f}; {same}")
     print()
     print(f"(benchmark wall time {wall:.0f} s)")
     b1000, h1000 = next((b, h) for b, h in rows if b.lanes == 1000)

@@ -11,6 +11,7 @@ difference: 0 (bit-identical); the tolerance below is 1e-12 relative.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import importlib.util
 import sys
 from pathlib import Path
@@ -162,3 +163,16 @@ def test_rejects_what_it_does_not_model() -> None:
         hw.run_handwritten([1], delay_max=0.9)
     with pytest.raises(ValueError, match="delay_law"):
         hw.run_handwritten([1], delay_law="exponential")
+
+
+def test_per_tick_loop_equals_the_framework(pair: tuple[str, Any, Any]) -> None:
+    """``bench/handwritten_tick.py`` (the network stepped every tick, the bound the throughput
+    bench quotes for a per-tick engine) computes the same J as the framework, bit for bit."""
+    name, fw, _ = pair
+    p, dmax = SCENARIOS[name]
+    bench = str(ROOT / "bench")
+    if bench not in sys.path:
+        sys.path.append(bench)  # last, so that it shadows nothing
+    tick = importlib.import_module("handwritten_tick")
+    J = tick.run_handwritten_tick(list(fw.seeds), horizon=HORIZON, p_drop=p, delay_max=dmax)
+    np.testing.assert_array_equal(J, fw.J)
