@@ -47,6 +47,7 @@ if str(ROOT) not in sys.path:
 
 from ncs_fsm.testbed.clock import DEFAULT_SPIN_S, PacerSummary, WallClock  # noqa: E402
 from ncs_fsm.testbed.linktest import run_linktest  # noqa: E402
+from ncs_fsm.testbed.stallcheck import available_cpus, run_stallcheck, steal_ms  # noqa: E402
 from ncs_fsm.testbed.transport import (  # noqa: E402
     Received,
     SyncReceiver,
@@ -113,55 +114,20 @@ def slave_main(a: argparse.Namespace) -> int:
                 return 0
 
 
-# -- stall probe process ------------------------------------------------------------
+# -- the machine's floor --------------------------------------------------------------
 GAP_EDGES_MS = (0.1, 1.0, 5.0, 10.0)
 
 
-def probe_main(a: argparse.Namespace) -> int:
-    """Spin on the clock for ``a.probe_seconds`` on CPU ``a.probe_cpu``; print one JSON line of
-    the gaps (ms) between successive clock readings longer than 0.1 ms."""
-    os.sched_setaffinity(0, {a.probe_cpu})
-    gc.disable()
-    clock = time.perf_counter
-    gaps: list[float] = []
-    last = clock()
-    end = last + a.probe_seconds
-    while last < end:
-        now = clock()
-        if now - last > 1e-4:
-            gaps.append((now - last) * 1e3)
-        last = now
-    print(json.dumps({"cpu": a.probe_cpu, "gaps_ms": gaps}))
-    return 0
-
-
-def stall_probe(cpus: list[int], seconds: float) -> tuple[list[dict[str, Any]], float | None]:
-    """The spin probe on each CPU of ``cpus`` at once: their gap lists and the steal time."""
-    argv = [sys.executable, str(Path(__file__).resolve()), "--role", "probe",
-            "--probe-seconds", repr(seconds)]
-    s0 = steal_ms()
-    procs = [subprocess.Popen(argv + ["--probe-cpu", str(c)], stdout=subprocess.PIPE, text=True)
-             for c in cpus]
-    outs = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
-    s1 = steal_ms()
-    return outs, (s1 - s0 if s0 is not None and s1 is not None else None)
-
-
 def print_stall_probe(seconds: float) -> None:
-    cpus = sorted(os.sched_getaffinity(0))
-    print(f"\n## the machine's floor: a pure spin loop pinned to a CPU, {seconds:g} s each")
+    print(f"\n## the machine's floor: a pure spin loop pinned to a CPU, {seconds:g} s each "
+          "(ncs-fsm testbed stallcheck)")
     print("spinning on      cpu   gaps>" + "  gaps>".join(f"{e:g}ms" for e in GAP_EDGES_MS)
           + "  longest_ms  steal_ms")
-    runs = [[c] for c in cpus] + ([cpus] if len(cpus) > 1 else [])
-    for group in runs:
-        outs, steal = stall_probe(group, seconds)
-        label = "both CPUs" if len(group) > 1 else "one CPU"
-        for o in outs:
-            g = np.asarray(o["gaps_ms"])
-            counts = "".join(f"  {int((g > e).sum()):{len(f'gaps>{e:g}ms')}d}"
-                             for e in GAP_EDGES_MS)
-            st = f"{steal:8.0f}" if steal is not None else "     n/a"
-            print(f"{label:15s} {o['cpu']:4d} {counts}  {g.max() if g.size else 0.0:10.2f}  {st}")
+    for r in run_stallcheck(available_cpus(), seconds):
+        counts = "".join(f"  {r.count_over(e):{len(f'gaps>{e:g}ms')}d}" for e in GAP_EDGES_MS)
+        st = f"{r.steal_ms:8.0f}" if r.steal_ms is not None else "     n/a"
+        label = "both CPUs" if r.together else "one CPU"
+        print(f"{label:15s} {r.cpu:4d} {counts}  {r.longest_ms:10.2f}  {st}")
     print("a gap longer than the step period is an overrun for any program that steps then")
 
 
@@ -255,17 +221,6 @@ def run_session(rate_hz: float, seconds: float, a: argparse.Namespace) -> Sessio
     )
 
 
-def steal_ms() -> float | None:
-    """CPU time the hypervisor gave to other guests (all CPUs, /proc/stat "steal"), in ms;
-    None where not available. Steps cannot run while their vCPU is stolen."""
-    try:
-        with open("/proc/stat") as f:
-            fields = f.readline().split()
-        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
-
-
 def nodes_run(seconds: float, pin: bool) -> tuple[dict[str, Any], float | None]:
     """``ncs-fsm testbed run`` for ``seconds`` of plant time: its JSON summary and the
     hypervisor steal time (ms) during it."""
@@ -288,7 +243,7 @@ def _pct(x: np.ndarray) -> str:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--role", choices=("master", "slave", "probe"), default="master")
+    p.add_argument("--role", choices=("master", "slave"), default="master")
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--rate", type=float, default=100.0)
     p.add_argument("--search", default="100,200,500,1000,2000,5000")
@@ -301,15 +256,12 @@ def main() -> int:
                    help="plant time of the real-node runs (0: skip them)")
     p.add_argument("--probe-seconds", type=float, default=20.0,
                    help="seconds of the spin probe per CPU (0: skip it)")
-    p.add_argument("--probe-cpu", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--sync-from", default="")
     p.add_argument("--ack-to", default="")
     p.add_argument("--silence", type=float, default=3.0)
     a = p.parse_args()
     if a.role == "slave":
         return slave_main(a)
-    if a.role == "probe":
-        return probe_main(a)
 
     setup = _realtime_setup(a.fifo, 1 if a.pin else None)
     print(
@@ -317,7 +269,7 @@ def main() -> int:
         f"{sys.version.split()[0]}, {setup}, spin {a.spin_ms} ms, "
         f"gc {'off' if a.no_gc else 'on'} in loop"
     )
-    if a.probe_seconds > 0 and hasattr(os, "sched_getaffinity"):
+    if a.probe_seconds > 0:
         print_stall_probe(a.probe_seconds)
     steal0 = steal_ms()
     s = run_session(a.rate, a.seconds, a)

@@ -1,4 +1,4 @@
-"""``testbed plant|controller|run|linktest``."""
+"""``testbed plant|controller|run|linktest|stallcheck``."""
 
 from __future__ import annotations
 
@@ -172,6 +172,31 @@ def cmd_testbed_linktest(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_testbed_stallcheck(args: argparse.Namespace) -> int:
+    from ..testbed.stallcheck import available_cpus, run_stallcheck
+
+    cpus = args.cpu or available_cpus()
+    period_ms = 1e3 / args.rate
+    reports = run_stallcheck(cpus, args.duration, together=not args.alone)
+    if args.json:
+        print(json.dumps(json_clean({"period_ms": period_ms,
+                                     "checks": [r.summary(period_ms) for r in reports]}),
+                         allow_nan=False))
+        return EXIT_OK
+    print(f"spin loop pinned to each CPU for {args.duration:g} s; a gap is time it did not run "
+          f"(step period at {args.rate:g} Hz: {period_ms:g} ms)")
+    for r in reports:
+        steal = f"{r.steal_ms:.0f} ms" if r.steal_ms is not None else "n/a"
+        print(f"cpu {r.cpu} {'with the others' if r.together else 'alone'}: "
+              f"{r.count_over(1.0)} gaps over 1 ms, {r.count_over(period_ms)} over the period, "
+              f"longest {r.longest_ms:.2f} ms; hypervisor steal {steal}")
+    worst = max(reports, key=lambda r: r.longest_ms)
+    if worst.longest_ms > period_ms:
+        print(f"this machine held a busy CPU off for {worst.longest_ms:.1f} ms, longer than a "
+              f"step: no program can promise 0 overruns at {args.rate:g} Hz here")
+    return EXIT_OK
+
+
 def add_commands(sub: Any) -> None:
     tb = sub.add_parser("testbed", help="real-time test-bed: plant and controller nodes over UDP")
     tsub = tb.add_subparsers(dest="testbed_command", required=True, parser_class=_Parser)
@@ -224,3 +249,14 @@ def add_commands(sub: Any) -> None:
     lt.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
     lt.add_argument("--json", action="store_true")
     lt.set_defaults(func=cmd_testbed_linktest)
+    sc = tsub.add_parser("stallcheck", help="how long the machine holds a busy CPU off: "
+                         "the floor under any real-time step")
+    sc.add_argument("--duration", type=_positive, default=10.0, help="seconds per check")
+    sc.add_argument("--rate", type=_positive, default=100.0,
+                    help="step rate whose period the gaps are compared with (Hz)")
+    sc.add_argument("--cpu", type=_cpu, action="append", metavar="N",
+                    help="check CPU N (repeatable; default: every CPU available)")
+    sc.add_argument("--alone", action="store_true",
+                    help="only one CPU at a time (skip the check of all CPUs at once)")
+    sc.add_argument("--json", action="store_true")
+    sc.set_defaults(func=cmd_testbed_stallcheck)

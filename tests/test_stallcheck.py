@@ -1,0 +1,79 @@
+"""The CPU stall check (``ncs_fsm.testbed.stallcheck``, ``ncs-fsm testbed stallcheck``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ncs_fsm.cli import main
+from ncs_fsm.testbed.stallcheck import StallReport, available_cpus, run_stallcheck
+
+
+def test_a_stopped_spin_loop_reports_the_gap() -> None:
+    """The loop is frozen (SIGSTOP) for 150 ms while it spins: it must report a gap at least
+    that long, and nothing near it where it was left to run."""
+    code = ("import json, sys; from ncs_fsm.testbed.stallcheck import spin; "
+            "print(json.dumps(spin(int(sys.argv[1]), 1.5)))")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(available_cpus()[0])],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        time.sleep(0.6)  # interpreter start-up, then spinning
+        os.kill(proc.pid, signal.SIGSTOP)
+        time.sleep(0.15)
+        os.kill(proc.pid, signal.SIGCONT)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    gaps = json.loads(out)
+    assert max(gaps) >= 140.0
+    assert all(g > 0.1 for g in gaps)
+
+
+def test_report_counts() -> None:
+    r = StallReport(1, 2.0, False, (0.2, 1.5, 12.0, 30.0), 10.0)
+    assert r.longest_ms == 30.0
+    assert (r.count_over(1.0), r.count_over(10.0), r.count_over(50.0)) == (3, 2, 0)
+    s = r.summary(10.0)
+    assert s["gaps_over_1ms"] == 3 and s["gaps_over_period"] == 2 and s["cpu"] == 1
+    assert StallReport(0, 1.0, False, (), None).longest_ms == 0.0
+
+
+def test_each_cpu_alone_then_together() -> None:
+    cpus = available_cpus()[:2]
+    reports = run_stallcheck(cpus, 0.2)
+    assert [(r.cpu, r.together) for r in reports] == (
+        [(c, False) for c in cpus] + ([(c, True) for c in cpus] if len(cpus) > 1 else []))
+    assert all(r.seconds == 0.2 and all(g > 0.1 for g in r.gaps_ms) for r in reports)
+    assert [(r.cpu, r.together) for r in run_stallcheck(cpus, 0.1, together=False)] == \
+        [(c, False) for c in cpus]
+
+
+def test_rejects_a_cpu_that_is_not_there_and_a_bad_duration() -> None:
+    with pytest.raises(ValueError, match="CPU 4096 is not available"):
+        run_stallcheck([4096], 0.1)
+    with pytest.raises(ValueError, match="positive"):
+        run_stallcheck(available_cpus()[:1], 0.0)
+
+
+def test_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    cpu = available_cpus()[0]
+    assert main(["testbed", "stallcheck", "--duration", "0.2", "--cpu", str(cpu),
+                 "--rate", "200", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["period_ms"] == 5.0
+    (c,) = d["checks"]
+    assert c["cpu"] == cpu and c["together"] is False and c["seconds"] == 0.2
+    assert 0 <= c["gaps_over_period"] <= c["gaps_over_1ms"]  # a 5 ms period: over it is over 1 ms
+
+
+def test_cli_bad_cpu_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["testbed", "stallcheck", "--cpu", "4096"]) == 2
+    err = capsys.readouterr().err
+    assert "--cpu" in err and "4096" in err and "Traceback" not in err
