@@ -143,9 +143,12 @@ def initial_storage(lay: LaneLayout, model: ChartModel, setup: LaneSetup) -> lis
         if decl.is_array:
             size = decl.size
             n = size if isinstance(size, int) else int(setup.params[str(size)][0])
-            S[i] = np.full((L, n), init, dt)
+            shape: tuple[int, ...] = (L, n)
         else:
-            S[i] = np.full(L, init, dt)
+            shape = (L,)
+        # zeros come from the OS as untouched pages: a large buffer costs nothing until
+        # written, and only the pages a run writes become resident
+        S[i] = np.zeros(shape, dt) if init == 0 else np.full(shape, init, dt)
     for count in lay.counts.values():
         S[count] = np.zeros(L, np.int64)
     sl = lay.slots
