@@ -1,21 +1,22 @@
-"""The paper loop by hand in numpy with the network *stepped every tick*: a bound for any engine
-that steps charts tick by tick.
+"""The paper loop by hand in numpy with the network *stepped every tick*: a reference for
+engines that step charts tick by tick.
 
 ``bench/handwritten.py`` computes each link's whole timing up front, vectorised over lanes *and*
-packets, because the timing does not depend on the signals. A chart engine cannot do that: it
-must step every chart at every one of its ticks, since a chart's next state depends on its last.
-This module is the best such stepping written by hand, with nothing of an engine's generality:
+packets, because the timing does not depend on the signals. A chart engine does not do that: it
+steps every chart at every one of its ticks, since a chart's next state depends on its last.
+This module is such stepping written by hand in numpy, with nothing of an engine's generality:
 at every 0.01 s tick each link does the random-delay chart's work (a packet offered at a packet
 tick is dropped or queued with its quantised delay in the first free slot; every packet whose
 delay has elapsed leaves, in queue order, into the frame the collector gathers), and at every
 packet tick the out-of-order stage takes the newest packet gathered since its last step if it is
-newer than the last one passed. Plant, PI and cost are ``bench/handwritten.py``'s, operation for
-operation, so J agrees bit for bit with the engines and with that module (checked by
-``bench/throughput.py``, which prints this loop's rate beside them).
+newer than the last one passed. Plant, PI and cost are ``bench/handwritten.py``'s
+(:func:`handwritten.period`), so J agrees bit for bit with the engines and with that module
+(``tests/test_handwritten_loop.py`` checks it per realisation; ``bench/throughput.py`` prints
+this loop's rate beside them and compares the mean J).
 
-So the ratio of the batch engine to this loop is what a flawless per-tick compilation of the
-charts could at most gain on it; this loop against ``handwritten.py`` is what stepping the
-network every tick costs at all.
+It is one numpy implementation, not a proof of a limit: compiled code could step faster. What it
+shows is what stepping the network every tick costs numpy code written for this one loop (its
+rate against ``handwritten.py``), and how far the general batch engine is from it.
 """
 
 from __future__ import annotations
@@ -66,7 +67,9 @@ class _Link:
         rows = accept.nonzero()[0]
         d = 0.0 + (self.dmax[rows] - 0.0) * u01_np(self.k_delay[rows], k, 0, self.occ0[rows])
         steps = np.floor(d / DELAY_QUANTUM + STEP_EPS).astype(np.int64)
-        slot = np.argmin(self.q_used[rows], axis=1)  # the first free slot (never full here)
+        used = self.q_used[rows]
+        slot = np.argmin(used, axis=1)  # the first free slot
+        assert not used[np.arange(rows.size), slot].any(), "queue full: delay_max too long"
         self.q_val[rows, slot] = value[rows]
         self.q_seq[rows, slot] = seq
         self.q_due[rows, slot] = k + steps

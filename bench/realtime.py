@@ -16,11 +16,12 @@ paper's charts, 100 Hz) for ``--nodes-seconds`` (60) of plant time, pinned to
 separate CPUs (the default) and not pinned, side by side, with the hypervisor
 steal time of each run.
 
-First, the machine's own floor: a pure spin loop (no syscalls, no sockets, no sleeping) pinned to
-each CPU in turn, then to both CPUs at once, for ``--probe-seconds`` each, counts the gaps in its
-reading of the clock: time during which the loop did not run. No program on this machine can
-step through a gap longer than its period, so an overrun that coincides with one is the
-machine's, not the test-bed's; the counts say how often that happens here.
+First, the machine's own floor (``ncs-fsm testbed stallcheck``, run before this process pins
+itself or takes a real-time priority): a pure spin loop (no syscalls, no sockets, no sleeping)
+at normal priority, pinned to each CPU in turn, then on all CPUs at once, for
+``--probe-seconds`` each, counts the gaps in its reading of the clock: time during which the
+loop did not run. A step in progress during a gap longer than its period overruns, whatever
+the program; the counts say how often such gaps occur here, with the hypervisor steal time.
 
     python bench/realtime.py --seconds 20
     python bench/realtime.py --seconds 20 --fifo 50 --pin   # SCHED_FIFO, pinned CPUs
@@ -118,17 +119,18 @@ def slave_main(a: argparse.Namespace) -> int:
 GAP_EDGES_MS = (0.1, 1.0, 5.0, 10.0)
 
 
-def print_stall_probe(seconds: float) -> None:
+def print_stall_probe(cpus: list[int], seconds: float) -> None:
     print(f"\n## the machine's floor: a pure spin loop pinned to a CPU, {seconds:g} s each "
           "(ncs-fsm testbed stallcheck)")
     print("spinning on      cpu   gaps>" + "  gaps>".join(f"{e:g}ms" for e in GAP_EDGES_MS)
           + "  longest_ms  steal_ms")
-    for r in run_stallcheck(available_cpus(), seconds):
+    for r in run_stallcheck(cpus, seconds):
         counts = "".join(f"  {r.count_over(e):{len(f'gaps>{e:g}ms')}d}" for e in GAP_EDGES_MS)
         st = f"{r.steal_ms:8.0f}" if r.steal_ms is not None else "     n/a"
-        label = "both CPUs" if r.together else "one CPU"
+        label = f"all {len(cpus)} CPUs" if r.together else "one CPU"
         print(f"{label:15s} {r.cpu:4d} {counts}  {r.longest_ms:10.2f}  {st}")
-    print("a gap longer than the step period is an overrun for any program that steps then")
+    print("a step in progress during a gap longer than its period overruns; steal_ms is for the "
+          "whole machine over each check (the same on every row of the all-CPU check)")
 
 
 # -- master side -----------------------------------------------------------------------
@@ -263,6 +265,7 @@ def main() -> int:
     if a.role == "slave":
         return slave_main(a)
 
+    cpus = available_cpus()  # before pinning: the floor is checked on every CPU
     setup = _realtime_setup(a.fifo, 1 if a.pin else None)
     print(
         f"# ncs_fsm real-time bench: {os.cpu_count()} CPUs, Python "
@@ -270,7 +273,7 @@ def main() -> int:
         f"gc {'off' if a.no_gc else 'on'} in loop"
     )
     if a.probe_seconds > 0:
-        print_stall_probe(a.probe_seconds)
+        print_stall_probe(cpus, a.probe_seconds)
     steal0 = steal_ms()
     s = run_session(a.rate, a.seconds, a)
     steal1 = steal_ms()

@@ -8,8 +8,9 @@ own):
 * ``bench/handwritten.py`` (the paper loop written directly in numpy, the practical limit) at the
   same lane counts and on the same run seeds (the mean J column shows they agree);
 * ``bench/handwritten_tick.py``: the same by hand, but with the network stepped at every tick as
-  a chart engine must (no timing computed up front): the bound for any per-tick engine. Its rate
-  and the batch engine's ratio to it are printed at 1000 lanes and above (J is checked equal).
+  a chart engine does (no timing computed up front): a hand-written numpy per-tick reference.
+  Its rate and the batch engine's ratio to it are printed at 1000 lanes and above, with a
+  comparison of its mean J with the batch engine's (per realisation, the tests check it).
 
 A realisation is 30 s of simulated time at the 0.01 s base step (3000 ticks). The engines are
 timed as the tuner calls them: ``ncs_fsm.diagram.schedule.run(diagram, seeds, keep=0)`` on a
@@ -22,7 +23,7 @@ Peak memory is ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` of the measurement'
 that only imports and builds the diagram.
 
     python bench/throughput.py            # full: 5 repeats (3 at 10,000 lanes), a few minutes
-    python bench/throughput.py --quick    # 1 repeat, no 10,000-lane figures, ~20 s
+    python bench/throughput.py --quick    # 1 repeat, no 10,000-lane figures, under a minute
 
 The last line is ``ratio batch/hand-written at 1000 lanes: X`` (X = batch rate / hand rate).
 """
@@ -179,8 +180,9 @@ def main(argv: list[str] | None = None) -> int:
           f"0.01 s ({int(round(HORIZON / 0.01))} ticks), kp 0.1563 ki 0.0939, p_drop 0.1, "
           "delay_max 0.2")
     print(MACHINE_NOTE)
-    print("timing: median over repeats of schedule.run(diagram, seeds, keep=0) (engines) or "
-          "run_handwritten(seeds) (hand-written), after a one-lane warm-up; numpy threads = 1")
+    print("timing: median over repeats of schedule.run(diagram, seeds, keep=0) (engines), "
+          "run_handwritten(seeds) (hand-written) or run_handwritten_tick(seeds) (per tick), "
+          "after a one-lane warm-up; numpy threads = 1")
     print("memory: peak RSS (getrusage ru_maxrss) of a fresh subprocess per measurement "
           f"(imports + build + all repeats); baseline (imports + batch diagram build only): "
           f"{base.peak_rss_mib:.0f} MiB")
@@ -200,8 +202,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(h.seconds):>4} | {b.rate / h.rate:10.3f} | {b.mean_j:12.6f} "
               f"{h.mean_j:12.6f}")
     print()
-    print("hand-written with the network stepped every tick (bench/handwritten_tick.py), the bound "
-          "for a per-tick engine:")
+    print("hand-written with the network stepped every tick (bench/handwritten_tick.py), a numpy "
+          "per-tick reference:")
     hand = {h.lanes: h for _, h in rows}
     for b, t in ticked:
         same = "mean J = batch's" if t.mean_j == b.mean_j else f"mean J DIFFERS: {t.mean_j!r}"

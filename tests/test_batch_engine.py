@@ -639,6 +639,33 @@ def test_int_argument_to_a_double_input_is_converted_in_both_engines() -> None:
     assert type(out["y"]) is float and np.signbit(out["y"]) and out["z"] == -np.inf
 
 
+NEG_ZERO = """
+chart: negzero
+sample_time: 0.01
+data:
+  a:  {scope: local, type: double, initial: -0.0}
+  v:  {scope: local, type: double, size: 3, initial: -0.0}
+  p:  {scope: local, type: double, initial: 0.0}
+  y:  {scope: output, type: double, initial: 1.0}
+  w:  {scope: output, type: double, initial: 1.0}
+  z:  {scope: output, type: double, initial: 1.0}
+default: S
+states:
+  S:
+    during: |
+      y = 1.0 / (a + a)
+      w = 1.0 / v[2]
+      z = 1.0 / p
+"""
+
+
+def test_a_negative_zero_initial_value_stays_negative_in_both_engines() -> None:
+    """Data start at their initial value to the bit: -0.0 (scalar and array) is not +0.0."""
+    hist = run_both(load_chart_text(NEG_ZERO), 3, {}, [0] * 3, lambda k: {}, 2)
+    assert hist[-1]["y"].tolist() == hist[-1]["w"].tolist() == [-np.inf] * 3
+    assert hist[-1]["z"].tolist() == [np.inf] * 3
+
+
 SAMPLE_TIME = """
 chart: st
 sample_time: 0.01

@@ -165,14 +165,13 @@ def test_rejects_what_it_does_not_model() -> None:
         hw.run_handwritten([1], delay_law="exponential")
 
 
-def test_per_tick_loop_equals_the_framework(pair: tuple[str, Any, Any]) -> None:
-    """``bench/handwritten_tick.py`` (the network stepped every tick, the bound the throughput
-    bench quotes for a per-tick engine) computes the same J as the framework, bit for bit."""
+def test_per_tick_loop_equals_the_framework(pair: tuple[str, Any, Any],
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """``bench/handwritten_tick.py`` (the network stepped every tick, the per-tick reference
+    the throughput bench quotes) computes the same J as the framework, bit for bit."""
     name, fw, _ = pair
     p, dmax = SCENARIOS[name]
-    bench = str(ROOT / "bench")
-    if bench not in sys.path:
-        sys.path.append(bench)  # last, so that it shadows nothing
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))  # it imports its sibling handwritten.py
     tick = importlib.import_module("handwritten_tick")
     J = tick.run_handwritten_tick(list(fw.seeds), horizon=HORIZON, p_drop=p, delay_max=dmax)
     np.testing.assert_array_equal(J, fw.J)

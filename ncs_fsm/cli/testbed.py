@@ -176,6 +176,8 @@ def cmd_testbed_stallcheck(args: argparse.Namespace) -> int:
     from ..testbed.stallcheck import available_cpus, run_stallcheck
 
     cpus = args.cpu or available_cpus()
+    if len(set(cpus)) != len(cpus):
+        raise UsageError("--cpu: a CPU is given twice (two loops on one CPU take turns)")
     period_ms = 1e3 / args.rate
     reports = run_stallcheck(cpus, args.duration, together=not args.alone)
     if args.json:
@@ -186,14 +188,16 @@ def cmd_testbed_stallcheck(args: argparse.Namespace) -> int:
     print(f"spin loop pinned to each CPU for {args.duration:g} s; a gap is time it did not run "
           f"(step period at {args.rate:g} Hz: {period_ms:g} ms)")
     for r in reports:
-        steal = f"{r.steal_ms:.0f} ms" if r.steal_ms is not None else "n/a"
         print(f"cpu {r.cpu} {'with the others' if r.together else 'alone'}: "
               f"{r.count_over(1.0)} gaps over 1 ms, {r.count_over(period_ms)} over the period, "
-              f"longest {r.longest_ms:.2f} ms; hypervisor steal {steal}")
+              f"longest {r.longest_ms:.2f} ms")
+        if not r.together or r is reports[-1]:  # one steal figure per check (machine-wide)
+            steal = f"{r.steal_ms:.0f} ms" if r.steal_ms is not None else "n/a"
+            print(f"  hypervisor steal, all CPUs, during that check: {steal}")
     worst = max(reports, key=lambda r: r.longest_ms)
     if worst.longest_ms > period_ms:
-        print(f"this machine held a busy CPU off for {worst.longest_ms:.1f} ms, longer than a "
-              f"step: no program can promise 0 overruns at {args.rate:g} Hz here")
+        print(f"a busy loop was held off cpu {worst.cpu} for {worst.longest_ms:.1f} ms, longer "
+              f"than a {args.rate:g} Hz step: a step in progress then would overrun")
     return EXIT_OK
 
 

@@ -146,9 +146,10 @@ def initial_storage(lay: LaneLayout, model: ChartModel, setup: LaneSetup) -> lis
             shape: tuple[int, ...] = (L, n)
         else:
             shape = (L,)
-        # zeros come from the OS as untouched pages: a large buffer costs nothing until
-        # written, and only the pages a run writes become resident
-        S[i] = np.zeros(shape, dt) if init == 0 else np.full(shape, init, dt)
+        # zeros come from the OS as untouched pages, faulted in when first written: a large
+        # buffer is built at once and the run pays for the pages it writes. -0.0 is not +0.0.
+        zero = init == 0 and not np.signbit(init)
+        S[i] = np.zeros(shape, dt) if zero else np.full(shape, init, dt)
     for count in lay.counts.values():
         S[count] = np.zeros(L, np.int64)
     sl = lay.slots

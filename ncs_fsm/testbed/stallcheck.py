@@ -1,26 +1,31 @@
-"""How long this machine holds a busy program off its CPU: the floor under any real-time step.
+"""How long this machine holds a busy program off its CPU: the floor under real-time steps.
 
-A spin loop pinned to one CPU reads the monotonic clock as fast as it can, with no system calls,
-no sockets and no sleeping. A gap between two successive readings is time in which the loop did
-not run: an interrupt, another task on that CPU, or the hypervisor giving the virtual CPU to
-another guest. No program can finish a step inside a gap longer than its step period, so on a
-machine where such gaps occur, "0 overruns" is out of reach for any test-bed, however it is
-written. The paper tests its Ethernet link before trusting it (``testbed linktest``); this tests
-the CPUs the same way.
+A spin loop pinned to one CPU, at normal priority, reads the monotonic clock as fast as it can,
+with no system calls, no sockets and no sleeping. A gap between two successive readings is time
+in which the loop did not run: an interrupt, another task given that CPU, or the hypervisor
+giving the virtual CPU to another guest. A step in progress during a gap longer than the step
+period overruns, however the program is written; a program that sleeps between steps is
+favoured over other tasks when it wakes, so only the hypervisor's and the interrupts' share of
+the gaps is certain to hit it too (the steal time printed with each check is the hypervisor's).
+The paper tests its Ethernet link before trusting it (``testbed linktest``); this tests the
+CPUs the same way.
 
-Each CPU is checked in a process of its own (``multiprocessing`` with ``spawn``), one CPU at a
-time and then, optionally, all of them at once (a machine with a CPU quota below its CPU count
-stalls only when several CPUs are busy together).
+Each CPU is checked in a process of its own (``multiprocessing`` with ``spawn``, normal
+scheduling whatever the caller's), one CPU at a time and then, optionally, all of them at once,
+started together at a barrier (a machine with a CPU quota below its CPU count may stall only
+when several CPUs are busy together).
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import multiprocessing
 import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = ["StallReport", "available_cpus", "run_stallcheck", "spin", "steal_ms"]
 
@@ -35,7 +40,8 @@ class StallReport:
     seconds: float
     together: bool  # spun while every checked CPU spun too
     gaps_ms: tuple[float, ...]
-    steal_ms: float | None  # hypervisor steal over the whole machine during the check
+    steal_ms: float | None  # hypervisor steal, all CPUs, over the check (the same for every
+    # CPU of a group checked together: one figure for the machine, not one per CPU)
 
     @property
     def longest_ms(self) -> float:
@@ -68,33 +74,57 @@ def steal_ms() -> float | None:
 
 
 def spin(cpu: int, seconds: float) -> list[float]:
-    """Spin on ``cpu`` for ``seconds``; the gaps (ms) longer than ``GAP_MIN_MS``. Pins the
-    calling process (run it in a process of its own)."""
+    """Spin on ``cpu`` for ``seconds`` at normal priority; the gaps (ms) longer than
+    ``GAP_MIN_MS``. Pins the calling process and switches its garbage collector off until it
+    returns (run it in a process of its own)."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cpu})
-    gc.disable()
+    if hasattr(os, "sched_setscheduler"):  # a real-time caller's policy is inherited, and a
+        with contextlib.suppress(OSError):  # spinning FIFO task would starve the machine
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     clock = time.perf_counter
     limit = GAP_MIN_MS / 1e3
     gaps: list[float] = []
-    last = clock()
-    end = last + seconds
-    while last < end:
-        now = clock()
-        if now - last > limit:
-            gaps.append((now - last) * 1e3)
-        last = now
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        last = clock()
+        end = last + seconds
+        while last < end:
+            now = clock()
+            if now - last > limit:
+                gaps.append((now - last) * 1e3)
+            last = now
+    finally:
+        if was_enabled:
+            gc.enable()
     return gaps
+
+
+def _worker(cpu: int, seconds: float, start: Any, results: Any) -> None:
+    start.wait()
+    results.put((cpu, spin(cpu, seconds)))
 
 
 def _group(cpus: Sequence[int], seconds: float, together: bool) -> list[StallReport]:
     ctx = multiprocessing.get_context("spawn")
-    s0 = steal_ms()
-    with ctx.Pool(len(cpus)) as pool:
-        gaps = pool.starmap(spin, [(c, seconds) for c in cpus])
-    s1 = steal_ms()
+    start, results = ctx.Barrier(len(cpus) + 1), ctx.Queue()
+    procs = [ctx.Process(target=_worker, args=(c, seconds, start, results), daemon=True)
+             for c in cpus]
+    for p in procs:
+        p.start()
+    try:
+        start.wait(timeout=60.0)  # every process is up: they all start spinning now
+        s0 = steal_ms()
+        got = dict(results.get(timeout=seconds + 60.0) for _ in procs)
+        s1 = steal_ms()
+    finally:
+        for p in procs:
+            p.join(timeout=5.0)
+            if p.is_alive():
+                p.kill()
     steal = s1 - s0 if s0 is not None and s1 is not None else None
-    return [StallReport(c, seconds, together, tuple(g), steal)
-            for c, g in zip(cpus, gaps, strict=True)]
+    return [StallReport(c, seconds, together, tuple(got[c]), steal) for c in cpus]
 
 
 def run_stallcheck(cpus: Sequence[int], seconds: float, together: bool = True
@@ -102,6 +132,8 @@ def run_stallcheck(cpus: Sequence[int], seconds: float, together: bool = True
     """Each CPU of ``cpus`` alone for ``seconds``, then (``together``, and more than one CPU)
     all at once."""
     allowed = set(available_cpus())
+    if len(set(cpus)) != len(cpus):
+        raise ValueError("a CPU is given twice (two loops on one CPU would take turns)")
     bad = [c for c in cpus if c not in allowed]
     if bad:
         raise ValueError(f"CPU {bad[0]} is not available here (allowed: "
