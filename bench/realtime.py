@@ -14,7 +14,7 @@ with zero overruns and zero skipped steps (``--search-seconds`` each); last, the
 real nodes (``ncs-fsm testbed run``: plant and controller processes with the
 paper's charts, 100 Hz) for ``--nodes-seconds`` (60) of plant time, pinned to
 separate CPUs (the default) and not pinned, side by side, with the hypervisor
-steal time of each run.
+steal time of each run, and pinned with every other spin of ``--nodes-spin``.
 
 First, the machine's own floor (``ncs-fsm testbed stallcheck``, run before this process pins
 itself or takes a real-time priority): a pure spin loop (no syscalls, no sockets, no sleeping)
@@ -223,11 +223,14 @@ def run_session(rate_hz: float, seconds: float, a: argparse.Namespace) -> Sessio
     )
 
 
-def nodes_run(seconds: float, pin: bool) -> tuple[dict[str, Any], float | None]:
+def nodes_run(seconds: float, pin: bool, spin_s: float | None = None
+              ) -> tuple[dict[str, Any], float | None]:
     """``ncs-fsm testbed run`` for ``seconds`` of plant time: its JSON summary and the
     hypervisor steal time (ms) during it."""
     argv = [sys.executable, "-m", "ncs_fsm.cli", "testbed", "run", "--horizon", repr(seconds),
             "--json", "--pin" if pin else "--no-pin"]
+    if spin_s is not None:
+        argv += ["--spin", repr(spin_s)]
     s0 = steal_ms()
     proc = subprocess.run(argv, capture_output=True, text=True, check=False, cwd=str(ROOT))
     s1 = steal_ms()
@@ -254,6 +257,8 @@ def main() -> int:
     p.add_argument("--fifo", type=int, default=None, help="SCHED_FIFO priority (root)")
     p.add_argument("--pin", action="store_true", help="pin master to cpu1, slave to cpu0")
     p.add_argument("--no-gc", action="store_true", help="disable the GC in the timed loop")
+    p.add_argument("--nodes-spin", default="",
+                   help="more spins (s, comma-separated) for pinned real-node runs, e.g. 0.002")
     p.add_argument("--nodes-seconds", type=float, default=60.0,
                    help="plant time of the real-node runs (0: skip them)")
     p.add_argument("--probe-seconds", type=float, default=20.0,
@@ -330,15 +335,18 @@ def main() -> int:
     if a.nodes_seconds > 0:
         print(f"\n## the real nodes: ncs-fsm testbed run, 100 Hz, {a.nodes_seconds:g} s of plant "
               "time (paper charts in both nodes)")
-        print("pinning      overruns  late_replies  late_median_ms  late_p99_ms  late_max_ms  "
-              "tet_median_ms  tet_p99_ms  tet_max_ms  steal_ms  J")
-        for pin in (True, False):
-            d, steal = nodes_run(a.nodes_seconds, pin)
+        print("pinning        spin_ms  overruns  late_replies  late_median_ms  late_p99_ms  "
+              "late_max_ms  tet_median_ms  tet_p99_ms  tet_max_ms  steal_ms  J")
+        runs: list[tuple[bool, float]] = [(True, DEFAULT_SPIN_S), (False, DEFAULT_SPIN_S)]
+        runs += [(True, float(x)) for x in a.nodes_spin.split(",") if x.strip()]
+        for pin, spin in runs:
+            d, steal = nodes_run(a.nodes_seconds, pin, spin)
             f = {k: float(d[k]) for k in ("lateness_median_ms", "lateness_p99_ms",
                                           "lateness_max_ms", "tet_median_ms", "tet_p99_ms",
                                           "tet_max_ms", "J_mean")}
             st = f"{steal:8.0f}" if steal is not None else "     n/a"
-            print(f"{'separate CPUs' if pin else 'not pinned':13s} {d['overruns']:8d}  "
+            print(f"{'separate CPUs' if pin else 'not pinned':13s} {spin * 1e3:8g}  "
+                  f"{d['overruns']:8d}  "
                   f"{d['late_replies']:12d}  {f['lateness_median_ms']:14.4f}  "
                   f"{f['lateness_p99_ms']:11.4f}  {f['lateness_max_ms']:11.4f}  "
                   f"{f['tet_median_ms']:13.4f}  {f['tet_p99_ms']:10.4f}  {f['tet_max_ms']:10.4f}  "

@@ -61,8 +61,9 @@ def assert_same_as_offline(res: TestbedResult, off: Any) -> None:
 def test_key_check_wall_clock(tmp_path: Path) -> None:
     seed = 21
     cfg = TestbedConfig(NodeScenario.make(seed=seed, horizon=HORIZON), str(tmp_path),
-                        clock="wall", reply_timeout_s=1.0)
+                        clock="wall", reply_timeout_s=1.0, spin_s=0.002)
     res = run_testbed(cfg)
+    assert "spin 2 ms before each deadline" in res.master["sched"]
     off = simulate(seed=seed, runs=1, horizon=HORIZON)
     assert_same_as_offline(res, off)
     # The master was paced: one lateness and TET sample per step, all finite.
@@ -167,6 +168,8 @@ def test_linktest_command(capsys: pytest.CaptureFixture[str]) -> None:
     ["testbed", "run", "--key-file", "/nonexistent/key"],
     ["testbed", "controller", "--clock", "sundial"],
     ["testbed", "run", "--set", "sc.nope=1"],
+    ["testbed", "run", "--spin", "-0.001"],
+    ["testbed", "plant", "--spin", "soon"],
 ])
 def test_usage_errors(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(argv) == 2

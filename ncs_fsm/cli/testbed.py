@@ -12,6 +12,7 @@ from .common import (
     EXIT_OK,
     UsageError,
     _cpu,
+    _nonneg,
     _number,
     _Parser,
     _positive,
@@ -46,6 +47,7 @@ def _testbed_common(args: argparse.Namespace) -> tuple[Any, bytes | None]:
 
 
 def cmd_testbed_node(args: argparse.Namespace) -> int:
+    from ..testbed.clock import DEFAULT_SPIN_S
     from ..testbed.node import default_options, run_node
     from ..testbed.run import load_config
 
@@ -56,7 +58,7 @@ def cmd_testbed_node(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as exc:
             raise UsageError(f"--config: {exc}") from None
     for name in ("key_file", "clock", "peer_timeout", "start_timeout", "reply_timeout",
-                 "data_wait", "safe_u", "flush_every", "out", "fifo", "cpu"):
+                 "data_wait", "safe_u", "flush_every", "out", "fifo", "cpu", "spin"):
         if getattr(args, name) is None and name in conf:
             setattr(args, name, conf[name])
     scenario, key = _testbed_common(args)
@@ -65,7 +67,8 @@ def cmd_testbed_node(args: argparse.Namespace) -> int:
                            start_timeout_s=float(args.start_timeout or 20.0),
                            reply_timeout_s=args.reply_timeout, data_wait_s=args.data_wait,
                            safe_u=args.safe_u, flush_every=int(args.flush_every or 1),
-                           ready_file=args.ready_file, fifo=args.fifo, cpu=args.cpu)
+                           ready_file=args.ready_file, fifo=args.fifo, cpu=args.cpu,
+                           spin_s=DEFAULT_SPIN_S if args.spin is None else float(args.spin))
     from dataclasses import replace
 
     addrs: dict[str, Any] = {}
@@ -102,7 +105,7 @@ def cmd_testbed_run(args: argparse.Namespace) -> int:
     scenario, key = _testbed_common(args)
     cfg = TestbedConfig(scenario, args.out, clock=args.clock, key=key, netns=args.netns,
                         peer_timeout_s=args.peer_timeout, reply_timeout_s=args.reply_timeout,
-                        fifo=args.fifo, pin=args.pin)
+                        fifo=args.fifo, pin=args.pin, spin_s=args.spin)
     try:
         res = run_testbed(cfg)
     except NetnsUnavailable as exc:
@@ -201,6 +204,10 @@ def cmd_testbed_stallcheck(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+SPIN_HELP = ("busy-wait this last part of every wait for the deadline instead of sleeping "
+             "(default 0.0005; 0: sleep only)")
+
+
 def add_commands(sub: Any) -> None:
     tb = sub.add_parser("testbed", help="real-time test-bed: plant and controller nodes over UDP")
     tsub = tb.add_subparsers(dest="testbed_command", required=True, parser_class=_Parser)
@@ -227,6 +234,7 @@ def add_commands(sub: Any) -> None:
         p.add_argument("--fifo", type=_positive_int, metavar="PRIO",
                        help="run with SCHED_FIFO priority PRIO (needs root)")
         p.add_argument("--cpu", type=_cpu, metavar="N", help="pin the node to CPU N")
+        p.add_argument("--spin", type=_nonneg, metavar="SECONDS", help=SPIN_HELP)
         p.add_argument("--no-network", action="store_true", help="links replaced by wires")
         p.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
     r = tsub.add_parser("run", help="run both nodes here, merge the logs, compute J")
@@ -241,6 +249,7 @@ def add_commands(sub: Any) -> None:
     r.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
     r.add_argument("--fifo", type=_positive_int, metavar="PRIO",
                    help="both nodes with SCHED_FIFO priority PRIO (needs root)")
+    r.add_argument("--spin", type=_nonneg, metavar="SECONDS", help=SPIN_HELP)
     r.add_argument("--pin", action=argparse.BooleanOptionalAction, default=True,
                    help="pin the plant node to the last CPU and the controller node to the "
                    "first, where there are two or more (default: on)")

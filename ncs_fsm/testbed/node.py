@@ -404,6 +404,7 @@ def _master(n: _Node) -> NodeReport:
         pacer = SimulatedClock(n.h, policy=OverrunPolicy.RUN_LATE)
     else:
         pacer = WallClock(n.h, spin_s=opts.spin_s, policy=OverrunPolicy.RUN_LATE)
+        n.sched += f", spin {opts.spin_s * 1e3:g} ms before each deadline"
     reply_ns = round((opts.reply_timeout_s if opts.reply_timeout_s is not None
                       else 0.5 * n.h) * 1e9)
     silence_ns = round(opts.peer_timeout_s * 1e9)

@@ -66,6 +66,7 @@ class TestbedConfig:
     start_timeout_s: float = 30.0
     fifo: int | None = None  # SCHED_FIFO priority of both nodes
     pin: bool = True  # with 2+ CPUs: plant node on the last CPU, controller node on the first
+    spin_s: float | None = None  # busy-wait before each deadline (None: the nodes' default)
     extra_args: tuple[str, ...] = ()  # appended to both node command lines
 
 
@@ -206,6 +207,8 @@ def node_argv(node: str, cfg: TestbedConfig, out_dir: str, addrs: dict[str, str]
         argv += ["--ready-file", ready]
     if cfg.fifo is not None:
         argv += ["--fifo", str(cfg.fifo)]
+    if cfg.spin_s is not None:
+        argv += ["--spin", repr(cfg.spin_s)]
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     if cfg.pin and len(cpus) >= 2:  # the two nodes never compete for one CPU; measured side
         # by side with unpinned runs by bench/realtime.py
