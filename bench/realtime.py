@@ -48,7 +48,12 @@ if str(ROOT) not in sys.path:
 
 from ncs_fsm.testbed.clock import DEFAULT_SPIN_S, PacerSummary, WallClock  # noqa: E402
 from ncs_fsm.testbed.linktest import run_linktest  # noqa: E402
-from ncs_fsm.testbed.stallcheck import available_cpus, run_stallcheck, steal_ms  # noqa: E402
+from ncs_fsm.testbed.stallcheck import (  # noqa: E402
+    available_cpus,
+    run_stallcheck,
+    steal_ms,
+    steal_since,
+)
 from ncs_fsm.testbed.transport import (  # noqa: E402
     Received,
     SyncReceiver,
@@ -233,10 +238,9 @@ def nodes_run(seconds: float, pin: bool, spin_s: float | None = None
         argv += ["--spin", repr(spin_s)]
     s0 = steal_ms()
     proc = subprocess.run(argv, capture_output=True, text=True, check=False, cwd=str(ROOT))
-    s1 = steal_ms()
+    steal = steal_since(s0)
     if proc.returncode != 0:
         raise RuntimeError(f"testbed run failed ({proc.returncode}): {proc.stderr.strip()}")
-    steal = s1 - s0 if s0 is not None and s1 is not None else None
     return json.loads(proc.stdout.strip().splitlines()[-1]), steal
 
 
@@ -281,7 +285,7 @@ def main() -> int:
         print_stall_probe(cpus, a.probe_seconds)
     steal0 = steal_ms()
     s = run_session(a.rate, a.seconds, a)
-    steal1 = steal_ms()
+    steal = steal_since(steal0)
     ps = s.pacer
     print(f"\n## {a.rate:g} Hz for {a.seconds:g} s: master SYNC every step -> slave process ack")
     print(f"steps {ps.steps} (incl. final stop step)  overruns {ps.overruns}  skipped {ps.skipped}")
@@ -296,8 +300,8 @@ def main() -> int:
     )
     print(f"SYNC one-way (master send -> slave receive): {_pct(s.one_way_ms)}")
     print(f"pulses {s.pulses}  acks {s.acks}  slave exit {s.slave_exit}")
-    if steal0 is not None and steal1 is not None:
-        print(f"hypervisor steal during the run (both vCPUs, /proc/stat): {steal1 - steal0:.0f} ms")
+    if steal is not None:
+        print(f"hypervisor steal during the run (all CPUs, /proc/stat): {steal:.0f} ms")
 
     lt = run_linktest(a.rate, min(a.seconds, 10.0), mode="process")
     print(f"\n## DATA link test, {a.rate:g} Hz for {lt.duration_s:g} s, receiver process")

@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
+import numpy as np
+
 PortKind = Literal["value", "packet", "frame", "dense"]
 
 
@@ -76,6 +78,11 @@ class Block:
 
     def update(self, k: int, sig: list[Any]) -> None:
         """Advance state after all outputs of tick ``k`` are known."""
+
+    def lost(self, sig: list[Any]) -> np.ndarray | None:
+        """Packets this block has lost so far to a full queue or frame, per lane (L,); None for
+        a block that cannot lose any. The run reports them (``RawRun.overflow``)."""
+        return None
 
     def port(self, name: str, output: bool) -> Port | None:
         for p in self.outputs if output else self.inputs:

@@ -179,6 +179,9 @@ class Collect(Block):
             dst[dst_at] = f.reshape(-1)[at]
         np.add.at(count, rows, 1)
 
+    def lost(self, sig: list[Any]) -> np.ndarray:
+        return self.overflow
+
     def update(self, k: int, sig: list[Any]) -> None:
         if k >= self.phase and (k - self.phase) % self.every == 0:
             self.frame.valid[:] = False

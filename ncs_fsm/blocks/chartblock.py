@@ -9,8 +9,8 @@ direct feedthrough.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from ..chart.model import ChartModel, DataDecl
 from ..engine.instance import ChartInstance, CompiledChart
 from ..packets import PacketFrame
 from .base import Block, Port, RunContext, SampleTime
+
+if TYPE_CHECKING:
+    from ..engine.batch import BatchChart
 
 
 def chart_ports(model: ChartModel, params: Mapping[str, Any],
@@ -65,20 +68,25 @@ class ChartBlock(Block):
         self.sample = SampleTime(period, offset)
         self.engine = engine
         self.offset_s = 0.0
+        # one run's state: the lanes (instances, or one batch) and the batch's bound tick
         self.insts: list[ChartInstance] = []
+        self.batch: BatchChart | None = None
+        self.batch_step: Callable[[], None] | None = None
+        # a chart output of this name counts the packets the chart lost (see lost())
+        self.lost_port = next((p for p in self.outputs if p.name == "overflow"
+                               and p.kind == "value"), None)
 
     def start(self, ctx: RunContext, sig: list[Any]) -> None:
         # the previous run's lanes go before this run's are built, so that repeated runs of one
         # diagram peak at one run's storage, not two
-        vars(self).pop("batch", None)
-        vars(self).pop("batch_step", None)
-        self.insts = []
+        self.insts, self.batch, self.batch_step = [], None, None
         offset = self.sample.offset * ctx.base_step
+        batch = None
         if self.engine == "batch":
             from ..engine.batch import BatchChart
 
-            self.batch = BatchChart(self.compiled, ctx.lanes, self.params, list(ctx.seeds),
-                                    name=self.name, offset=offset)
+            batch = self.batch = BatchChart(self.compiled, ctx.lanes, self.params,
+                                            list(ctx.seeds), name=self.name, offset=offset)
         else:
             self.insts = [ChartInstance(self.compiled, self.params, seed=s, name=self.name,
                                         offset=offset) for s in ctx.seeds]
@@ -88,8 +96,8 @@ class ChartBlock(Block):
         self._plan()
         # Blocks update their output signals in place after start(), so the batch path can bind
         # its input mapping and output arrays once instead of rebuilding them every tick.
-        if self.engine == "batch":
-            self.batch_step = self.batch.bind(
+        if batch is not None:
+            self.batch_step = batch.bind(
                 {p.name: sig[i] for p, i in zip(self.inputs, self.in_ids, strict=True)},
                 {p.name: sig[o] for p, o in zip(self.outputs, self.out_ids, strict=True)})
         else:
@@ -121,8 +129,13 @@ class ChartBlock(Block):
                 for arr, j in zip(dst, idx, strict=True):
                     arr[i] = s[j]
 
+    def lost(self, sig: list[Any]) -> np.ndarray | None:
+        if self.lost_port is None:
+            return None
+        return sig[self.out_ids[self.outputs.index(self.lost_port)]]
+
     def output(self, k: int, sig: list[Any]) -> None:
-        if self.engine == "batch":
+        if self.batch_step is not None:
             self.batch_step()
             return
         for i, inst in enumerate(self.insts):

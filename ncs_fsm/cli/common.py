@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -40,7 +39,9 @@ def _cpu(text: str) -> int:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a CPU number, got {text!r}") from None
-    allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
+    from ..testbed.stallcheck import available_cpus
+
+    allowed = available_cpus()
     if v not in allowed:
         raise argparse.ArgumentTypeError(f"CPU {v} is not available here (allowed: "
                                          f"{', '.join(map(str, allowed))})")

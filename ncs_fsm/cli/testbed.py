@@ -178,11 +178,12 @@ def cmd_testbed_linktest(args: argparse.Namespace) -> int:
 def cmd_testbed_stallcheck(args: argparse.Namespace) -> int:
     from ..testbed.stallcheck import available_cpus, run_stallcheck
 
-    cpus = args.cpu or available_cpus()
-    if len(set(cpus)) != len(cpus):
-        raise UsageError("--cpu: a CPU is given twice (two loops on one CPU take turns)")
     period_ms = 1e3 / args.rate
-    reports = run_stallcheck(cpus, args.duration, together=not args.alone)
+    try:  # --duration is positive and every --cpu available (argparse): what is left is --cpu
+        reports = run_stallcheck(args.cpu or available_cpus(), args.duration,
+                                 together=not args.alone)
+    except ValueError as exc:
+        raise UsageError(f"--cpu: {exc}") from None
     if args.json:
         print(json.dumps(json_clean({"period_ms": period_ms,
                                      "checks": [r.summary(period_ms) for r in reports]}),

@@ -17,7 +17,6 @@ import numpy as np
 
 from ..analysis.cost import CostResult
 from ..blocks.base import Block, RunContext
-from ..blocks.basic import Collect
 from ..blocks.probe import LinkCounts, LinkProbe, PacketTrace
 from .build import Diagram
 
@@ -33,7 +32,7 @@ class RawRun:
     counts: dict[str, LinkCounts]  # every lane
     lanes: int
     seeds: tuple[int, ...]
-    # block -> packets it lost per lane (L,): a chart's `overflow` output, a collector's count
+    # block -> packets it lost per lane (L,), from every block's lost()
     overflow: dict[str, np.ndarray] = field(default_factory=dict)
 
 
@@ -103,10 +102,9 @@ class Runner:
         traces = {name: p.trace(n) for name, p in probes.items()}
         counts = {name: p.counts() for name, p in probes.items()}
         logs = {k: v[:, :n] for k, v in self.logs.items()}
-        overflow = {b.name: np.asarray(self.sig[oid], dtype=np.int64).copy()
-                    for b in self.blocks for p, oid in zip(b.outputs, b.out_ids, strict=True)
-                    if p.name == "overflow" and p.kind == "value"}
-        overflow.update((b.name, b.overflow.copy()) for b in self.blocks if isinstance(b, Collect))
+        lost = ((b.name, b.lost(self.sig)) for b in self.blocks)
+        overflow = {name: np.asarray(n, dtype=np.int64).copy() for name, n in lost
+                    if n is not None}
         return RawRun(t, logs, cost, traces, counts, self.lanes, self.ctx.seeds, overflow)
 
 

@@ -45,6 +45,7 @@ from .logfile import read_log, write_mat
 from .netns import NetnsPair
 from .node import DEFAULT_PORTS, EXIT_FAIL, LOOPBACK, NodeScenario
 from .split import SplitPlan, split
+from .stallcheck import available_cpus
 
 KEY_ENV = "NCS_FSM_KEY"
 _GRACE_S = 30.0
@@ -209,7 +210,7 @@ def node_argv(node: str, cfg: TestbedConfig, out_dir: str, addrs: dict[str, str]
         argv += ["--fifo", str(cfg.fifo)]
     if cfg.spin_s is not None:
         argv += ["--spin", repr(cfg.spin_s)]
-    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    cpus = available_cpus()
     if cfg.pin and len(cpus) >= 2:  # the two nodes never compete for one CPU; measured side
         # by side with unpinned runs by bench/realtime.py
         argv += ["--cpu", str(cpus[-1] if node == "plant" else cpus[0])]

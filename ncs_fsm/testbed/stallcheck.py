@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["StallReport", "available_cpus", "run_stallcheck", "spin", "steal_ms"]
+__all__ = ["StallReport", "available_cpus", "run_stallcheck", "spin", "steal_ms", "steal_since"]
 
 GAP_MIN_MS = 0.1  # shorter gaps (timer interrupts, a few microseconds) are not recorded
 
@@ -59,6 +59,7 @@ class StallReport:
 
 
 def available_cpus() -> list[int]:
+    """The CPUs this process may run on ([0] where the OS does not say)."""
     return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
 
 
@@ -71,6 +72,12 @@ def steal_ms() -> float | None:
         return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
     except (OSError, IndexError, ValueError):
         return None
+
+
+def steal_since(before: float | None) -> float | None:
+    """Steal time (ms) since ``before``, a reading of :func:`steal_ms`; None if unknown."""
+    now = steal_ms()
+    return now - before if now is not None and before is not None else None
 
 
 def spin(cpu: int, seconds: float) -> list[float]:
@@ -117,13 +124,12 @@ def _group(cpus: Sequence[int], seconds: float, together: bool) -> list[StallRep
         start.wait(timeout=60.0)  # every process is up: they all start spinning now
         s0 = steal_ms()
         got = dict(results.get(timeout=seconds + 60.0) for _ in procs)
-        s1 = steal_ms()
+        steal = steal_since(s0)
     finally:
         for p in procs:
             p.join(timeout=5.0)
             if p.is_alive():
                 p.kill()
-    steal = s1 - s0 if s0 is not None and s1 is not None else None
     return [StallReport(c, seconds, together, tuple(got[c]), steal) for c in cpus]
 
 
