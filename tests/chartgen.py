@@ -117,6 +117,8 @@ class Gen:
                 leaves.append("f0")
             kind = self.pick(leaves)
             if kind == "lit":
+                if self.chance(0.1):  # inf, and nan from it (inf - inf, 0 * inf)
+                    return self.pick(("inf", "-inf", "(inf - inf)"))
                 return self.pick(DOUBLE_LITS)
             if kind == "name":
                 return self.pick(self.names("double", ctx))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+import splitmix_reference as ref
 from conftest import NO_PACKET, instance, packet, same_packet
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -84,6 +85,18 @@ def test_no_packet_no_decision() -> None:
 def _decisions(seed: int, p: float = 0.5, n: int = 3000) -> list[bool]:
     outs = _run(instance("packet_drop", seed=seed, p=p), _fresh_stream(n))
     return [o["out"].valid for k, o in enumerate(outs) if k % 10 == 0]
+
+
+def test_decisions_are_the_independent_streams_draws() -> None:
+    """Packet n (chart tick 10 n) passes when its draw from the stream keyed by (seed,
+    "packet_drop"), site 0, computed with the independent SplitMix64 of
+    tests/splitmix_reference.py, is at least p."""
+    p = 0.4
+    outs = _run(instance("packet_drop", seed=99, p=p), _fresh_stream(1000))
+    key = ref.key_of(99, "packet_drop")
+    want = [ref.draw(key, 10 * n, 0, 0) >= p for n in range(100)]
+    assert [outs[10 * n]["out"].valid for n in range(100)] == want
+    assert 30 < sum(want) < 90
 
 
 def test_same_seed_same_decisions() -> None:

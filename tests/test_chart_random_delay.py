@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import splitmix_reference as ref
 from conftest import NO_PACKET, instance, packet, same_packet
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -181,6 +182,25 @@ def test_uniform_mean_is_that_of_the_floor() -> None:
     mu, _ = _quantised_moments("uniform", 0.2, 0.1)
     assert mu == pytest.approx(0.095)
     assert _quantised_moments("exponential", 0.2, 0.1)[0] < 0.1
+
+
+@pytest.mark.parametrize("law", ["uniform", "exponential"])
+def test_delays_are_the_independent_streams_draws(law: str) -> None:
+    """Each packet's delay is its draw from the stream keyed by (seed, "random_delay"), computed
+    here with the independent SplitMix64 of tests/splitmix_reference.py: uniform(0, delay_max) at
+    site 0, or the truncated exponential by inversion of rand() at site 1, at the tick the
+    packet comes in, then floor(d / 0.01 + 1e-9) steps."""
+    dmax, mean = 0.35, 0.1
+    tr = _simulate(instance("random_delay", seed=12, law=law, delay_max=dmax, delay_mean=mean),
+                   _periodic(60))
+    key = ref.key_of(12, "random_delay")
+    for seq, (k, delay) in tr.queued.items():
+        if law == "uniform":
+            d = 0.0 + (dmax - 0.0) * ref.draw(key, k, 0, 0)
+        else:
+            d = -mean * math.log(1.0 - ref.draw(key, k, 1, 0) * (1.0 - math.exp(-dmax / mean)))
+        assert _steps(delay) == math.floor(d / H + 1e-9), (seq, k, delay, d)
+    assert len({d for _, d in tr.queued.values()}) > 15
 
 
 def test_same_seed_same_delays() -> None:

@@ -103,7 +103,8 @@ def test_the_generator_makes_varied_charts() -> None:
         return sum(bool(re.search(pattern, t, re.MULTILINE)) for t in seen)
     assert len({len(re.findall(r"^  S\d:$", t, re.MULTILINE)) for t in seen}) >= 3
     assert share(r"^  S3:$") >= 5 and share(r"^  S1:$") >= 15
-    assert share(r"^  f0:$") >= 5 and share(r"for j in range") >= 5 and share(r"g0\(\)") >= 5
+    assert share(r"^  f0:$") >= 5 and share(r"for j in range") >= 5 and share(r"^  g0:$") >= 5
+    assert share(r"\binf\b") >= 3 and share(r"(%|//) m\)") >= 1 and share(r"li \* 8") >= 20
     assert share(r"^    on:$") >= 5 and share(r"event: go") >= 5
     assert share(r"\bsec\)") >= 5 and share(r"every\(gi, tick\)") >= 3
     assert share(r"^    exit: ") >= 5 and share(r"condition_action") >= 5
