@@ -139,6 +139,17 @@ class TransitionDef:
     condition_action: Block | None
     action: Block | None
     line: int = 0
+    inner: bool = False  # an inner transition of ``source`` (listed under its ``inner:``)
+    to_history: bool = False  # inner transition to the source's history; ``target`` = source
+
+    @property
+    def arrow(self) -> str:
+        """``->`` for an outer transition, ``=>`` for an inner one."""
+        return "=>" if self.inner else "->"
+
+    @property
+    def target_text(self) -> str:
+        return "(history)" if self.to_history else self.target
 
     @property
     def label(self) -> str:
@@ -147,11 +158,36 @@ class TransitionDef:
             parts.append(self.event)
         if self.condition_text:
             parts.append(f"[{self.condition_text}]")
-        return f"{self.source} -> {self.target}" + (" " + " ".join(parts) if parts else "")
+        return (f"{self.source} {self.arrow} {self.target_text}"
+                + (" " + " ".join(parts) if parts else ""))
+
+    @property
+    def action_label(self) -> str:
+        """Trace label of the transition action: ``A->B.action``, ``P=>P.B.action``,
+        ``P=>(history).action``; the condition action's is the same with ``condition_action``."""
+        return f"{self.source}{self.arrow}{self.target_text}.action"
+
+    @property
+    def condition_action_label(self) -> str:
+        return f"{self.source}{self.arrow}{self.target_text}.condition_action"
+
+
+Decomposition = Literal["leaf", "exclusive", "parallel"]
+
+
+@dataclass(frozen=True)
+class DefaultTransition:
+    target: str  # full path of the state entered
+    action: Block | None
+    line: int = 0
 
 
 @dataclass(frozen=True)
 class StateDef:
+    """One state at any level. ``name`` is the full dotted path (``Connected.WaitAck``), which
+    is the key everywhere (counters ``{path}::__count``, labels ``{path}.entry``); for a
+    top-level state it is the state's own name, as in a flat chart."""
+
     name: str
     entry: Block | None
     during: Block | None
@@ -160,14 +196,25 @@ class StateDef:
     transitions: tuple[TransitionDef, ...]
     description: str = ""
     line: int = 0
-    parent: str | None = None  # reserved for hierarchy
+    parent: str | None = None  # full path of the parent superstate; None at the top level
+    children: tuple[str, ...] = ()  # full paths of the substates, in execution order
+    decomposition: Decomposition = "leaf"
+    default: DefaultTransition | None = None  # an exclusive superstate's default transition
+    history: Literal["shallow", "deep"] | None = None
+    order: int = 0  # 1-based execution order among a parallel parent's children (0 otherwise)
+    inner: tuple[TransitionDef, ...] = ()  # inner transitions, in evaluation order
 
+    @property
+    def path(self) -> str:
+        return self.name
 
-@dataclass(frozen=True)
-class DefaultTransition:
-    target: str
-    action: Block | None
-    line: int = 0
+    @property
+    def short(self) -> str:
+        return self.name.rsplit(".", 1)[-1]
+
+    @property
+    def is_leaf(self) -> bool:
+        return self.decomposition == "leaf"
 
 
 @dataclass(frozen=True)
@@ -177,13 +224,29 @@ class ChartModel:
     sample_time: float
     data: tuple[DataDecl, ...]
     functions: tuple[FunctionDef, ...]
-    states: tuple[StateDef, ...]
-    default: DefaultTransition
+    states: tuple[StateDef, ...]  # every state, pre-order (parents first, children in order)
+    default: DefaultTransition | None  # None for a parallel chart
     events: tuple[str, ...] = ()
     file: str = "<chart>"
     rand_sites: int = 0
     warnings: tuple[str, ...] = field(default=(), compare=False)
     temp_kinds: tuple[tuple[str, str, bool], ...] = ()  # temporaries made by the parser
+    decomposition: Literal["exclusive", "parallel"] = "exclusive"  # of the top level
+    roots: tuple[str, ...] = ()  # top-level state names, in execution order (set by the loader)
+
+    @property
+    def top(self) -> tuple[str, ...]:
+        """Top-level states in execution order (``roots``, or every parentless state)."""
+        return self.roots or tuple(s.name for s in self.states if s.parent is None)
+
+    @property
+    def hierarchical(self) -> bool:
+        """Whether any state has substates or the top level is parallel."""
+        return self.decomposition == "parallel" or any(s.children for s in self.states)
+
+    def children(self, path: str | None) -> tuple[str, ...]:
+        """Children of ``path`` in execution order; None or "" for the chart's top level."""
+        return self.top if not path else self.state(path).children
 
     def datum(self, name: str) -> DataDecl:
         for d in self.data:

@@ -165,9 +165,20 @@ class SampleTime:
     type: VType
 
 
+@dataclass(frozen=True)
+class Active:
+    """``in(Path)``: whether the state at the full path ``path`` is active (type bool).
+
+    The interpreted engine evaluates it by walking the configuration; the lowering
+    (:mod:`ncs_fsm.chart.lower`) replaces it by a comparison of a region variable."""
+
+    path: str
+    type: VType
+
+
 Expr = (
     Const | Load | LoadIdx | Unary | Bin | Cmp | BoolOp | IfExp | Call | Rand | FCall
-    | Temporal | TCount | Now | SampleTime
+    | Temporal | TCount | Now | SampleTime | Active
 )
 
 
