@@ -85,8 +85,8 @@ def test_transition_action_order() -> None:
     inst.step()
     r = inst.step_record({"a": 2.0})
     assert r.fired == "A -> B [a > 1]" and r.transition == 0
-    assert r.actions == ("A -> B [a > 1]: condition_action", "A.exit",
-                         "A -> B [a > 1]: action", "B.entry")
+    assert r.fired_all == ("A -> B [a > 1]",)
+    assert r.actions == ("A->B.condition_action", "A.exit", "A->B.action", "B.entry")
     assert (r.state_before, r.state_after) == ("A", "B")
     assert r.outputs["y"] == 10
     assert "A.during" not in r.actions  # a tick that fires a transition runs no during
@@ -487,9 +487,11 @@ def test_machine_follows_the_engine() -> None:
     inst.step()
     inst.step({"a": 0.5})
     assert inst.state == "C"
-    assert set(inst.machine.states) == {"__init__", "A", "B", "C"}
+    assert set(inst.machine.states) == {"__inactive__", "A", "B", "C"}
+    assert inst.machine.models[0].state == "C"
     inst.reset()
     assert inst.state is None
+    assert inst.machine.models[0].state == "__inactive__"
 
 
 def test_casts_on_assignment() -> None:

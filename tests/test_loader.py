@@ -112,7 +112,7 @@ def test_unknown_top_level_key_lists_allowed() -> None:
     text = BASE.replace("sample_time: 0.1\n", "sample_time: 0.1\nbogus: 1\n")
     assert load_errors(text) == [
         "x.yaml:3: bogus: unknown key 'bogus'; allowed: chart, description, sample_time, events, "
-        "data, functions, default, states"]
+        "data, functions, decomposition, default, states"]
 
 
 def test_unknown_key_with_suggestion() -> None:
@@ -131,7 +131,8 @@ def test_unknown_key_in_data_and_state() -> None:
         "min, max, "
         "description",
         "x.yaml:22: states.S.exits: unknown key 'exits'; did you mean 'exit'? (allowed: "
-        "description, entry, during, exit, on, transitions)",
+        "description, entry, during, exit, on, transitions, states, decomposition, default, "
+            "history, order, inner)",
     ]
 
 

@@ -48,6 +48,7 @@ functions:
     inputs: [x]
     outputs: r
     body: r = x
+decomposition: exclusive
 default:
   to: A
   action: y = 0.0
@@ -66,6 +67,24 @@ states:
         condition: u > 1.0 and mode == 'a'
         condition_action: y = 2.0
         action: y = 3.0
+    decomposition: exclusive
+    default: A1
+    history: shallow
+    inner:
+      - to: A2
+        event: go
+        condition: in(A1) and u > 2.0
+        condition_action: y = 4.0
+        action: y = 5.0
+      - to_history: true
+    states:
+      A1:
+        transitions: [{to: A2}]
+      A2:
+        decomposition: parallel
+        states:
+          X: {order: 2}
+          Y: {order: 1}
   B:
     transitions:
       - to: A
@@ -99,6 +118,7 @@ OBJECTS: dict[str, tuple[Any, ...]] = {
     "state": ("states", "A"),
     "on": ("states", "A", "on", 0),
     "transition": ("states", "A", "transitions", 0),
+    "inner_transition": ("states", "A", "inner", 0),
     "default": ("default",),
 }
 
@@ -157,6 +177,12 @@ def _keys_used(doc: dict[str, Any]) -> Iterator[tuple[str, str]]:
         yield from ((section, key) for key in _at(doc, path))
     for d in doc["data"].values():
         yield from (("data", key) for key in d)
+    todo = list(doc["states"].values())
+    while todo:  # the state keys used at every level
+        st = todo.pop() or {}
+        yield from (("state", key) for key in st)
+        todo.extend(st.get("states", {}).values())
+        yield from (("inner_transition", key) for tr in st.get("inner", ()) for key in tr)
     for f in doc["functions"].values():
         yield from (("function", key) for key in f)
 
@@ -195,7 +221,7 @@ def test_a_missing_required_key_is_rejected_by_both(section: str, key: str) -> N
 
 
 _WRONG = {"str": [1], "code": [1], "number": "soon", "int_or_name": [1], "map": "x",
-          "list": "x", "type_map": 5, "default": 5}
+          "list": "x", "type_map": 5, "default": 5, "count": "x", "true": "yes"}
 TYPED = [(s, k.name, k.kind) for s, keys in SECTIONS.items() for k in keys if k.kind in _WRONG]
 
 

@@ -6,23 +6,15 @@ are collected before :class:`~ncs_fsm.errors.LoadError` is raised.
 
 from __future__ import annotations
 
-import keyword
-import math
 from dataclasses import replace
 from typing import Any
 
 from ..errors import Diagnostic, LoadError, did_you_mean, limit_exceeded
-from .lang import builtins as bi
-from .lang.ir import Block, VType
-from .lang.parse import (
-    ChartScope,
-    FuncSig,
-    check_chart_calls,
-    parse_block,
-    parse_condition,
-    parse_temporal_when,
-)
+from .lang.ir import VType
+from .lang.parse import ChartScope, FuncSig, check_chart_calls, parse_block
 from .lang.work import check_tick_work
+from .loader_base import finite, kind_of, suggest
+from .loader_states import StatesLoader
 from .model import (
     INT64_MAX,
     INT64_MIN,
@@ -30,98 +22,14 @@ from .model import (
     PACKET_FIELDS,
     ChartModel,
     DataDecl,
-    DefaultTransition,
     FunctionDef,
-    OnAction,
-    StateDef,
-    TransitionDef,
     show_number,
 )
-from .spec import SECTIONS
 from .yamlio import Node, read_yaml, read_yaml_file
 
 
-class _Loader:
-    def __init__(self, file: str):
-        self.file = file
-        self.diags: list[Diagnostic] = []
-        self.warnings: list[Diagnostic] = []
-
-    # ------------------------------------------------------------------ helpers
-    def err(self, node: Node | None, place: str, msg: str) -> None:
-        self.diags.append(Diagnostic(self.file, node.line if node else 0, place, msg))
-
-    def warn(self, node: Node | None, place: str, msg: str) -> None:
-        self.warnings.append(Diagnostic(self.file, node.line if node else 0, place, msg,
-                                        "warning"))
-
-    def keys(self, node: Node, section: str, place: str) -> dict[str, Node] | None:
-        """Check a mapping against its section of the spec: unknown keys, missing keys, types."""
-        if not isinstance(node.value, dict):
-            self.err(node, place, f"expected a mapping, got {_kind(node.value)}")
-            return None
-        spec = {k.name: k for k in SECTIONS[section]}
-        good: dict[str, Node] = {}
-        for name, value in node.value.items():
-            sub = f"{place}.{name}" if place else name
-            if name not in spec:
-                self.err(value, sub, f"unknown key '{name}'" + _suggest(name, list(spec)))
-                continue
-            if self.type_ok(value, spec[name], sub):
-                good[name] = value
-        for k in spec.values():
-            if k.required and k.name not in node.value:
-                where = f"{place}.{k.name}" if place else k.name
-                self.err(node, where, f"missing required key '{k.name}'")
-        return good
-
-    def type_ok(self, node: Node, key: Any, place: str) -> bool:
-        v = node.value
-        kind = key.kind
-        ok = {
-            "str": isinstance(v, str),
-            "code": isinstance(v, str),
-            "number": isinstance(v, int | float) and not isinstance(v, bool),
-            "real": isinstance(v, int | float) and not isinstance(v, bool),
-            "int_or_name": (isinstance(v, int) and not isinstance(v, bool)) or isinstance(v, str),
-            "any": True,
-            "map": isinstance(v, dict),
-            "list": isinstance(v, list),
-            "type_map": isinstance(v, list | dict | str),
-            "default": isinstance(v, str | dict),
-        }[kind]
-        if not ok:
-            want = {"str": "a string", "code": "action text (a string)", "number": "a number",
-                    "real": "a number",
-                    "int_or_name": "an integer or a parameter name", "map": "a mapping",
-                    "list": "a list", "type_map": "a list or a mapping of names to types",
-                    "default": "a state name or a mapping with 'to'"}[kind]
-            self.err(node, place, f"expected {want}, got {_kind(v)}")
-            return False
-        if kind in ("number", "real") and not _finite(v):
-            self.err(node, place, f"expected a finite number, got {show_number(v)}")
-            return False
-        if kind == "list" and key.item == "str":
-            for i, item in enumerate(v):
-                if isinstance(item.value, dict | list) or item.value is None:
-                    self.err(item, f"{place}[{i}]", f"expected a name, got {_kind(item.value)}")
-                    return False
-        if key.choices and v not in key.choices:
-            self.err(node, place, f"'{v}' is not allowed" + _suggest(str(v), list(key.choices)))
-            return False
-        return True
-
-    def ident(self, node: Node, name: str, place: str, what: str) -> bool:
-        if not name.isidentifier() or keyword.iskeyword(name):
-            self.err(node, place, f"{what} name '{name}' must be an identifier")
-            return False
-        if name.startswith("__"):
-            self.err(node, place, f"dunder names like '{name}' are not allowed in charts")
-            return False
-        if name in bi.RESERVED:
-            self.err(node, place, f"'{name}' is a reserved name of the action language")
-            return False
-        return True
+class _Loader(StatesLoader):
+    """One chart file: its data, functions and the chart (states: :mod:`.loader_states`)."""
 
     # --------------------------------------------------------------------- data
     def data(self, node: Node | None) -> dict[str, DataDecl]:
@@ -145,7 +53,7 @@ class _Loader:
                 if p is None or p.scope != "parameter" or p.dtype != "int":
                     self.err(node.value[d.name].get("size"), f"data.{d.name}.size",
                              f"size '{d.size}' must be an int or the name of an int parameter"
-                             + _suggest(d.size, [x.name for x in out.values()
+                             + suggest(d.size, [x.name for x in out.values()
                                                  if x.scope == "parameter" and x.dtype == "int"]))
                     continue
                 out[p.name] = replace(p, sizes=(*p.sizes, d.name))
@@ -232,7 +140,7 @@ class _Loader:
         if dtype == "enum":
             if v not in values:
                 self.err(node, place, f"'{v}' is not one of the enum's values"
-                         + _suggest(str(v), list(values)))
+                         + suggest(str(v), list(values)))
                 return _BAD
             return v
         if dtype == "bool":
@@ -243,7 +151,7 @@ class _Loader:
         if isinstance(v, str) and v.strip() in ("inf", "-inf"):
             v = float(v)
         if isinstance(v, bool) or not isinstance(v, int | float):
-            self.err(node, place, f"expected a number, got {_kind(v)}")
+            self.err(node, place, f"expected a number, got {kind_of(v)}")
             return _BAD
         if dtype == "int":
             if isinstance(v, float) and not v.is_integer():
@@ -253,7 +161,7 @@ class _Loader:
                 self.err(node, place, f"expected a 64-bit integer, got {show_number(v)}")
                 return _BAD
             return int(v)
-        if not _finite(v) and isinstance(v, int):
+        if not finite(v) and isinstance(v, int):
             self.err(node, place, f"expected a double, got {show_number(v)} (too large)")
             return _BAD
         return float(v)
@@ -335,108 +243,6 @@ class _Loader:
                                    desc, kinds))
         return out
 
-    # ------------------------------------------------------------------- states
-    def code(self, scope: ChartScope, node: Node | None, place: str, label: str,
-             state: str | None) -> Block | None:
-        if node is None or not str(node.value).strip():
-            return None
-        return parse_block(scope, node.value, place=place, line=node.code_line, label=label,
-                           state=state)
-
-    def states(self, node: Node | None, scope: ChartScope) -> list[StateDef]:
-        out: list[StateDef] = []
-        if node is None or not isinstance(node.value, dict):
-            return out
-        names = list(node.value)
-        for name, snode in node.value.items():
-            place = f"states.{name}"
-            if not self.ident(snode, name, place, "state"):
-                continue
-            if snode.value is None:
-                snode = Node({}, snode.line, snode.line)
-            keys = self.keys(snode, "state", place)
-            if keys is None:
-                continue
-            on = self.on_actions(keys.get("on"), scope, place, name)
-            trs = self.transitions(keys.get("transitions"), scope, place, name, names)
-            out.append(StateDef(
-                name,
-                self.code(scope, keys.get("entry"), f"{place}.entry", f"{name}.entry", name),
-                self.code(scope, keys.get("during"), f"{place}.during", f"{name}.during", name),
-                self.code(scope, keys.get("exit"), f"{place}.exit", f"{name}.exit", name),
-                tuple(on), tuple(trs),
-                keys["description"].value if "description" in keys else "",
-                snode.line,
-            ))
-        return out
-
-    def on_actions(self, node: Node | None, scope: ChartScope, place: str,
-                   state: str) -> list[OnAction]:
-        out: list[OnAction] = []
-        for i, item in enumerate(node.value if node is not None else []):
-            p = f"{place}.on[{i}]"
-            keys = self.keys(item, "on", p)
-            if keys is None or "when" not in keys or "do" not in keys:
-                continue
-            when = parse_temporal_when(scope, keys["when"].value, place=f"{p}.when",
-                                       line=keys["when"].code_line, state=state)
-            body = self.code(scope, keys["do"], f"{p}.do", f"{state}.on[{i}]", state)
-            if when is not None and body is not None:
-                out.append(OnAction(when, body, keys["when"].value, item.line))
-        return out
-
-    def transitions(self, node: Node | None, scope: ChartScope, place: str, source: str,
-                    names: list[str]) -> list[TransitionDef]:
-        out: list[TransitionDef] = []
-        for i, item in enumerate(node.value if node is not None else []):
-            p = f"{place}.transitions[{i}]"
-            keys = self.keys(item, "transition", p)
-            if keys is None or "to" not in keys:
-                continue
-            target = keys["to"].value
-            if target not in names:
-                self.err(keys["to"], f"{p}.to",
-                         f"unknown state '{target}'" + did_you_mean(target, names))
-                continue
-            event = keys["event"].value if "event" in keys else None
-            if event is not None and event not in scope.events:
-                self.err(keys["event"], f"{p}.event", f"unknown event '{event}'"
-                         + (did_you_mean(event, list(scope.events)) if scope.events
-                            else "; declare it under 'events:'"))
-                continue
-            cond_node = keys.get("condition")
-            cond = None
-            if cond_node is not None:
-                cond = parse_condition(scope, str(cond_node.value), place=f"{p}.condition",
-                                       line=cond_node.code_line, state=source)
-            out.append(TransitionDef(
-                i, source, target, event, cond,
-                str(cond_node.value).strip() if cond_node else "",
-                self.code(scope, keys.get("condition_action"), f"{p}.condition_action",
-                          f"{source}->{target}.condition_action", source),
-                self.code(scope, keys.get("action"), f"{p}.action",
-                          f"{source}->{target}.action", source),
-                item.line,
-            ))
-        return out
-
-    def default(self, node: Node | None, scope: ChartScope, names: list[str],
-                root: Node) -> DefaultTransition | None:
-        if node is None:
-            return None  # reported as a missing required key
-        if isinstance(node.value, str):
-            node = Node({"to": node}, node.line, node.line)
-        keys = self.keys(node, "default", "default")
-        if keys is None or "to" not in keys:
-            return None
-        target = keys["to"].value
-        if target not in names:
-            self.err(keys["to"], "default.to", f"unknown state '{target}'"
-                     + did_you_mean(target, names))
-            return None
-        action = self.code(scope, keys.get("action"), "default.action", "default.action", None)
-        return DefaultTransition(target, action, node.line)
-
     # --------------------------------------------------------------------- chart
     def chart(self, root: Node) -> ChartModel:
         if isinstance(root.value, dict) and "chart" not in root.value and "diagram" in root.value:
@@ -458,18 +264,26 @@ class _Loader:
             scope.sample_time = float(st.value)
         funcs = self.functions(keys.get("functions"), scope)
         states_node = keys.get("states")
-        names = list(states_node.value) if states_node and isinstance(states_node.value, dict) \
-            else []
-        if states_node is not None and not names:
+        if states_node is not None and not (isinstance(states_node.value, dict)
+                                            and states_node.value):
             self.err(states_node, "states", "a chart needs at least one state")
-        states = self.states(states_node, scope)
-        default = self.default(keys.get("default"), scope, names, root)
+        dec = keys.get("decomposition")
+        top = str(dec.value) if dec is not None else "exclusive"
+        roots = self.state_tree(states_node, top)
+        scope.tree = self.tree
+        states = self.states(roots, scope)
+        default = None
+        if top == "parallel" and "default" in keys:
+            self.err(keys["default"], "default", "a parallel chart enters all its top-level "
+                                                 "states; remove 'default'")
+        elif "default" in keys:
+            default = self.default(keys["default"], scope, None)
         check_chart_calls(scope, funcs)  # recursion, and nesting through calls (lang/limits.py)
         self.diags.extend(scope.diags)
         if self.diags:
             raise LoadError(sorted(self.diags, key=lambda d: d.line))
-        assert default is not None and st is not None
-        self.reachability(states, default, states_node)
+        assert (default is not None or top == "parallel") and st is not None
+        self.reachability(states, default)
         model = ChartModel(
             name=keys["chart"].value,
             description=keys["description"].value if "description" in keys else "",
@@ -483,26 +297,13 @@ class _Loader:
             rand_sites=scope.next_site,
             warnings=tuple(str(w) for w in self.warnings),
             temp_kinds=tuple((k, kind, arr) for k, (kind, arr) in scope.temps.items()),
+            decomposition="parallel" if top == "parallel" else "exclusive",
+            roots=tuple(roots),
         )
         over = check_tick_work(model, {})  # with the parameters' initial values (lang/work.py)
         if over is not None:
             raise LoadError([Diagnostic(self.file, *over)])
         return model
-
-    def reachability(self, states: list[StateDef], default: DefaultTransition,
-                     node: Node | None) -> None:
-        seen = {default.target}
-        todo = [default.target]
-        by_name = {s.name: s for s in states}
-        while todo:
-            for tr in by_name[todo.pop()].transitions:
-                if tr.target not in seen:
-                    seen.add(tr.target)
-                    todo.append(tr.target)
-        for s in states:
-            if s.name not in seen:
-                self.warn(node.value[s.name] if node else None, f"states.{s.name}",
-                          f"state '{s.name}' is unreachable (no transition leads to it)")
 
 
 class _Bad:
@@ -510,28 +311,6 @@ class _Bad:
 
 
 _BAD = _Bad()
-
-
-def _finite(v: Any) -> bool:
-    """A finite number: not NaN or infinite, and (an int) small enough for a float."""
-    try:
-        return math.isfinite(v)
-    except OverflowError:
-        return False
-
-
-def _kind(v: Any) -> str:
-    if v is None:
-        return "nothing"
-    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-            dict: "a mapping", list: "a list"}.get(type(v), type(v).__name__)
-
-
-def _suggest(word: str, allowed: list[str]) -> str:
-    hint = did_you_mean(word, allowed)
-    if hint.startswith("; did you mean"):
-        return hint + " (allowed: " + ", ".join(allowed) + ")"
-    return "; allowed: " + ", ".join(allowed)
 
 
 def load_chart_node(root: Node, file: str) -> ChartModel:

@@ -1,8 +1,16 @@
-"""Text, Graphviz and Mermaid views of a chart (``ncs-fsm chart show``)."""
+"""Text, Graphviz and Mermaid views of a chart (``ncs-fsm chart show``).
+
+Flat charts are drawn here; hierarchical ones (substates, parallel states) by
+:mod:`.render_tree`, which shares the header of the text view and the label helpers.
+"""
 
 from __future__ import annotations
 
-from .model import ChartModel, DataDecl, TransitionDef
+from . import render_tree
+from .model import ChartModel, DataDecl
+from .render_common import esc as _esc
+from .render_common import label as _label
+from .render_common import one_line as _one_line
 
 
 def _decl(d: DataDecl) -> str:
@@ -28,7 +36,10 @@ def summary(m: ChartModel) -> str:
         for f in m.functions:
             out = f"{f.outputs[0]} = " if f.outputs else ""
             lines.append(f"  {out}{f.name}({', '.join(f.inputs)})")
+    if m.hierarchical:
+        return "\n".join([*lines, *render_tree.tree_lines(m)])
     lines.append("states:")
+    assert m.default is not None  # an exclusive chart has a default transition
     default = f" (default, action: {m.default.action.source.strip()})" if m.default.action \
         else " (default)"
     for s in m.states:
@@ -41,42 +52,20 @@ def summary(m: ChartModel) -> str:
             lines.append(f"    on {o.text}: {_one_line(o.body.source)}")
         for tr in s.transitions:
             lines.append(f"    [{tr.index}] -> {tr.target}{_label(tr)}")
+        for tr in s.inner:  # a leaf's inner self-loops (action only)
+            lines.append(f"    [i{tr.index}] => {tr.target_text}{_label(tr)}")
     return "\n".join(lines)
 
 
-def _one_line(text: str) -> str:
-    parts = [p.strip() for p in text.strip().splitlines() if p.strip()]
-    return "; ".join(parts) if len(parts) <= 3 else "; ".join(parts[:3]) + "; ..."
-
-
-def _guard(event: str | None, cond: str) -> str:
-    out = ""
-    if event:
-        out += f" {event}"
-    if cond:
-        out += f" [{cond}]"
-    return out
-
-
-def _label(tr: TransitionDef) -> str:
-    """Stateflow's transition label: ``event [condition] {condition_action} / action``."""
-    out = _guard(tr.event, tr.condition_text)
-    if tr.condition_action is not None:
-        out += " {" + _one_line(tr.condition_action.source) + "}"
-    if tr.action is not None:
-        out += " / " + _one_line(tr.action.source)
-    return out
-
-
 def _default_label(m: ChartModel) -> str:
+    assert m.default is not None
     return f" / {_one_line(m.default.action.source)}" if m.default.action else ""
 
 
-def _esc(text: str) -> str:
-    return text.replace("\\", "\\\\").replace('"', '\\"')
-
-
 def dot(m: ChartModel) -> str:
+    if m.hierarchical:
+        return render_tree.dot(m)
+    assert m.default is not None
     lines = [f'digraph "{_esc(m.name)}" {{', "  rankdir=LR;", "  node [shape=box, style=rounded];",
              '  __start [shape=point, label=""];']
     for s in m.states:
@@ -94,11 +83,17 @@ def dot(m: ChartModel) -> str:
         for tr in s.transitions:
             label = _esc(f"{tr.index + 1}:{_label(tr)}")
             lines.append(f'  "{s.name}" -> "{tr.target}" [label="{label}"];')
+        for tr in s.inner:
+            label = _esc(f"i{tr.index + 1}:{_label(tr)}")
+            lines.append(f'  "{s.name}" -> "{s.name}" [label="{label}", style=dashed];')
     lines.append("}")
     return "\n".join(lines)
 
 
 def mermaid(m: ChartModel) -> str:
+    if m.hierarchical:
+        return render_tree.mermaid(m)
+    assert m.default is not None
     start = f" :{_default_label(m)}" if m.default.action else ""
     lines = ["stateDiagram-v2", f"  [*] --> {m.default.target}{start}"]
     for s in m.states:
@@ -112,4 +107,7 @@ def mermaid(m: ChartModel) -> str:
         for tr in s.transitions:
             guard = _label(tr).strip()
             lines.append(f"  {s.name} --> {tr.target} : {tr.index + 1} {guard}".rstrip())
+        for tr in s.inner:
+            lines.append(f"  note right of {s.name} : inner {tr.index + 1}{_label(tr)} => "
+                         f"{tr.target_text}")
     return "\n".join(lines)

@@ -10,15 +10,20 @@ from typing import Any
 
 from .model import DTYPES, SCOPES
 
+DECOMPOSITIONS = ("exclusive", "parallel")
+
 
 @dataclass(frozen=True)
 class Key:
     name: str
-    kind: str  # str | number | real | int_or_name | any | map | list | code | type_map
+    kind: str  # str | number | real | int_or_name | any | map | list | code | type_map | count
+    #            | true | default
     required: bool = False
     doc: str = ""
     choices: tuple[str, ...] = ()
     item: str | None = None  # the section name of items (map values / list items)
+    # required unless key ``[0]`` of the same mapping has the value ``[1]``
+    required_unless: tuple[str, str] | None = None
 
 
 SECTIONS: dict[str, tuple[Key, ...]] = {
@@ -30,7 +35,11 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
             item="str"),
         Key("data", "map", False, "Inputs, outputs, locals and parameters, by name.", item="data"),
         Key("functions", "map", False, "The chart's functions, by name.", item="function"),
-        Key("default", "default", True, "The default transition: the state entered first."),
+        Key("decomposition", "str", False, "How the top-level states combine: exclusive "
+            "(one active at a time, the default) or parallel (all active).", DECOMPOSITIONS),
+        Key("default", "default", False, "The default transition: the state entered first "
+            "(required unless the chart is parallel).",
+            required_unless=("decomposition", "parallel")),
         Key("states", "map", True, "The states, by name.", item="state"),
     ),
     "data": (
@@ -60,6 +69,18 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
             item="on"),
         Key("transitions", "list", False, "Outgoing transitions, tested in this order.",
             item="transition"),
+        Key("states", "map", False, "Substates, by name: the state becomes a superstate.",
+            item="state"),
+        Key("decomposition", "str", False, "How the substates combine: exclusive (one active "
+            "at a time, the default) or parallel (all active).", DECOMPOSITIONS),
+        Key("default", "default", False, "The substate entered when no history applies "
+            "(required for an exclusive superstate)."),
+        Key("history", "str", False, "Remember the last active substate: shallow (this level) "
+            "or deep (every level below).", ("shallow", "deep")),
+        Key("order", "count", False, "Execution order among the children of a parallel state "
+            "(1..n; file order without it)."),
+        Key("inner", "list", False, "Inner transitions, tested after during/on and before "
+            "the substates.", item="inner_transition"),
     ),
     "on": (
         Key("when", "str", True, "every/after/at/before(n, tick|sec)."),
@@ -72,6 +93,15 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
         Key("condition_action", "code", False, "Runs as soon as the condition holds."),
         Key("action", "code", False, "Runs between the source's exit and the target's entry."),
     ),
+    "inner_transition": (
+        Key("to", "str", False, "Target: a substate path (a leaf: the state itself)."),
+        Key("to_history", "true", False, "Instead of 'to': exit the active substate and "
+            "re-enter it through the history."),
+        Key("event", "str", False, "Fire only at a tick where this input event is present."),
+        Key("condition", "str", False, "Fire only when this expression holds."),
+        Key("condition_action", "code", False, "Runs as soon as the condition holds."),
+        Key("action", "code", False, "Runs between the exits and the entries."),
+    ),
     "default": (
         Key("to", "str", True, "The state entered at the first tick."),
         Key("action", "code", False, "Runs before that state's entry action."),
@@ -79,6 +109,8 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
 }
 
 _TYPE_NAMES = ("double", "int", "bool")
+_EXACTLY_ONE_TARGET = [{"required": ["to"], "not": {"required": ["to_history"]}},
+                       {"required": ["to_history"], "not": {"required": ["to"]}}]
 
 
 def _json(key: Key) -> dict[str, Any]:
@@ -95,6 +127,10 @@ def _json(key: Key) -> dict[str, Any]:
         out = {"type": "number"}
     elif key.kind == "int_or_name":
         out = {"anyOf": [{"type": "integer", "minimum": 1}, {"type": "string"}]}
+    elif key.kind == "count":
+        out = {"type": "integer", "minimum": 1}
+    elif key.kind == "true":
+        out = {"const": True}
     elif key.kind == "any":
         out = {}
     elif key.kind == "map":
@@ -122,12 +158,22 @@ def _json(key: Key) -> dict[str, Any]:
 
 def _object(section: str) -> dict[str, Any]:
     keys = SECTIONS[section]
-    return {
+    out: dict[str, Any] = {
         "type": "object",
         "properties": {k.name: _json(k) for k in keys},
         "required": [k.name for k in keys if k.required],
         "additionalProperties": False,
     }
+    conds = [k for k in keys if k.required_unless is not None]
+    for k in conds:  # at most one per section (a JSON object has one if/then/else)
+        assert k.required_unless is not None and len(conds) == 1
+        other, value = k.required_unless
+        out["if"] = {"properties": {other: {"const": value}}, "required": [other]}
+        out["then"] = {"not": {"required": [k.name]}}
+        out["else"] = {"required": [k.name]}
+    if section == "inner_transition":
+        out["oneOf"] = _EXACTLY_ONE_TARGET
+    return out
 
 
 def json_schema() -> dict[str, Any]:

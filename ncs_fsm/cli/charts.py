@@ -100,7 +100,9 @@ def cmd_chart_run(args: argparse.Namespace) -> int:
 
 def cmd_chart_show(args: argparse.Namespace) -> int:
     model = load_chart(args.file)
-    if args.dot:
+    if args.lowered:
+        text = _lowered(model)
+    elif args.dot:
         text = render.dot(model)
     elif args.mermaid:
         text = render.mermaid(model)
@@ -110,6 +112,13 @@ def cmd_chart_show(args: argparse.Namespace) -> int:
     for w in model.warnings:
         print(w, file=sys.stderr)
     return EXIT_OK
+
+
+def _lowered(model: Any) -> str:
+    """The tick program the chart is lowered to (ncs_fsm/chart/lower.py), as text."""
+    from ..chart import lower
+
+    return lower.format_program(lower.lower(model))
 
 
 def cmd_chart_schema(args: argparse.Namespace) -> int:
@@ -146,19 +155,23 @@ def add_commands(sub: Any) -> None:
     r.add_argument("--input", metavar="CSV", help="inputs per tick (default: built-in source)")
     r.add_argument("--every", type=_positive_int, default=None,
                    help="built-in source: ticks between packets (default: 0.1 s of chart time)")
-    r.add_argument("--trace", action="store_true", help="print what fired each tick (stderr)")
+    r.add_argument("--trace", action="store_true",
+                   help="print the configuration, what fired and what ran each tick (stderr)")
     r.add_argument("--out", metavar="CSV", help="write the outputs here instead of stdout")
     r.set_defaults(func=cmd_chart_run)
     s = csub.add_parser("show", help="states, transitions, data and functions; a diagram",
                         epilog=examples(
         ("ncs-fsm chart show charts/random_delay.yaml", "as text"),
         ("ncs-fsm chart show charts/random_delay.yaml --mermaid", "as a Mermaid state diagram"),
-        ("ncs-fsm chart show charts/packet_drop.yaml --dot | dot -Tsvg > pd.svg", "Graphviz")))
+        ("ncs-fsm chart show charts/packet_drop.yaml --dot | dot -Tsvg > pd.svg", "Graphviz"),
+        ("ncs-fsm chart show charts/examples/arq_link.yaml --lowered", "the lowered program")))
     s.add_argument("file", metavar="FILE", type=chart_file,
                    help="chart file (a relative charts/NAME not found here is the shipped one)")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--dot", action="store_true", help="Graphviz source")
     g.add_argument("--mermaid", action="store_true", help="Mermaid state diagram")
+    g.add_argument("--lowered", action="store_true",
+                   help="the tick program the engines execute (for developers)")
     s.set_defaults(func=cmd_chart_show)
     sc = csub.add_parser("schema", help="print the JSON Schema of chart files",
                          epilog=examples(("ncs-fsm chart schema > chart.schema.json", "")))

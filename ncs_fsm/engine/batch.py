@@ -2,17 +2,18 @@
 
 Each chart is compiled from the same :class:`~ncs_fsm.chart.model.ChartModel` and IR as the
 interpreted engine (:mod:`.instance`), never rewritten by hand. Data get a leading lane dimension
-(scalars ``(L,)``, arrays ``(L, n)``), the active state is an int array of state indices, each
+(scalars ``(L,)``, arrays ``(L, n)``), each region's active child an int array, each
 state's temporal counter an int array (a numpy scalar while every lane entered the state at the
 same tick, so temporal tests are then decided once), conditions become masks and branches
 masked assignments (:mod:`.batch_ops`). Lane ``i`` has its own parameters, its own random stream
 ``stream_key(seeds[i], name)`` and its own per-site occurrence counters, so it reproduces
 ``ChartInstance(seed=seeds[i], name=name)`` bit for bit.
 
-One tick, per lane, is :class:`~.instance.ChartInstance`'s workflow: the first tick takes the
-default transition; later ones increment the active state's counter, test its transitions in
-order (a lane fires the first that holds: condition action, exit, transition action, entry),
-and lanes where none fired run ``during`` and then the ``on`` actions that hold.
+One tick is the chart's tick program (:func:`~ncs_fsm.chart.lower.lower`, design section 9):
+the chart structure (regions, history, entry and exit orders) is compiled away into IR
+statements over storage, which :mod:`.batch_program` compiles to closures over lanes; the
+active child of every exclusive region is an int key in storage (a numpy scalar while every
+lane agrees). This engine holds no state logic of its own.
 
 A loop whose ``range()`` bounds differ between lanes, or an array whose size parameter does,
 cannot be vectorised: :class:`BatchChartError` names the chart line when the batch is built.
@@ -28,14 +29,13 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..chart.lang import ir
 from ..chart.lang.int64 import input_problem
 from ..chart.lang.work import check_tick_work, work_params
+from ..chart.lower import ROOT, STARTED, lower, region_key
 from ..chart.model import ChartModel, DataDecl
 from ..errors import ParameterError, did_you_mean
 from .batch_compile import BatchCompiler
@@ -44,13 +44,11 @@ from .batch_lanes import (
     NP,
     BatchChartError,
     BatchRuntimeError,
-    BFn,
-    BStmt,
     check_loops,
     labelled,
-    truth_fn,
     unmasked_stores,
 )
+from .batch_program import ProgramCompiler
 from .batch_storage import (
     LaneSetup,
     initial_storage,
@@ -70,68 +68,34 @@ _COMPILED: weakref.WeakKeyDictionary[CompiledChart, CompiledBatchChart] = \
     weakref.WeakKeyDictionary()
 
 
-@dataclass(frozen=True)
-class _BTransition:
-    target: int
-    event: str | None
-    cond: BFn | None
-    cond_action: BStmt | None
-    action: BStmt | None
-
-
-@dataclass(frozen=True)
-class _BState:
-    name: str
-    index: int
-    count: int
-    entry: BStmt | None
-    during: BStmt | None
-    exit: BStmt | None
-    on: tuple[tuple[BFn, BStmt], ...]
-    transitions: tuple[_BTransition, ...]
-
-
 class CompiledBatchChart:
-    """A chart model compiled for the batch engine; shared by any number of :class:`BatchChart`."""
+    """A chart model compiled for the batch engine; shared by any number of :class:`BatchChart`.
+
+    The chart is lowered to its tick program (:func:`~ncs_fsm.chart.lower.lower`), which is
+    compiled here (:mod:`.batch_program`): ``first`` runs on the first tick, ``step`` on every
+    later one. A traced compilation (``Do``/``Fired`` recorded) is made on first demand."""
 
     def __init__(self, model: ChartModel):
         self.model = model
-        self.layout = lay = lane_layout(model)
+        self.program = prog = lower(model)
+        self.layout = lay = lane_layout(model, prog.int_keys)
         self.kinds, self.slots, self.size = lay.kinds, lay.slots, lay.size
-        holders: dict[str, list[Any]] = {f.name: [None] for f in model.functions}
+        holders: dict[str, list[Any]] = {f.name: [None] for f in prog.functions}
         funcs = {f.name: ([self.slots[f"{f.name}::{a}"] for a in f.inputs],
                           self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
-                          holders[f.name]) for f in model.functions}
-        comp = BatchCompiler(self.slots, lay.counts, funcs, lay.data_arrays, lay.local_arrays)
-        comp.func_defs = {f.name: f for f in model.functions}
-        for f in model.functions:
+                          holders[f.name]) for f in prog.functions}
+        comp = self._comp = BatchCompiler(self.slots, lay.counts, funcs, lay.data_arrays,
+                                          lay.local_arrays)
+        comp.func_defs = {f.name: f for f in prog.functions}
+        for f in prog.functions:
             comp.unmasked = unmasked_stores(f.name, f.outputs, f.body.stmts, lay.local_arrays)
             holders[f.name][0] = labelled(comp.block(f.body.stmts), f.body.label, f.body.line)
         comp.unmasked = NO_UNMASKED
-        self.default_action = self._block(comp, model.default.action)
-        names = [st.name for st in model.states]
-        self.default_target = names.index(model.default.target)
-        states = []
-        for si, st in enumerate(model.states):
-            trs = []
-            for tr in st.transitions:
-                cond = None
-                if tr.condition is not None:
-                    comp.line = tr.line
-                    cond = labelled(truth_fn(comp.expr(tr.condition), tr.condition.type.kind),
-                                    f"{tr.label}: condition", tr.line)
-                trs.append(_BTransition(names.index(tr.target), tr.event, cond,
-                                        self._block(comp, tr.condition_action),
-                                        self._block(comp, tr.action)))
-            on: list[tuple[BFn, BStmt]] = []
-            for o in st.on:
-                comp.line = o.line
-                on.append((labelled(comp.expr(o.when), f"{o.body.label}.when", o.line),
-                           labelled(comp.block(o.body.stmts), o.body.label, o.body.line)))
-            states.append(_BState(st.name, si, lay.counts[st.name], self._block(comp, st.entry),
-                                  self._block(comp, st.during), self._block(comp, st.exit),
-                                  tuple(on), tuple(trs)))
-        self.states = tuple(states)
+        self._blocks: dict[int, Any] = {}
+        pc = ProgramCompiler(comp, prog, False, self._blocks)
+        self.first, self.step = pc.seq(prog.first), pc.seq(prog.step)
+        self._traced: tuple[Any, Any] | None = None
+        self.region_slots = {r.owner: self.slots[r.key] for r in prog.regions}
         self.fors = tuple(comp.fors)
         self.params = {d.name: d for d in model.parameters}
         self.inputs = {d.name: d for d in model.inputs}
@@ -139,11 +103,13 @@ class CompiledBatchChart:
         self.work_params = work_params(model)
         self._work_ok: set[tuple[Any, ...]] = set()  # parameter values checked already
 
-    @staticmethod
-    def _block(comp: BatchCompiler, block: ir.Block | None) -> BStmt | None:
-        if block is None:
-            return None
-        return labelled(comp.block(block.stmts), block.label, block.line)
+    def traced(self) -> tuple[Any, Any]:
+        """``(first, step)`` compiled with a trace (made once, on first demand)."""
+        if self._traced is None:
+            pc = ProgramCompiler(self._comp, self.program, True, self._blocks)
+            self._traced = (pc.seq(self.program.first), pc.seq(self.program.step))
+            self.fors = tuple(self._comp.fors)
+        return self._traced
 
     def check_work(self, params: dict[str, np.ndarray]) -> None:
         """Refuse lane parameters with which a tick of some lane may exceed
@@ -180,7 +146,7 @@ class BatchChart:
     def __init__(self, chart: ChartModel | CompiledChart | CompiledBatchChart, lanes: int,
                  params: Mapping[str, Any] | None = None, seeds: Sequence[int] | int = 0,
                  name: str | None = None, offset: float | Sequence[float] = 0.0,
-                 compact_lanes: int | None = 512):
+                 compact_lanes: int | None = 512, trace: bool = False):
         if isinstance(chart, CompiledBatchChart):
             self.compiled = chart
         elif isinstance(chart, CompiledChart):  # compiled once per interpreted compilation
@@ -210,7 +176,9 @@ class BatchChart:
         self._offset = np.broadcast_to(np.asarray(offset, np.float64), (L,)).copy()
         self._all = np.ones(L, bool)
         self._all.flags.writeable = False
-        self._names = np.array([st.name for st in c.states], dtype=object)
+        self.trace = bool(trace)
+        self._run = c.traced() if self.trace else (c.first, c.step)
+        self._events: list[tuple[str, bool, np.ndarray]] = []
         # plain data, no closures over self: a batch dropped by its owner is freed at once,
         # not at the next cyclic collection (a large batch's storage is hundreds of MiB)
         self._writers = {n: (d, self._write_plan(d)) for n, d in c.inputs.items()}
@@ -224,8 +192,8 @@ class BatchChart:
         self.S = initial_storage(c.layout, c.model, LaneSetup(L, self.params, self._keys,
                                                               self._offset, self._all,
                                                               self.compact_lanes))
-        self._active = np.full(L, -1, np.int64)
         self._started = False
+        self._events = []
         check_loops(self.S, c.fors, c.model.file, c.slots)
 
     def _write_plan(self, d: DataDecl) -> list[tuple[int, Any, str]]:
@@ -309,15 +277,71 @@ class BatchChart:
     def tick_count(self) -> int:
         return int(self.S[self.compiled.slots.tick])
 
+    def _lane_values(self, key: str) -> np.ndarray:
+        v = self.S[self.compiled.slots[key]]
+        return np.full(self.lanes, v, np.int64) if np.ndim(v) == 0 else np.asarray(v)
+
     @property
     def active(self) -> np.ndarray:
-        """Index of each lane's active state (into ``compiled.states``); -1 before the start."""
-        return self._active.copy()
+        """Each lane's active top-level state (0-based index in execution order); -1 before
+        the start. A parallel chart has every top-level state active: ValueError."""
+        if self.compiled.program.decomposition != "exclusive":
+            raise ValueError(f"chart '{self.compiled.model.name}' is parallel: every top-level "
+                             "state is active; use regions() or state_names()")
+        return self._lane_values(region_key(ROOT)) - 1
+
+    def regions(self) -> dict[str, np.ndarray]:
+        """The active child of every exclusive region per lane (1-based, in execution order;
+        0 when inactive): key "" for an exclusive chart's top level, then every exclusive
+        superstate's path in pre-order."""
+        return {r.owner: self._lane_values(r.key) for r in self.compiled.program.regions}
 
     def state_names(self) -> list[str | None]:
+        """Each lane's configuration: the active leaves' paths in execution order joined by
+        " | " (a flat chart: the state's name); None before the first tick."""
         if not self._started:
             return [None] * self.lanes
-        return list(self._names[self._active])
+        prog = self.compiled.program
+        keys = [r.key for r in prog.regions]
+        if not keys:  # a parallel chart of leaves
+            return [prog.configuration(lambda k: 1)] * self.lanes
+        rows = np.stack([self._lane_values(k) for k in keys], axis=1)
+        uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+        names = []
+        for row in uniq.tolist():
+            values = dict(zip(keys, row, strict=True))
+            values[STARTED] = 1
+            names.append(prog.configuration(values.__getitem__))
+        return [names[k] for k in inverse.reshape(-1).tolist()]
+
+    def last_actions(self) -> list[tuple[str, ...]]:
+        """Per lane, the labels of the actions run in the last tick, in order (needs
+        ``trace=True``)."""
+        return self._lane_trace(False)
+
+    def last_fired(self) -> list[tuple[str, ...]]:
+        """Per lane, the labels of the transitions fired in the last tick, in firing order
+        ("default" on the first tick; needs ``trace=True``)."""
+        return self._lane_trace(True)
+
+    def traces(self) -> list[tuple[str, ...]]:
+        """The same as :meth:`last_actions`."""
+        return self.last_actions()
+
+    def _lane_trace(self, fired: bool) -> list[tuple[str, ...]]:
+        if not self.trace:
+            raise ValueError("this batch was made without trace=True")
+        out: list[list[str]] = [[] for _ in range(self.lanes)]
+        for label, is_fired, m in self._events:
+            if is_fired != fired:
+                continue
+            if m is self._all or (m.ndim == 0 and m):
+                for lane in out:
+                    lane.append(label)
+            else:
+                for k in np.flatnonzero(m).tolist():
+                    out[k].append(label)
+        return [tuple(x) for x in out]
 
     def set_inputs(self, inputs: Mapping[str, Any]) -> None:
         """Scalars: (L,) arrays or one value; packets: 4 fields of shape (L,) or (L, n)."""
@@ -355,7 +379,7 @@ class BatchChart:
         """One tick on inputs already written. ``events``: names present in every lane, or
         name -> bool per lane."""
         ev = lane_events(self.compiled.model, events, self.lanes) if events else {}
-        self._at: str | None = None  # the state whose lanes run (None: the default transition)
+        self.S[self.compiled.slots.at] = None  # the state executing (None: entering the chart)
         try:
             with np.errstate(all="ignore"):  # lanes masked off may compute garbage; never raise
                 self._tick(ev)
@@ -366,81 +390,17 @@ class BatchChart:
         self.S[self.compiled.slots.tick] += 1
 
     def _context(self) -> str:
-        return tick_context(self.compiled.model.name, self.name, self._at, self.tick_count)
-
-    def _enter(self, st: _BState, m: np.ndarray) -> None:
-        S = self.S
-        # a counter the same in every lane (all entered together) stays a numpy scalar, so
-        # temporal tests on it are decided once for the whole batch
-        S[st.count] = np.int64(0) if m is self._all else np.where(m, 0, S[st.count])
-        if st.entry is not None:
-            st.entry(S, m)
+        return tick_context(self.compiled.model.name, self.name, self.S[self.compiled.slots.at],
+                            self.tick_count)
 
     def _tick(self, events: dict[str, np.ndarray]) -> None:
-        S, L, full, states = self.S, self.lanes, self._all, self.compiled.states
+        """Run the tick program: ``first`` on the first tick, ``step`` on the others."""
+        S, sl = self.S, self.compiled.slots
+        S[sl.ev] = events
+        if self.trace:
+            S[sl.tr] = self._events = []
         if not self._started:
-            if self.compiled.default_action is not None:
-                self.compiled.default_action(S, full)
-            self._enter(states[self.compiled.default_target], full)
-            self._active = np.full(L, self.compiled.default_target, np.int64)
+            self._run[0](S, self._all)
             self._started = True
             return
-        active = self._active
-        new_active = active
-        for st in states:
-            self._at = st.name
-            if len(states) == 1:
-                ms, n = full, L
-            else:
-                ms = active == st.index
-                n = int(np.count_nonzero(ms))
-                if n == 0:
-                    continue
-                if n == L:
-                    ms = full
-            S[st.count] = S[st.count] + 1 if ms is full else S[st.count] + ms
-            pending, npend = ms, n
-            for tr in st.transitions:
-                cand = pending
-                if tr.event is not None:
-                    present = events.get(tr.event)
-                    if present is None:
-                        continue
-                    cand = cand & present
-                if tr.cond is not None:
-                    c = tr.cond(S, cand)
-                    if c.ndim == 0:  # the same in every lane
-                        if not c:
-                            continue
-                    else:
-                        cand = cand & c
-                nf = int(np.count_nonzero(cand))
-                if nf == 0:
-                    continue
-                if nf == L:
-                    cand = full
-                for block in (tr.cond_action, st.exit, tr.action):
-                    if block is not None:
-                        block(S, cand)
-                self._enter(states[tr.target], cand)
-                new_active = np.where(cand, tr.target, new_active)
-                pending, npend = pending & ~cand, npend - nf
-                if npend == 0:
-                    break
-            if npend == 0:
-                continue
-            if npend == L:
-                pending = full
-            if st.during is not None:
-                st.during(S, pending)
-            for test, body in st.on:
-                h = test(S, pending)
-                if h.ndim == 0 and h.dtype == np.bool_:  # the same in every lane
-                    if h:
-                        body(S, pending)
-                    continue
-                hit = pending & h
-                nh = int(np.count_nonzero(hit))
-                if nh:
-                    body(S, full if nh == L else hit)
-        self._active = new_active
+        self._run[1](S, self._all)

@@ -54,6 +54,9 @@ class BatchSlots:
     cfg: int  # the batch size from which sparse loops are compacted
     dirty: int  # the set of data-array slots written in place (cleared by whoever reads it)
     base: int  # in a compacted storage: the gathered values of the plan's write_values
+    ev: int  # this tick's events: name -> (L,) presence mask
+    at: int  # the state executing (for runtime error messages), None on the first tick
+    tr: int  # the tick's trace events [(label, fired, mask)] when compiled with a trace
     sample_time: float
     file: str
 

@@ -33,10 +33,12 @@ class LaneLayout:
     size: int  # len(S)
     data_arrays: frozenset[str]  # keys of array data (written in place)
     local_arrays: frozenset[str]  # keys of array locals (each holds its own copy)
+    ints: dict[str, int]  # the tick program's region and history keys -> slot
 
 
-def lane_layout(model: ChartModel) -> LaneLayout:
-    """Data keys, then function locals, parser temporaries, state counters, engine slots."""
+def lane_layout(model: ChartModel, int_keys: tuple[str, ...] = ()) -> LaneLayout:
+    """Data keys, then function locals, parser temporaries, state counters, the tick program's
+    int keys (regions, histories: ``int_keys``), engine slots."""
     keys: list[str] = []
     kinds: dict[str, tuple[str, DataDecl | None, bool]] = {}
     for d in model.data:
@@ -54,14 +56,18 @@ def lane_layout(model: ChartModel) -> LaneLayout:
     for st in model.states:
         counts[st.name] = len(keys)
         keys.append(f"{st.name}::__count")
+    ints = {}
+    for key in int_keys:
+        ints[key] = len(keys)
+        keys.append(key)
     n = len(keys)
     slots = BatchSlots({k: i for i, k in enumerate(keys)}, tick=n, keys=n + 1, occ=n + 2,
                        offset=n + 3, all=n + 4, ar=n + 5, nl=n + 6, forc=n + 7, lc=n + 8,
-                       lid=n + 9, cfg=n + 10, dirty=n + 11, base=n + 12,
-                       sample_time=model.sample_time, file=model.file)
+                       lid=n + 9, cfg=n + 10, dirty=n + 11, base=n + 12, ev=n + 13, at=n + 14,
+                       tr=n + 15, sample_time=model.sample_time, file=model.file)
     data_arrays = frozenset(k for d in model.data if d.is_array for k in d.keys())
     local_arrays = frozenset(k for k, (_, d, arr) in kinds.items() if d is None and arr)
-    return LaneLayout(kinds, counts, slots, n + 13, data_arrays, local_arrays)
+    return LaneLayout(kinds, counts, slots, n + 16, data_arrays, local_arrays, ints)
 
 
 def lane_param(d: DataDecl, v: Any, lanes: int) -> np.ndarray:
@@ -152,6 +158,8 @@ def initial_storage(lay: LaneLayout, model: ChartModel, setup: LaneSetup) -> lis
         S[i] = np.zeros(shape, dt) if zero else np.full(shape, init, dt)
     for count in lay.counts.values():
         S[count] = np.zeros(L, np.int64)
+    for slot in lay.ints.values():  # the same in every lane: a numpy scalar
+        S[slot] = np.int64(0)
     sl = lay.slots
     S[sl.tick] = 0
     S[sl.keys] = setup.keys
@@ -165,6 +173,8 @@ def initial_storage(lay: LaneLayout, model: ChartModel, setup: LaneSetup) -> lis
     S[sl.lid] = S[sl.ar]
     S[sl.cfg] = setup.compact_lanes
     S[sl.dirty] = set()  # data arrays written in place (read by BatchChart.bind)
+    S[sl.ev] = {}
+    S[sl.tr] = None
     return S
 
 

@@ -45,6 +45,7 @@ class Slots:
     occ: int  # per-site [last tick, occurrences] table
     sample_time: float
     offset: int  # chart time offset slot (seconds)
+    active: int = -1  # slot holding the instance whose configuration ``in()`` reads
 
     def __getitem__(self, key: str) -> int:
         return self.index[key]
@@ -139,6 +140,30 @@ class Compiler(DrawsAndTime):
                     raise
                 raise exc.at_line(line) from None
         return located
+
+    # in(path) -> what it checks, from the state up (set by the instance's compiled chart):
+    # (True, region, short) = that region's machine holds ``short``; (False, flag, "") = the
+    # parallel child's flag is set
+    active_steps: Callable[[str], tuple[tuple[bool, int, str], ...]] | None = None
+
+    def _Active(self, e: ir.Active) -> Fn:
+        """``in(path)``: a walk up from the state through the instance's region machines and
+        parallel flags (``s[slots.active]``), independent of the lowering's region variables."""
+        assert self.active_steps is not None, "in() needs a compiled chart with a state tree"
+        steps = self.active_steps(e.path)
+        slot = self.slots.active
+
+        def active(s: list[Any]) -> bool:
+            inst = s[slot]
+            models, flags = inst.models, inst.flags
+            for region, i, short in steps:
+                if region:
+                    if models[i].state != short:
+                        return False
+                elif not flags[i]:
+                    return False
+            return True
+        return active
 
     def _Cmp(self, e: ir.Cmp) -> Fn:
         fa, fb = self._same_kind(e.a, e.b)

@@ -27,11 +27,18 @@ class InputError(NcsError, ValueError):
 
 @dataclass(frozen=True)
 class RunRow:
+    """One tick of ``chart run``: its record, and the active child of every exclusive
+    superstate after the tick (``(path, short name or None)``, pre-order; none for a flat
+    chart)."""
+
     record: TickRecord
+    regions: tuple[tuple[str, str | None], ...] = ()
 
     def flat(self, outputs: tuple[DataDecl, ...]) -> dict[str, Any]:
         row: dict[str, Any] = {"tick": self.record.tick, "t": round(self.record.time, 12),
                                "state": self.record.state_after}
+        for path, child in self.regions:  # Stateflow's "child activity" per superstate
+            row[f"state.{path}"] = child or ""
         for d in outputs:
             v = self.record.outputs[d.name]
             if d.dtype == "packet" and d.is_array:
@@ -119,6 +126,17 @@ def _parse_row(model: ChartModel, line: dict[str, str], path: str, lineno: int) 
     return row
 
 
+def region_columns(model: ChartModel) -> tuple[str, ...]:
+    """The exclusive superstates of a chart, pre-order: one ``state.<path>`` CSV column each."""
+    return tuple(s.name for s in model.states if s.decomposition == "exclusive")
+
+
 def run_chart(inst: ChartInstance, inputs: Iterator[dict[str, Any]]) -> Iterator[RunRow]:
+    paths = region_columns(inst.compiled.model)
     for row in inputs:
-        yield RunRow(inst.step_record(row))
+        rec = inst.step_record(row)
+        if not paths:
+            yield RunRow(rec)
+            continue
+        active = inst.regions()
+        yield RunRow(rec, tuple((p, active.get(p)) for p in paths))

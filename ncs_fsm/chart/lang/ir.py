@@ -176,9 +176,18 @@ class Active:
     type: VType
 
 
+@dataclass(frozen=True)
+class Event:
+    """Whether the input event ``name`` is present at this tick (bool); used by the tick
+    program (:mod:`ncs_fsm.chart.lower`), whose transition arms name their event directly."""
+
+    name: str
+    type: VType
+
+
 Expr = (
     Const | Load | LoadIdx | Unary | Bin | Cmp | BoolOp | IfExp | Call | Rand | FCall
-    | Temporal | TCount | Now | SampleTime | Active
+    | Temporal | TCount | Now | SampleTime | Active | Event
 )
 
 
@@ -221,7 +230,75 @@ class Return:
     line: int
 
 
-Stmt = Assign | If | For | ExprStmt | Return
+# ------------------------------------------- statements of the tick program (chart/lower.py)
+@dataclass(frozen=True)
+class Do:
+    """Run a labelled action block (its label names runtime errors and is the trace label)."""
+
+    block: Block
+    line: int
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One transition of a :class:`Select`: valid when ``event`` (if any) is present and
+    ``cond`` (if any) holds; ``label`` is the transition's label."""
+
+    event: str | None
+    cond: Expr | None
+    label: str
+    line: int
+    body: tuple[Stmt, ...]
+
+
+@dataclass(frozen=True)
+class Select:
+    """The first valid arm fires. Per lane: for each arm in order, among the lanes still
+    pending, those where the event is present have the condition evaluated (only those); the
+    lanes where it holds run the arm's body and stop being pending; the lanes still pending at
+    the end run ``orelse``."""
+
+    arms: tuple[Arm, ...]
+    orelse: tuple[Stmt, ...]
+    line: int
+
+
+@dataclass(frozen=True)
+class Switch:
+    """Dispatch on the int at ``key``, read once when the switch starts (a lane runs at most
+    one case; a value without a case runs nothing)."""
+
+    key: str
+    cases: tuple[tuple[int, tuple[Stmt, ...]], ...]
+    line: int
+
+
+@dataclass(frozen=True)
+class Run:
+    """Run the program's subroutine ``sub`` (``TickProgram.subs[sub]``)."""
+
+    sub: str
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class Fired:
+    """Record that the transition ``label`` fired (a no-op unless tracing)."""
+
+    label: str
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class Exec:
+    """Execute state ``path``: runs ``body``; engines name ``path`` in runtime errors."""
+
+    path: str
+    body: tuple[Stmt, ...]
+    line: int
+
+
+Stmt = Assign | If | For | ExprStmt | Return | Do | Select | Switch | Run | Fired | Exec
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,10 @@ This module checks statements and holds the entry points; expressions are checke
 from __future__ import annotations
 
 import ast
+import io
+import keyword
+import re
+import tokenize
 
 from ...errors import Diagnostic, did_you_mean
 from ..model import PACKET_FIELDS, DataDecl, FunctionDef
@@ -20,6 +24,7 @@ from . import builtins as bi
 from . import limits
 from .ir import (
     INT,
+    Active,
     Assign,
     Bin,
     Block,
@@ -37,7 +42,16 @@ from .ir import (
     VType,
     vtype_of,
 )
-from .parse_expr import BINOPS, ChartScope, Ctx, ExprChecker, Fail, FuncSig, data_type
+from .parse_expr import (
+    BINOPS,
+    IN_STATE,
+    ChartScope,
+    Ctx,
+    ExprChecker,
+    Fail,
+    FuncSig,
+    data_type,
+)
 
 __all__ = ["ChartScope", "FuncSig", "check_chart_calls", "parse_block", "parse_condition",
            "parse_temporal_when"]
@@ -94,9 +108,13 @@ class _Checker(ExprChecker):
                                      "call a function")
             self.enter(node.value)  # the call is one level below its statement, as in x = f()
             try:
-                return [ExprStmt(self.call(node.value), line)]
+                value = self.call(node.value)
             finally:
                 self.depth -= 1
+            if isinstance(value, Active):
+                raise self.err(node, "in() is a test of a state; use it in a condition or "
+                                     "an expression")
+            return [ExprStmt(value, line)]
         if isinstance(node, ast.Assign):
             if len(node.targets) != 1 or isinstance(node.targets[0], ast.Tuple):
                 raise self.err(node, "assign one target at a time")
@@ -314,12 +332,87 @@ def _target_text(node: ast.expr) -> str:
     return ast.unparse(node)
 
 
+_IN_CALL = re.compile(r"\bin\s*\(")
+_OPERAND_TYPES = (tokenize.NUMBER, tokenize.STRING)
+_INSIGNIFICANT = frozenset({tokenize.NL, tokenize.COMMENT})
+
+
+def _operand(tok: tokenize.TokenInfo | None) -> bool:
+    """Whether ``tok`` ends an operand (so that ``in`` after it is the membership operator)."""
+    if tok is None:
+        return False
+    if tok.type in _OPERAND_TYPES or tok.string in (")", "]", "}"):
+        return True
+    return tok.type == tokenize.NAME and (not keyword.iskeyword(tok.string)
+                                          or tok.string in ("True", "False", "None"))
+
+
+def rewrite_in(text: str) -> tuple[str, int | None]:
+    """``in(Path)`` replaced by ``__in_state__("Path")`` at the token level (design 6.4), and
+    the line (within the text) where the user wrote the internal name itself, or None.
+
+    ``in`` starts a state test when ``(`` follows it and no operand precedes it (``x in (1, 2)``
+    and ``x not in (1, 2)`` stay comparisons, refused by the checker). Line breaks inside the
+    parentheses are kept, so that every line number stays the same. A text that does not
+    tokenize is returned unchanged (the parser reports its syntax error)."""
+    if IN_STATE not in text and not _IN_CALL.search(text):
+        return text, None
+    try:
+        toks = [t for t in tokenize.generate_tokens(io.StringIO(text).readline)
+                if t.type not in _INSIGNIFICANT]
+    except (tokenize.TokenError, SyntaxError):
+        return text, None
+    for t in toks:
+        if t.type == tokenize.NAME and t.string == IN_STATE:
+            return text, t.start[0]
+    starts = [0]
+    for ln in text.splitlines(keepends=True):
+        starts.append(starts[-1] + len(ln))
+
+    def offset(pos: tuple[int, int]) -> int:
+        return starts[pos[0] - 1] + pos[1]
+
+    edits: list[tuple[int, int, str]] = []
+    for i, t in enumerate(toks):
+        if not (t.type == tokenize.NAME and t.string == "in" and i + 1 < len(toks)
+                and toks[i + 1].string == "("):
+            continue
+        prev = toks[i - 1] if i else None
+        if _operand(prev) or (prev is not None and prev.string == "not" and i >= 2
+                              and _operand(toks[i - 2])):
+            continue
+        depth, j = 0, i + 1
+        while j < len(toks):
+            if toks[j].string in ("(", "[", "{"):
+                depth += 1
+            elif toks[j].string in (")", "]", "}"):
+                depth -= 1
+                if depth == 0:
+                    break
+            j += 1
+        if j >= len(toks) or toks[j].string != ")":
+            continue  # unbalanced: left to the parser
+        path = "".join(x.string for x in toks[i + 2:j])
+        breaks = "\n" * (toks[j].start[0] - t.start[0])
+        edits.append((offset(t.start), offset(toks[j].end), f"{IN_STATE}({path!r}{breaks})"))
+    out = text
+    for a, b, new in reversed(edits):
+        out = out[:a] + new + out[b:]
+    return out, None
+
+
 def _parse(text: str, mode: str, ctx: Ctx) -> ast.AST | None:
     over = limits.prescan(text)
     if over is not None:  # too long or too deep to hand to ast.parse
         line, msg = over
         ctx.scope.diags.append(Diagnostic(ctx.scope.file, ctx.base_line + line - 1, ctx.place,
                                           msg))
+        return None
+    text, own = rewrite_in(text)
+    if own is not None:
+        ctx.scope.diags.append(Diagnostic(ctx.scope.file, ctx.base_line + own - 1, ctx.place,
+                                          f"dunder names like '{IN_STATE}' are not allowed in "
+                                          "charts"))
         return None
     try:
         return ast.parse(text, mode=mode)
@@ -332,9 +425,13 @@ def _parse(text: str, mode: str, ctx: Ctx) -> ast.AST | None:
 
 def parse_block(scope: ChartScope, text: str, *, place: str, line: int, label: str,
                 func: str | None = None, state: str | None = None,
-                local_types: dict[str, VType] | None = None) -> Block:
-    """Parse statements (a state action, a transition action or a function body)."""
-    ctx = Ctx(scope, place, line, func, state, dict(local_types or {}))
+                local_types: dict[str, VType] | None = None,
+                search: str | None = None) -> Block:
+    """Parse statements (a state action, a transition action or a function body).
+
+    ``state`` owns the temporal logic; ``search`` is where ``in()`` paths are resolved from
+    (a state's full path, "" for the chart; None: ``state``, or the chart)."""
+    ctx = Ctx(scope, place, line, func, state, dict(local_types or {}), search=search)
     tree = _parse(text, "exec", ctx)
     stmts: tuple[Stmt, ...] = ()
     chk = _Checker(ctx)
@@ -347,9 +444,10 @@ def parse_block(scope: ChartScope, text: str, *, place: str, line: int, label: s
 
 
 def parse_condition(scope: ChartScope, text: str, *, place: str, line: int,
-                    state: str | None) -> Expr | None:
-    """Parse a condition (one scalar expression, bool or numeric)."""
-    ctx = Ctx(scope, place, line, None, state)
+                    state: str | None, search: str | None = None) -> Expr | None:
+    """Parse a condition (one scalar expression, bool or numeric); ``search``: as for
+    :func:`parse_block`."""
+    ctx = Ctx(scope, place, line, None, state, search=search)
     tree = _parse(text.strip(), "eval", ctx)
     if not isinstance(tree, ast.Expression):
         return None

@@ -15,10 +15,12 @@ from typing import Literal
 
 from ...errors import Diagnostic, did_you_mean
 from ..model import PACKET_FIELDS, DataDecl
+from ..paths import StateTree
 from . import builtins as bi
 from .int64 import fits
 from .ir import (
     BOOL,
+    Active,
     DOUBLE,
     INT,
     Bin,
@@ -51,6 +53,7 @@ _TEMPORAL_OPS: dict[str, Literal["after", "before", "at", "every"]] = {
     "after": "after", "before": "before", "at": "at", "every": "every",
 }
 _UNITS: dict[str, Literal["tick", "sec"]] = {"tick": "tick", "sec": "sec"}
+IN_STATE = "__in_state__"  # what the parser makes of in(Path) (parse.rewrite_in); internal only
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,7 @@ class ChartScope:
     depths: dict[str, int] = field(default_factory=dict)
     actions: dict[str, int] = field(default_factory=dict)
     sites: list[CallSite] = field(default_factory=list)
+    tree: StateTree | None = None  # the chart's states, for in() (None: no in() possible)
 
 
 @dataclass
@@ -93,6 +97,11 @@ class Ctx:
     state: str | None  # state owning temporal logic
     locals: dict[str, VType] = field(default_factory=dict)
     readonly_ok: bool = False
+    search: str | None = None  # where in() paths are resolved from (design 6.2); "" the chart
+
+    def __post_init__(self) -> None:
+        if self.search is None:
+            self.search = self.state or ""
 
     @property
     def owner(self) -> str:
@@ -387,6 +396,8 @@ class ExprChecker:
                 raise self.err(node.func, "lambdas are not allowed in charts")
             raise self.err(node, "only named functions can be called")
         name = node.func.id
+        if name == IN_STATE:  # made by the parser from in(Path); the user cannot write it
+            return self.in_state(node)
         self._check_name(node.func, name)
         if node.keywords:
             raise self.err(node, f"{name}(): keyword arguments are not allowed")
@@ -435,6 +446,23 @@ class ExprChecker:
             raise self.err(node, "range() is only allowed in 'for i in range(...)'")
         raise self.err(node, f"unknown function '{name}'" + did_you_mean(
             name, set(self.c.scope.funcs) | set(bi.PURE) | set(bi.RANDOM) | set(bi.TEMPORAL)))
+
+    def in_state(self, node: ast.Call) -> Expr:
+        """``in(Path)``: the path resolved from the text's scope (design 6.2, 6.4)."""
+        if self.c.func is not None:
+            raise self.err(node, "in() is not allowed inside functions; test the state where "
+                                 "the function is called and pass the result")
+        arg = node.args[0] if len(node.args) == 1 else None
+        text = arg.value if isinstance(arg, ast.Constant) else None
+        tree = self.c.scope.tree
+        if not isinstance(text, str) or tree is None:
+            raise self.err(node, "in() takes one state path, e.g. in(Connected.Idle)")
+        if not text:
+            raise self.err(node, "in() takes one state path, e.g. in(Connected.Idle)")
+        res = tree.resolve(text, self.c.search)
+        if res.path is None:
+            raise self.err(node, res.problem)
+        return Active(res.path, BOOL)
 
     def temporal(self, node: ast.Call, name: str) -> Expr:
         state = self.c.state

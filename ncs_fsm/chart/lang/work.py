@@ -24,7 +24,7 @@ the loop stops the tick with that error before its first iteration.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -179,23 +179,26 @@ class _Counter:
 def _places(model: ChartModel) -> dict[int, tuple[str, str]]:
     """id(block or condition) -> (YAML place, label), for the messages."""
     out: dict[int, tuple[str, str]] = {}
-    if model.default.action is not None:
+    if model.default is not None and model.default.action is not None:
         out[id(model.default.action)] = ("default.action", "default.action")
     for st in model.states:
+        where = "states." + ".states.".join(st.name.split("."))
         for kind in ("entry", "during", "exit"):
             b = getattr(st, kind)
             if b is not None:
-                out[id(b)] = (f"states.{st.name}.{kind}", f"{st.name}.{kind}")
+                out[id(b)] = (f"{where}.{kind}", f"{st.name}.{kind}")
         for i, o in enumerate(st.on):
-            out[id(o.body)] = (f"states.{st.name}.on[{i}].do", o.body.label)
-            out[id(o.when)] = (f"states.{st.name}.on[{i}].when", f"{o.body.label}.when")
-        for tr in st.transitions:
-            p = f"states.{st.name}.transitions[{tr.index}]"
+            out[id(o.body)] = (f"{where}.on[{i}].do", o.body.label)
+            out[id(o.when)] = (f"{where}.on[{i}].when", f"{o.body.label}.when")
+        for tr in (*st.transitions, *st.inner):
+            p = f"{where}.{'inner' if tr.inner else 'transitions'}[{tr.index}]"
             if tr.condition is not None:
                 out[id(tr.condition)] = (f"{p}.condition", f"{tr.label}: condition")
             for kind, b in (("condition_action", tr.condition_action), ("action", tr.action)):
                 if b is not None:
                     out[id(b)] = (f"{p}.{kind}", f"{tr.label}: {kind}")
+        if st.default is not None and st.default.action is not None:
+            out[id(st.default.action)] = (f"{where}.default.action", st.default.action.label)
     return out
 
 
@@ -203,7 +206,6 @@ def tick_work(model: ChartModel, params: Mapping[str, Any]) -> TickWork:
     """The worst tick of ``model`` with parameter values ``params`` (name -> number; an enum
     as its index)."""
     cnt = _Counter(model, params)
-    places = _places(model)
     parts: dict[int, tuple[Cost, int]] = {}  # id -> (cost, line)
 
     def part(x: Any, line: int) -> Cost:
@@ -213,13 +215,34 @@ def tick_work(model: ChartModel, params: Mapping[str, Any]) -> TickWork:
         parts[id(x)] = (c, line)
         return c
 
+    if model.hierarchical:
+        total, state, members = _Tree(model, part).worst()
+    else:
+        total, state, members = _flat_worst(model, part)
+    heavy = max((m for m in members if m is not None and id(m) in parts),
+                key=lambda m: parts[id(m)][0].ops, default=None)
+    if heavy is None:
+        place, label = "states", "no action"
+        line = model.default.line if model.default is not None else model.states[0].line
+    else:
+        place, label = _places(model).get(id(heavy), ("states", "an action"))
+        line = parts[id(heavy)][1]
+    return TickWork(total.ops, state, place, line, label, total.loop)
+
+
+Part = Callable[[Any, int], Cost]
+Worst = tuple[Cost, str | None, list[Any]]  # the cost, its state, the actions counted in it
+
+
+def _flat_worst(model: ChartModel, part: Part) -> Worst:
+    """A chart without substates: the first tick, or a tick in the costliest state."""
     states = {st.name: st for st in model.states}
     entries = {n: part(st.entry, st.entry.line if st.entry else st.line)
                for n, st in states.items()}
     d = model.default
+    assert d is not None
     first = part(d.action, d.action.line if d.action else d.line) + entries[d.target]
-    worst: list[tuple[Cost, str | None, list[Any]]] = [
-        (first, None, [d.action, states[d.target].entry])]
+    worst: list[Worst] = [(first, None, [d.action, states[d.target].entry])]
     for st in model.states:
         conds, fire, fire_parts = Cost(0), Cost(-1), []
         exit_ = part(st.exit, st.exit.line if st.exit else st.line)
@@ -238,15 +261,126 @@ def tick_work(model: ChartModel, params: Mapping[str, Any]) -> TickWork:
         conds_parts = [tr.condition for tr in st.transitions]
         best, best_parts = (fire, fire_parts) if fire.ops > stay.ops else (stay, stay_parts)
         worst.append((conds + best, st.name, conds_parts + best_parts))
-    total, state, members = max(worst, key=lambda w: w[0].ops)
-    heavy = max((m for m in members if m is not None and id(m) in parts),
-                key=lambda m: parts[id(m)][0].ops, default=None)
-    if heavy is None:
-        place, line, label = "states", model.default.line, "no action"
-    else:
-        place, label = places.get(id(heavy), ("states", "an action"))
-        line = parts[id(heavy)][1]
-    return TickWork(total.ops, state, place, line, label, total.loop)
+    return max(worst, key=lambda w: w[0].ops)
+
+
+W = tuple[Cost, list[Any]]  # a cost and the actions counted in it
+
+
+def _plus(*ws: W) -> W:
+    total, members = Cost(0), []
+    for c, m in ws:
+        total, members = total + c, members + m
+    return total, members
+
+
+def _most(ws: list[W]) -> W:
+    return max(ws, key=lambda w: w[0].ops, default=(Cost(0), []))
+
+
+class _Tree:
+    """An upper bound of a tick's work in a chart with substates or a parallel top level
+    (design 7): a tick executes the active state of every exclusive region reached and every
+    child of a parallel state; executing a state tests its transitions and then fires one
+    (its exits and entries bounded by exiting and entering whole subtrees) or runs its
+    during/on actions, inner transitions and children. The first tick enters the default
+    configuration (bounded by entering every child of a parallel state, and the costliest child,
+    with its default action, of an exclusive one)."""
+
+    def __init__(self, model: ChartModel, part: Part):
+        self.m = model
+        self.part = part
+        self.by = {s.name: s for s in model.states}
+        self.exits: dict[str, W] = {}
+        self.enters: dict[str, W] = {}
+        self.execs: dict[str, W] = {}
+
+    def combine(self, kids: tuple[str, ...], parallel: bool, f: Callable[[str], W]) -> W:
+        ws = [f(k) for k in kids]
+        return _plus(*ws) if parallel else _most(ws)
+
+    def block(self, b: Any, line: int) -> W:
+        return self.part(b, b.line if b is not None else line), [b]
+
+    def exit_all(self, path: str) -> W:
+        if path not in self.exits:  # children before parents: no deep recursion needed
+            s = self.by[path]
+            self.exits[path] = _plus(
+                self.combine(s.children, s.decomposition == "parallel", self.exit_all),
+                self.block(s.exit, s.line))
+        return self.exits[path]
+
+    def enter_all(self, path: str) -> W:
+        if path not in self.enters:
+            s = self.by[path]
+            d = s.default.action if s.default is not None else None
+            self.enters[path] = _plus(
+                self.block(s.entry, s.line), self.block(d, s.line),
+                self.combine(s.children, s.decomposition == "parallel", self.enter_all))
+        return self.enters[path]
+
+    def fire(self, tr: Any) -> W:
+        s = self.by[tr.source]
+        ends = (self.block(tr.condition_action, tr.line), self.block(tr.action, tr.line))
+        if tr.inner:
+            if not s.children:
+                return _plus(*ends)
+            return _plus(ends[0], _most([self.exit_all(c) for c in s.children]), ends[1],
+                         _most([self.enter_all(c) for c in s.children]))
+        lca = self.lca(tr.source, tr.target)
+        return _plus(ends[0], self.exit_all(self.toward(lca, tr.source)), ends[1],
+                     self.enter_all(self.toward(lca, tr.target)))
+
+    def lca(self, a: str, b: str) -> str | None:
+        up = self.by[a].parent
+        while up is not None and not b.startswith(up + "."):
+            up = self.by[up].parent
+        return up
+
+    def toward(self, level: str | None, path: str) -> str:
+        while self.by[path].parent != level:
+            parent = self.by[path].parent
+            assert parent is not None
+            path = parent
+        return path
+
+    def conds(self, trs: tuple[Any, ...]) -> W:
+        return _plus(*[(self.part(t.condition, t.line), [t.condition]) for t in trs])
+
+    def execute(self, path: str) -> W:
+        if path not in self.execs:
+            s = self.by[path]
+            stay = self.block(s.during, s.line)
+            for o in s.on:
+                stay = _plus(stay, (self.part(o.when, o.line), [o.when]),
+                             self.block(o.body, o.line))
+            below = _most([self.fire(t) for t in s.inner]
+                          + [self.combine(s.children, s.decomposition == "parallel",
+                                          self.execute)])
+            stay = _plus(stay, self.conds(s.inner), below)
+            best = _most([self.fire(t) for t in s.transitions] + [stay])
+            self.execs[path] = _plus(self.conds(s.transitions), best)
+        return self.execs[path]
+
+    def worst(self) -> Worst:
+        for s in reversed(self.m.states):  # children first: the memo tables fill bottom-up
+            self.exit_all(s.name)
+            self.enter_all(s.name)
+            self.execute(s.name)
+        par = self.m.decomposition == "parallel"
+        d = self.m.default
+        if d is not None:
+            first = _plus(self.block(d.action, d.line), self.enter_all(d.target))
+        else:
+            first = _plus(*[self.enter_all(r) for r in self.m.top])
+        later = self.combine(self.m.top, par, self.execute)
+        if first[0].ops >= later[0].ops:
+            return first[0], None, first[1]
+        if par:
+            state = " | ".join(self.m.top)
+        else:
+            state = max(self.m.top, key=lambda r: self.execs[r][0].ops)
+        return later[0], state, later[1]
 
 
 def param_values(model: ChartModel, values: Mapping[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,392 @@
+"""Lowering a chart model to a flat tick program (docs/design/hierarchy.md, section 9).
+
+The chart structure (states, regions, history, the entry and exit orders, which transitions a
+tick may test) is compiled away into IR statements over storage, once per model:
+
+- the active child of every exclusive region is an int key (0: inactive, 1..n: the child in
+  execution order), history memories are int keys, tick counters the ``{S}::__count`` keys;
+- "test the transitions in order, fire the first valid one" is a :class:`~.lang.ir.Select`,
+  "run the active child" a :class:`~.lang.ir.Switch` on the region key;
+- entry and exit sequences are computed here from each transition's LCA (section 7.4) and
+  shared as subroutines (``exit:X``, ``enter:X``, ``enter*:X`` for a deep-history restore);
+- ``in(X)`` (:class:`~.lang.ir.Active`) becomes a comparison of a region key (section 9.2).
+
+An engine running the program needs no knowledge of states: the semantics of section 7 live
+here alone, checked against the interpreted reference engine by the property tests. The
+program of a flat chart is today's tick: a single-case :class:`~.lang.ir.Switch` per state,
+a :class:`~.lang.ir.Select` over its transitions with ``during`` and ``on`` in its ``orelse``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import weakref
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .lang import ir
+from .model import ChartModel, FunctionDef, StateDef, TransitionDef
+
+ROOT = ""  # the chart itself, as a region owner
+STARTED = "::__started"
+INT = ir.INT
+
+__all__ = ["ROOT", "STARTED", "Region", "TickProgram", "count_key", "history_key", "lower",
+           "region_key"]
+
+
+def region_key(owner: str) -> str:
+    """``::__region`` for the chart, ``{P}::__region`` for exclusive superstate P."""
+    return f"{owner}::__region"
+
+
+def history_key(owner: str) -> str:
+    return f"{owner}::__history"
+
+
+def count_key(state: str) -> str:
+    return f"{state}::__count"
+
+
+@dataclass(frozen=True)
+class Region:
+    """An exclusive region: its owner (``""`` for the chart), key and children in order."""
+
+    owner: str
+    key: str
+    children: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class TickProgram:
+    """The flat tick program of one chart: ``first`` on the first tick (enter the chart),
+    ``step`` on every later one; ``subs`` are shared subroutines; ``functions`` the chart's
+    functions with ``in()`` lowered; ``int_keys`` the storage keys the lowering adds (besides
+    the state counters); ``regions`` every exclusive region in pre-order (the chart's first)."""
+
+    first: tuple[ir.Stmt, ...]
+    step: tuple[ir.Stmt, ...]
+    subs: Mapping[str, tuple[ir.Stmt, ...]]
+    int_keys: tuple[str, ...]
+    regions: tuple[Region, ...]
+    functions: tuple[FunctionDef, ...]
+    decomposition: str  # of the chart's top level
+    roots: tuple[str, ...]
+    leaves: Mapping[str, tuple[str, ...]]  # state -> (decomposition, children...) for configs
+
+    def configuration(self, value: Callable[[str], int]) -> str | None:
+        """The configuration string, given the value of every int key (``value(key)``); None
+        before the first tick."""
+        if not value(STARTED):
+            return None
+        out: list[str] = []
+        self._walk(ROOT, value, out)
+        return " | ".join(out)
+
+    def _walk(self, owner: str, value: Callable[[str], int], out: list[str]) -> None:
+        stack = [owner]
+        while stack:
+            p = stack.pop()
+            kind, *kids = self.leaves[p]
+            if kind == "leaf":
+                out.append(p)
+            elif kind == "exclusive":
+                k = value(region_key(p))
+                if 1 <= k <= len(kids):
+                    stack.append(kids[k - 1])
+            else:
+                stack.extend(reversed(kids))
+
+
+_BY_ID: dict[int, tuple[weakref.ref[ChartModel], TickProgram]] = {}
+
+
+def lower(model: ChartModel) -> TickProgram:
+    """The tick program of ``model`` (computed once per model object)."""
+    hit = _BY_ID.get(id(model))
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    prog = _Lowering(model).program()
+    key = id(model)
+
+    def forget(_ref: object) -> None:
+        _BY_ID.pop(key, None)
+    _BY_ID[key] = (weakref.ref(model, forget), prog)
+    return prog
+
+
+def _set(key: str, value: int, line: int = 0) -> ir.Assign:
+    return ir.Assign(key, None, ir.Const(value, INT), line, "int")
+
+
+def _incr(key: str, line: int = 0) -> ir.Assign:
+    return ir.Assign(key, None, ir.Bin("+", ir.Load(key, INT), ir.Const(1, INT), INT), line, "int")
+
+
+def _rewrite(node: Any, fn: Callable[[Any], Any]) -> Any:
+    """``node`` with every sub-node ``x`` for which ``fn(x)`` is not None replaced by it
+    (unchanged objects are kept, so identity-keyed compiler tables still hold)."""
+    if isinstance(node, tuple):
+        items = tuple(_rewrite(x, fn) for x in node)
+        return node if all(a is b for a, b in zip(items, node, strict=True)) else items
+    if not dataclasses.is_dataclass(node) or isinstance(node, type):
+        return node
+    r = fn(node)
+    if r is not None:
+        return r
+    changes = {}
+    for f in dataclasses.fields(node):
+        v = getattr(node, f.name)
+        nv = _rewrite(v, fn)
+        if nv is not v:
+            changes[f.name] = nv
+    return dataclasses.replace(node, **changes) if changes else node  # type: ignore[type-var]
+
+
+class _Lowering:
+    def __init__(self, model: ChartModel):
+        self.m = model
+        self.st: dict[str, StateDef] = {s.name: s for s in model.states}
+        self.subs: dict[str, tuple[ir.Stmt, ...]] = {}
+        self.hist_owners: set[str] = set()
+        for s in model.states:  # every exclusive superstate with, or inside, a history memory
+            if s.decomposition == "exclusive" and (s.history is not None or self._in_deep(s)):
+                self.hist_owners.add(s.name)
+
+    # ------------------------------------------------------------------ structure
+    def _in_deep(self, s: StateDef) -> bool:
+        p = s.parent
+        while p is not None:
+            if self.st[p].history == "deep":
+                return True
+            p = self.st[p].parent
+        return False
+
+    def kind(self, p: str) -> str:
+        return self.m.decomposition if p == ROOT else self.st[p].decomposition
+
+    def parent(self, x: str) -> str:
+        return self.st[x].parent or ROOT
+
+    def kids(self, p: str) -> tuple[str, ...]:
+        return self.m.children(p or None)
+
+    def idx(self, x: str) -> int:
+        return self.kids(self.parent(x)).index(x) + 1
+
+    def ancestors(self, x: str) -> list[str]:
+        """Proper ancestors of ``x``, nearest first, ending with ROOT."""
+        out = []
+        p = x
+        while p != ROOT:
+            p = self.parent(p)
+            out.append(p)
+        return out
+
+    def path_down(self, top: str, x: str) -> list[str]:
+        """The states from the child of ``top`` on the way to ``x``, down to ``x``."""
+        path = [x]
+        while self.parent(path[-1]) != top:
+            path.append(self.parent(path[-1]))
+        return path[::-1]
+
+    # -------------------------------------------------------------------- in()
+    def active_expr(self, x: str) -> ir.Expr:
+        b = x
+        while True:
+            e = self.parent(b)
+            if self.kind(e) == "exclusive":
+                return ir.Cmp("==", ir.Load(region_key(e), INT), ir.Const(self.idx(b), INT),
+                              ir.BOOL)
+            if e == ROOT:  # parallel chart: every ancestor parallel
+                return ir.Cmp("==", ir.Load(STARTED, INT), ir.Const(1, INT), ir.BOOL)
+            b = e
+
+    def low(self, node: Any) -> Any:
+        """``node`` with every ``in()`` lowered (the same object when it has none)."""
+        if node is None or not any(isinstance(n, ir.Active) for n in ir.nodes(node)):
+            return node
+
+        def fn(x: Any) -> Any:
+            return self.active_expr(x.path) if isinstance(x, ir.Active) else None
+        return _rewrite(node, fn)
+
+    def do(self, block: ir.Block | None) -> list[ir.Stmt]:
+        return [] if block is None else [ir.Do(self.low(block), block.line)]
+
+    # ---------------------------------------------------------------- program
+    def program(self) -> TickProgram:
+        m = self.m
+        first = [*self.enter_children(ROOT, False), _set(STARTED, 1), ir.Fired("default")]
+        if m.decomposition == "exclusive":
+            step = [ir.Switch(region_key(ROOT),
+                              tuple((i + 1, tuple(self.exec(c))) for i, c in enumerate(m.top)),
+                              0)]
+        else:
+            step = [s for c in m.top for s in self.exec(c)]
+        regions = []
+        if m.decomposition == "exclusive":
+            regions.append(Region(ROOT, region_key(ROOT), m.top))
+        regions += [Region(s.name, region_key(s.name), s.children) for s in m.states
+                    if s.decomposition == "exclusive"]
+        int_keys = [STARTED] + [r.key for r in regions] + \
+            [history_key(s.name) for s in m.states if s.name in self.hist_owners]
+        # every sub the program runs exists already (created on demand)
+        funcs = tuple(dataclasses.replace(f, body=self.low(f.body)) if self.low(f.body)
+                      is not f.body else f for f in m.functions)
+        leaves: dict[str, tuple[str, ...]] = {ROOT: (m.decomposition, *m.top)}
+        for s in m.states:
+            leaves[s.name] = (s.decomposition, *s.children)
+        return TickProgram(tuple(first), tuple(step), dict(self.subs), tuple(int_keys),
+                           tuple(regions), funcs, m.decomposition, m.top, leaves)
+
+    # ------------------------------------------------------------ execution
+    def exec(self, name: str) -> list[ir.Stmt]:
+        s = self.st[name]
+        pre: list[ir.Stmt] = [_incr(count_key(name), s.line)]
+        rest: list[ir.Stmt] = self.do(s.during)
+        for on in s.on:
+            rest.append(ir.If(self.low(on.when), tuple(self.do(on.body)), (), on.line))
+        if s.decomposition == "exclusive":
+            kids: list[ir.Stmt] = [ir.Switch(
+                region_key(name),
+                tuple((i + 1, tuple(self.exec(c))) for i, c in enumerate(s.children)), s.line)]
+            if s.inner:
+                rest.append(ir.Select(tuple(self.arm(t) for t in s.inner), tuple(kids), s.line))
+            else:
+                rest += kids
+        elif s.decomposition == "parallel":
+            if s.inner:
+                rest.append(ir.Select(tuple(self.arm(t) for t in s.inner),
+                                      tuple(self.exec_parallel(s)), s.line))
+            else:
+                rest += self.exec_parallel(s)
+        elif s.inner:  # a leaf's inner transitions: self-loops (action only)
+            rest.append(ir.Select(tuple(self.arm(t) for t in s.inner), (), s.line))
+        body = pre + ([ir.Select(tuple(self.arm(t) for t in s.transitions), tuple(rest), s.line)]
+                      if s.transitions else rest)
+        return [ir.Exec(name, tuple(body), s.line)]
+
+    def exec_parallel(self, p: StateDef) -> list[ir.Stmt]:
+        guard: ir.Expr | None = None
+        b = p.name
+        while True:  # the nearest exclusive ancestor E and its child B on the way to P
+            e = self.parent(b)
+            if self.kind(e) == "exclusive":
+                guard = ir.BoolOp("and", (
+                    ir.Cmp("==", ir.Load(region_key(e), INT), ir.Const(self.idx(b), INT),
+                           ir.BOOL),
+                    ir.Cmp(">", ir.Load(count_key(p.name), INT), ir.Const(0, INT), ir.BOOL)),
+                    ir.BOOL)
+                break
+            if e == ROOT:
+                break
+            b = e
+        out: list[ir.Stmt] = []
+        for k, c in enumerate(p.children):
+            body = self.exec(c)
+            if k > 0 and guard is not None:  # section 7.6: P still the same activation
+                body = [ir.If(guard, tuple(body), (), p.line)]
+            out += body
+        return out
+
+    # ------------------------------------------------------------ transitions
+    def arm(self, t: TransitionDef) -> ir.Arm:
+        body = self.do(t.condition_action) + self.exit_part(t) + self.do(t.action) + \
+            self.enter_part(t) + [ir.Fired(t.label, t.line)]
+        return ir.Arm(t.event, self.low(t.condition), t.label, t.line, tuple(body))
+
+    def lca(self, t: TransitionDef) -> str:
+        if t.inner:
+            return t.source
+        down = set(self.ancestors(t.target))
+        return next(a for a in self.ancestors(t.source) if a in down)
+
+    def exit_active_child(self, p: str) -> list[ir.Stmt]:
+        s = self.st[p]
+        if s.decomposition == "exclusive":
+            return [self.switch_run(region_key(p), "exit:", s.children, s.line)]
+        if s.decomposition == "parallel":
+            return [self.run("exit:", c) for c in reversed(s.children)]
+        return []
+
+    def exit_part(self, t: TransitionDef) -> list[ir.Stmt]:
+        if not t.inner:
+            return [self.run("exit:", self.path_down(self.lca(t), t.source)[0])]
+        if t.target == t.source and not t.to_history:
+            return []  # an inner self-loop of a leaf: the action only
+        return self.exit_active_child(t.source)
+
+    def enter_part(self, t: TransitionDef) -> list[ir.Stmt]:
+        if t.to_history:
+            s = self.st[t.source]
+            sub = "enter*:" if s.history == "deep" else "enter:"
+            return [self.switch_run(history_key(s.name), sub, s.children, t.line)]
+        if t.inner and t.target == t.source:
+            return []
+        return self.enter_path(self.path_down(self.lca(t), t.target), False)
+
+    # ------------------------------------------------------------ entry / exit
+    def run(self, prefix: str, x: str) -> ir.Run:
+        name = prefix + x
+        if name not in self.subs:
+            self.subs[name] = ()  # reserved (the tree has no cycles)
+            if prefix == "exit:":
+                self.subs[name] = tuple(self.exit_sub(x))
+            else:
+                self.subs[name] = tuple(self.enter_path([x], prefix == "enter*:"))
+        return ir.Run(name, self.st[x].line)
+
+    def switch_run(self, key: str, prefix: str, children: tuple[str, ...],
+                   line: int) -> ir.Switch:
+        return ir.Switch(key, tuple((i + 1, (self.run(prefix, c),))
+                                    for i, c in enumerate(children)), line)
+
+    def exit_sub(self, x: str) -> list[ir.Stmt]:
+        out = self.exit_active_child(x) + self.do(self.st[x].exit)
+        par = self.parent(x)
+        if self.kind(par) == "exclusive":
+            out.append(_set(region_key(par), 0, self.st[x].line))
+        return out
+
+    def enter_path(self, path: list[str], restore: bool) -> list[ir.Stmt]:
+        x, rest = path[0], path[1:]
+        s = self.st[x]
+        par = self.parent(x)
+        out: list[ir.Stmt] = []
+        if self.kind(par) == "exclusive":
+            out.append(_set(region_key(par), self.idx(x), s.line))
+            if par in self.hist_owners:
+                out.append(_set(history_key(par), self.idx(x), s.line))
+        out += [_set(count_key(x), 0, s.line), *self.do(s.entry)]
+        if not rest:
+            return out + self.enter_children(x, restore)
+        if s.decomposition == "exclusive":
+            return out + self.enter_path(rest, False)
+        for c in s.children:  # parallel: siblings in order, the one on the path continuing it
+            out += self.enter_path(rest, False) if c == rest[0] else [self.run("enter:", c)]
+        return out
+
+    def enter_children(self, x: str, restore: bool) -> list[ir.Stmt]:
+        kind, kids = self.kind(x), self.kids(x)
+        if kind == "exclusive":
+            hist = self.m.default if x == ROOT else self.st[x].default
+            own = None if x == ROOT else self.st[x].history
+            sub = "enter*:" if restore or own == "deep" else "enter:"
+            if hist is None:
+                raise ValueError(f"exclusive {'chart' if x == ROOT else x!r} has no default")
+            line = hist.line
+            default = [*self.do(hist.action)]
+            if self.parent(hist.target) == x:
+                default.append(self.run(sub, hist.target))
+            else:  # a default target below a child: its path
+                default += self.enter_path(self.path_down(x, hist.target), restore)
+            if own is None and not restore:
+                return default
+            return [ir.Switch(history_key(x), ((0, tuple(default)),) + tuple(
+                (i + 1, (self.run(sub, c),)) for i, c in enumerate(kids)), line)]
+        if kind == "parallel":
+            sub = "enter*:" if restore else "enter:"
+            return [self.run(sub, c) for c in kids]
+        return []

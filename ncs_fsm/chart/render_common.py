@@ -1,0 +1,46 @@
+"""Pieces shared by the ``chart show`` views (:mod:`.render`, :mod:`.render_tree`)."""
+
+from __future__ import annotations
+
+from .model import StateDef, TransitionDef
+
+
+def one_line(text: str) -> str:
+    """An action on one line: its statements joined by ``; ``, cut after three."""
+    parts = [p.strip() for p in text.strip().splitlines() if p.strip()]
+    return "; ".join(parts) if len(parts) <= 3 else "; ".join(parts[:3]) + "; ..."
+
+
+def guard(event: str | None, cond: str) -> str:
+    out = ""
+    if event:
+        out += f" {event}"
+    if cond:
+        out += f" [{cond}]"
+    return out
+
+
+def label(tr: TransitionDef) -> str:
+    """Stateflow's transition label: ``event [condition] {condition_action} / action``."""
+    out = guard(tr.event, tr.condition_text)
+    if tr.condition_action is not None:
+        out += " {" + one_line(tr.condition_action.source) + "}"
+    if tr.action is not None:
+        out += " / " + one_line(tr.action.source)
+    return out
+
+
+def acts(s: StateDef) -> list[str]:
+    """A state's actions, ``entry: ...``, ``during: ...``, ``exit: ...``, ``on WHEN: ...``."""
+    out = []
+    for kind in ("entry", "during", "exit"):
+        b = getattr(s, kind)
+        if b is not None:
+            out.append(f"{kind}: {one_line(b.source)}")
+    out.extend(f"on {o.text}: {one_line(o.body.source)}" for o in s.on)
+    return out
+
+
+def esc(text: str) -> str:
+    """Escape a string for a double-quoted Graphviz id or label."""
+    return text.replace("\\", "\\\\").replace('"', '\\"')

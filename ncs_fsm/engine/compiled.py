@@ -1,0 +1,280 @@
+"""A chart model compiled for the interpreted engine: storage layout, compiled actions and the
+state tree (:mod:`.tree`); shared by every :class:`~.instance.ChartInstance` of the chart."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from ..chart.lang.int64 import INT64_MAX, INT64_MIN, input_problem
+from ..chart.lang.work import check_tick_work, work_params
+from ..chart.model import ChartModel, DataDecl
+from ..errors import ParameterError, did_you_mean
+from ..packets import Packet, PacketFrame
+from .failures import work_message
+from .interp import ChartRuntimeError, Compiler, Slots
+from .tree import Arc, Node, Tree
+
+_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
+_PY: dict[str, Callable[[Any], Any]] = {"double": float, "int": int, "bool": bool}
+
+
+def coerce_param(decl: DataDecl, value: Any, origin: str = "") -> Any:
+    """Check and convert a parameter override (from the API or ``--set name=value``)."""
+    where = f"{origin}: " if origin else ""
+    if decl.dtype == "enum":
+        if isinstance(value, str) and value in decl.values:
+            return value
+        raise ParameterError(f"{where}parameter '{decl.name}' must be one of "
+                             f"{', '.join(decl.values)}, not {value!r}")
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            if decl.dtype == "bool":
+                if text.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError
+                value = text.lower() in ("true", "1")
+            elif decl.dtype == "int":
+                value = int(text)
+            else:
+                value = float(text)
+        except ValueError:
+            article = "an" if decl.dtype[0] in "aeiou" else "a"
+            raise ParameterError(f"{where}parameter '{decl.name}' expects {article} {decl.dtype}, "
+                                 f"got {value!r}") from None
+    if decl.dtype == "bool":
+        if not isinstance(value, bool | np.bool_):
+            raise ParameterError(f"{where}parameter '{decl.name}' expects true or false")
+        return bool(value)
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParameterError(f"{where}parameter '{decl.name}' expects a number, got {value!r}")
+    problem = decl.value_problem(value)  # 64-bit int, no NaN, declared min/max, max_array_size
+    if problem:
+        raise ParameterError(f"{where}{problem}")
+    if decl.dtype == "int":
+        if float(value) != int(value):
+            raise ParameterError(f"{where}parameter '{decl.name}' expects an integer, "
+                                 f"got {value!r}")
+        return int(value)
+    return float(value)
+
+
+class CompiledChart:
+    """A chart model compiled for the interpreted engine; shared by all its instances."""
+
+    def __init__(self, model: ChartModel):
+        self.model = model
+        keys: list[str] = []
+        self.kinds: dict[str, tuple[str, DataDecl | None]] = {}
+        for d in model.data:
+            for k in d.keys():
+                keys.append(k)
+                self.kinds[k] = (d.kind_of(k), d)
+        for f in model.functions:
+            for key, kind, _arr in f.local_kinds:
+                keys.append(key)
+                self.kinds[key] = (kind, None)
+        for key, kind, _arr in model.temp_kinds:
+            keys.append(key)
+            self.kinds[key] = (kind, None)
+        counts = {}
+        for st in model.states:
+            counts[st.name] = len(keys)
+            keys.append(f"{st.name}::__count")
+        n = len(keys)
+        self.slots = Slots({k: i for i, k in enumerate(keys)}, tick=n, key=n + 1, occ=n + 2,
+                           sample_time=model.sample_time, offset=n + 3, active=n + 4)
+        self.size = n + 5
+        self.counts = counts
+        self.array_keys = frozenset(k for d in model.data if d.is_array for k in d.keys())
+        self.tree = tree = Tree(model)
+        holders = {f.name: [None] for f in model.functions}
+        funcs = {f.name: ([self.slots[f"{f.name}::{a}"] for a in f.inputs],
+                          self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
+                          holders[f.name]) for f in model.functions}
+        comp = Compiler(self.slots, counts, funcs)
+        comp.array_keys = self.array_keys
+        comp.active_steps = tree.in_steps
+        for f in model.functions:
+            holders[f.name][0] = self._labelled(comp.block(f.body.stmts), f.body.label, f.body)
+        self.default_action = self._block(comp, model.default.action if model.default else None)
+        tree.root.default_action = self.default_action
+        tree.default_path(tree.root, None, model)
+        for st in model.states:
+            node = tree.nodes[st.name]
+            node.count = counts[st.name]
+            node.transitions = tuple(self._arc(comp, tr, node) for tr in st.transitions)
+            node.inner = tuple(self._arc(comp, tr, node) for tr in st.inner)
+            node.on = tuple((self._expr(comp, o.when, f"{o.body.label}.when", o.line),
+                             self._block(comp, o.body), o.body.label) for o in st.on)
+            node.entry = self._block(comp, st.entry)
+            node.during = self._block(comp, st.during)
+            node.exit = self._block(comp, st.exit)
+            node.default_action = self._block(comp, st.default.action if st.default else None)
+            if st.default is not None and st.default.action is not None:
+                node.default_label = st.default.action.label
+            tree.default_path(node, st, model)
+        self.params = {d.name: d for d in model.parameters}
+        self.inputs = {d.name: d for d in model.inputs}
+        self.outputs = {d.name: d for d in model.outputs}
+        self.work_params = work_params(model)
+        self._work_ok: set[tuple[Any, ...]] = set()  # parameter values checked already
+
+    @property
+    def states(self) -> dict[str, Node]:
+        """The compiled states by full path."""
+        return self.tree.nodes
+
+    def _arc(self, comp: Compiler, tr: Any, node: Node) -> Arc:
+        arc = self.tree.arc(tr, node)
+        if tr.condition is not None:
+            arc.cond = self._expr(comp, tr.condition, f"{tr.label}: condition", tr.line)
+        arc.cond_action = self._block(comp, tr.condition_action)
+        arc.action = self._block(comp, tr.action)
+        if tr.condition_action is not None:  # trace labels: the loader's ``A->B.action``
+            arc.ca_label = tr.condition_action.label
+        if tr.action is not None:
+            arc.a_label = tr.action.label
+        return arc
+
+    def check_work(self, values: Mapping[str, Any]) -> None:
+        """Refuse parameter values with which one tick may exceed max_tick_operations."""
+        key = tuple(values[n] for n in self.work_params)
+        if key in self._work_ok:
+            return
+        over = check_tick_work(self.model, values)
+        if over is not None:
+            raise ParameterError(work_message(self.model, over))
+        self._work_ok.add(key)
+
+    @staticmethod
+    def _expr(comp: Compiler, e: Any, label: str, line: int) -> Any:
+        """A compiled condition whose runtime failures name the transition or on-action."""
+        comp.line = line
+        return CompiledChart._labelled_at(comp.expr(e), label, line)
+
+    @classmethod
+    def _block(cls, comp: Compiler, block: Any) -> Any:
+        if block is None:
+            return None
+        return cls._labelled(comp.block(block.stmts), block.label, block)
+
+    @staticmethod
+    def _labelled(fn: Any, label: str, block: Any) -> Any:
+        """Wrap a compiled block so runtime failures name the chart place and line."""
+        return CompiledChart._labelled_at(fn, label, block.line)
+
+    @staticmethod
+    def _labelled_at(fn: Any, label: str, line: int) -> Any:
+        def run(s: list[Any]) -> Any:
+            try:
+                return fn(s)
+            except ChartRuntimeError as exc:
+                raise exc.in_action(label, line) from None
+            except (ValueError, IndexError, TypeError, OverflowError) as exc:
+                raise ChartRuntimeError(str(exc), line, place=label) from None
+        return run
+
+    # ----------------------------------------------------------------- storage
+    def resolve_params(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+        values = {name: d.initial for name, d in self.params.items()}
+        for name, v in (overrides or {}).items():
+            d = self.params.get(name)
+            if d is None:
+                raise ParameterError(f"chart '{self.model.name}' has no parameter '{name}'"
+                                     + did_you_mean(name, list(self.params)))
+            values[name] = coerce_param(d, v)
+        for d in self.model.data:
+            if isinstance(d.size, str) and values[d.size] < 1:
+                raise ParameterError(f"parameter '{d.size}' sizes '{d.name}' and must be >= 1")
+        return values
+
+    def new_storage(self, params: dict[str, Any], key: int, offset: float) -> list[Any]:
+        s: list[Any] = [None] * self.size
+        for key_name, (kind, decl) in self.kinds.items():
+            i = self.slots[key_name]
+            if decl is None:
+                s[i] = _PY[kind](0)
+                continue
+            if decl.scope == "parameter":
+                v = params[decl.name]
+                s[i] = decl.values.index(v) if decl.dtype == "enum" else v
+                continue
+            if decl.dtype == "packet":
+                init: Any = _PY[kind](0)
+            elif decl.dtype == "enum":
+                init = decl.values.index(decl.initial)
+            else:
+                init = decl.initial
+            if decl.is_array:
+                n = decl.size if isinstance(decl.size, int) else params[str(decl.size)]
+                s[i] = np.full(n, init, dtype=_NP[kind])
+            else:
+                s[i] = _PY[kind](init)
+        for st in self.states.values():
+            s[st.count] = 0
+        s[self.slots.tick] = 0
+        s[self.slots.key] = key
+        s[self.slots.occ] = [-1, 0] * max(1, self.model.rand_sites)
+        s[self.slots.offset] = offset
+        return s
+
+    def writer(self, name: str) -> Callable[[list[Any], Any], None]:
+        """A fast function writing input ``name`` into storage."""
+        d = self.inputs[name]
+        if d.dtype == "packet":
+            idx = [self.slots[k] for k in d.keys()]
+            if d.is_array:
+                def write_frame(s: list[Any], v: Any) -> None:
+                    _check_int(f"{name}.seq", v[2])
+                    for i, arr in zip(idx, v, strict=True):
+                        s[i][...] = arr
+                return write_frame
+
+            def write_packet(s: list[Any], v: Any) -> None:
+                value, stamp, seq, valid = v
+                if type(seq) is not int or not INT64_MIN <= seq <= INT64_MAX:
+                    _check_int(f"{name}.seq", seq)
+                s[idx[0]], s[idx[1]], s[idx[2]], s[idx[3]] = (float(value), float(stamp),
+                                                              int(seq), bool(valid))
+            return write_packet
+        i = self.slots[name]
+        ints = d.kind_of(name) == "int"
+        if d.is_array:
+            def write_array(s: list[Any], v: Any) -> None:
+                if ints:
+                    _check_int(name, v)
+                s[i][...] = v
+            return write_array
+        conv = _PY[d.kind_of(name)]
+
+        def write_scalar(s: list[Any], v: Any) -> None:
+            if ints and (type(v) is not int or not INT64_MIN <= v <= INT64_MAX):
+                _check_int(name, v)
+            s[i] = conv(v)
+        return write_scalar
+
+    def reader(self, name: str) -> Callable[[list[Any]], Any]:
+        d = self.outputs.get(name) or self.model.datum(name)
+        if d.dtype == "packet":
+            idx = [self.slots[k] for k in d.keys()]
+            if d.is_array:
+                return lambda s: PacketFrame(*(s[i].copy() for i in idx))
+            return lambda s: Packet(s[idx[0]], s[idx[1]], s[idx[2]], s[idx[3]])
+        i = self.slots[name]
+        if d.is_array:
+            return lambda s: s[i].copy()
+        if d.dtype == "enum":
+            vals = d.values
+            return lambda s: vals[s[i]]
+        return lambda s: s[i]
+
+
+def _check_int(name: str, v: Any) -> None:
+    """Refuse a value of an int input that is not a 64-bit integer (as the batch engine does)."""
+    problem = input_problem(v)
+    if problem is not None:
+        raise ParameterError(f"input '{name}' takes 64-bit integers: {problem}")
+

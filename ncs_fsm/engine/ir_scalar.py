@@ -1,0 +1,335 @@
+"""The IR-scalar path: one chart instance running its lowered tick program (design 9.6).
+
+Not an engine users see. The property tests run it beside the interpreted reference engine
+(:mod:`.instance`) and the batch engine, so a mismatch is attributed at once: this path differs
+from the reference when the lowering (:mod:`ncs_fsm.chart.lower`) is wrong, and agrees with it
+when the batch compiler is. Expressions and action blocks compile with the interpreted engine's
+closure compiler (:class:`~.interp.Compiler`); the program's own statements (``Select``,
+``Switch``, ``Run``, ``Do``, ``Fired``, ``Exec``) are a few lines each here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from ..chart.lang import ir
+from ..chart.lower import ROOT, STARTED, TickProgram, lower
+from ..chart.model import ChartModel, DataDecl
+from ..errors import ParameterError
+from ..packets import Packet, PacketFrame
+from .failures import ChartRuntimeError, tick_context
+from .instance import TickRecord, coerce_param
+from .interp import Compiler, Slots
+from .random import stream_key
+
+Fn = Callable[[list[Any]], Any]
+_PY: dict[str, Callable[[Any], Any]] = {"double": float, "int": int, "bool": bool}
+_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
+
+__all__ = ["IRScalarChart"]
+
+
+def _labelled(fn: Fn, label: str, line: int) -> Fn:
+    def run(s: list[Any]) -> Any:
+        try:
+            return fn(s)
+        except ChartRuntimeError as exc:
+            raise exc.in_action(label, line) from None
+        except (ValueError, IndexError, TypeError, OverflowError) as exc:
+            raise ChartRuntimeError(str(exc), line, place=label) from None
+    return run
+
+
+class IRScalarChart:
+    """One lane of a chart, executing ``lower(model)`` with scalar closures.
+
+    ``IRScalarChart(model, params, seed, name, offset)`` reproduces
+    ``ChartInstance(model, params, seed=seed, name=name, offset=offset)``."""
+
+    def __init__(self, model: ChartModel, params: Mapping[str, Any] | None = None,
+                 seed: int = 0, name: str | None = None, offset: float = 0.0):
+        self.model = model
+        self.program: TickProgram = prog = lower(model)
+        self.name = name or model.name
+        self.seed = int(seed)
+        self._key = stream_key(self.seed, self.name)
+        self._offset = float(offset)
+        self.kinds: dict[str, tuple[str, DataDecl | None, bool]] = {}
+        keys: list[str] = []
+        for d in model.data:
+            for k in d.keys():
+                keys.append(k)
+                self.kinds[k] = (d.kind_of(k), d, d.is_array)
+        for f in prog.functions:
+            for key, kind, arr in f.local_kinds:
+                keys.append(key)
+                self.kinds[key] = (kind, None, arr)
+        for key, kind, arr in model.temp_kinds:
+            keys.append(key)
+            self.kinds[key] = (kind, None, arr)
+        counts = {}
+        for st in model.states:
+            counts[st.name] = len(keys)
+            keys.append(f"{st.name}::__count")
+        for key in prog.int_keys:
+            keys.append(key)
+        n = len(keys)
+        self.slots = Slots({k: i for i, k in enumerate(keys)}, tick=n, key=n + 1, occ=n + 2,
+                           sample_time=model.sample_time, offset=n + 3)
+        self._at_slot, self.size = n + 4, n + 5
+        self._int_slots = [self.slots[k] for k in (*counts, *prog.int_keys)]
+        holders: dict[str, list[Any]] = {f.name: [None] for f in prog.functions}
+        funcs = {f.name: ([self.slots[f"{f.name}::{a}"] for a in f.inputs],
+                          self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
+                          holders[f.name]) for f in prog.functions}
+        self.comp = comp = Compiler(self.slots, counts, funcs)
+        comp.array_keys = frozenset(k for d in model.data if d.is_array for k in d.keys())
+        for f in prog.functions:
+            holders[f.name][0] = _labelled(comp.block(f.body.stmts), f.body.label, f.body.line)
+        self.params = self._resolve(params)
+        self._events: frozenset[str] = frozenset()
+        self._actions: list[str] = []
+        self._fired: list[str] = []
+        self._subs: dict[str, Fn] = {}
+        self._first, self._step = self.seq(prog.first), self.seq(prog.step)
+        self.reset()
+
+    # ----------------------------------------------------------------- storage
+    def _resolve(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+        decls = {d.name: d for d in self.model.parameters}
+        values = {n: d.initial for n, d in decls.items()}
+        for n, v in (overrides or {}).items():
+            if n not in decls:
+                raise ParameterError(f"chart '{self.model.name}' has no parameter '{n}'")
+            values[n] = coerce_param(decls[n], v)
+        return values
+
+    def reset(self) -> None:
+        """Back to before the first tick (data, counters, regions and histories cleared)."""
+        s: list[Any] = [None] * self.size
+        for key, (kind, decl, arr) in self.kinds.items():
+            i = self.slots[key]
+            if decl is None:
+                s[i] = _PY[kind](0)
+            elif decl.scope == "parameter":
+                v = self.params[decl.name]
+                s[i] = decl.values.index(v) if decl.dtype == "enum" else v
+            else:
+                init: Any = _PY[kind](0) if decl.dtype == "packet" else (
+                    decl.values.index(decl.initial) if decl.dtype == "enum" else decl.initial)
+                if arr:
+                    n = decl.size if isinstance(decl.size, int) else self.params[str(decl.size)]
+                    s[i] = np.full(n, init, dtype=_NP[kind])
+                else:
+                    s[i] = _PY[kind](init)
+        for i in self._int_slots:
+            s[i] = 0
+        s[self.slots.tick] = 0
+        s[self.slots.key] = self._key
+        s[self.slots.occ] = [-1, 0] * max(1, self.model.rand_sites)
+        s[self.slots.offset] = self._offset
+        self.s = s
+
+    # ------------------------------------------------------------ compilation
+    def seq(self, stmts: tuple[ir.Stmt, ...]) -> Fn:
+        fs = [self.stmt(x) for x in stmts]
+        if len(fs) == 1:
+            return fs[0]
+
+        def run(s: list[Any]) -> None:
+            for f in fs:
+                f(s)
+        return run
+
+    def stmt(self, x: ir.Stmt) -> Fn:
+        comp = self.comp
+        if isinstance(x, ir.Do):
+            f = _labelled(comp.block(x.block.stmts), x.block.label, x.block.line)
+            label, actions = x.block.label, self._actions
+
+            def do(s: list[Any]) -> None:
+                actions.append(label)
+                f(s)
+            return do
+        if isinstance(x, ir.Fired):
+            fired, lab = self._fired, x.label
+            return lambda s: fired.append(lab)
+        if isinstance(x, ir.Run):
+            return self.run(x.sub)
+        if isinstance(x, ir.Exec):
+            body, at, path = self.seq(x.body), self._at_slot, x.path
+
+            def exec_(s: list[Any]) -> None:
+                s[at] = path
+                body(s)
+            return exec_
+        if isinstance(x, ir.Switch):
+            i = self.slots[x.key]
+            table = {k: self.seq(b) for k, b in x.cases}
+
+            def switch(s: list[Any]) -> None:
+                f = table.get(s[i])
+                if f is not None:
+                    f(s)
+            return switch
+        if isinstance(x, ir.Select):
+            return self.select(x)
+        if isinstance(x, ir.If):
+            comp.line = x.line
+            test = comp.expr(x.test)
+            if len(x.body) == 1 and isinstance(x.body[0], ir.Do):
+                test = _labelled(test, x.body[0].block.label + ".when", x.line)
+            body, orelse = self.seq(x.body), self.seq(x.orelse)
+            return lambda s: body(s) if test(s) else orelse(s)
+        if isinstance(x, ir.Assign):
+            return comp.stmt(x)
+        raise TypeError(f"not a tick-program statement: {type(x).__name__}")
+
+    def run(self, name: str) -> Fn:
+        f = self._subs.get(name)
+        if f is None:
+            f = self._subs[name] = self.seq(self.program.subs[name])
+        return f
+
+    def select(self, x: ir.Select) -> Fn:
+        arms: list[tuple[str | None, Fn | None, Fn]] = []
+        for a in x.arms:
+            cond = None
+            if a.cond is not None:
+                self.comp.line = a.line
+                cond = _labelled(self.comp.expr(a.cond), f"{a.label}: condition", a.line)
+            arms.append((a.event, cond, self.seq(a.body)))
+        orelse = self.seq(x.orelse)
+
+        def select(s: list[Any]) -> None:
+            for event, cond, body in arms:
+                if event is not None and event not in self._events:
+                    continue
+                if cond is not None and not cond(s):
+                    continue
+                body(s)
+                return
+            orelse(s)
+        return select
+
+    # --------------------------------------------------------------------- API
+    @property
+    def tick_count(self) -> int:
+        return int(self.s[self.slots.tick])
+
+    def _value(self, key: str) -> int:
+        return int(self.s[self.slots[key]])
+
+    @property
+    def state(self) -> str | None:
+        """The configuration (active leaves' paths joined by " | "); None before the start."""
+        return self.program.configuration(self._value)
+
+    def regions(self) -> dict[str, str | None]:
+        """Short name of each exclusive region's active child (None when inactive)."""
+        out: dict[str, str | None] = {}
+        for r in self.program.regions:
+            k = self._value(r.key)
+            out[r.owner] = r.children[k - 1].rsplit(".", 1)[-1] if k else None
+        return out
+
+    def active(self, path: str) -> bool:
+        """Whether state ``path`` is active (its every ancestor region points at it)."""
+        if not self._value(STARTED):
+            return False
+        x = path
+        while True:
+            par = self.model.state(x).parent or ROOT
+            kind = self.model.decomposition if par == ROOT else self.model.state(par).decomposition
+            if kind == "exclusive":
+                kids = self.model.children(par or None)
+                if self._value(f"{par}::__region") != kids.index(x) + 1:
+                    return False
+            if par == ROOT:
+                return True
+            x = par
+
+    def set_inputs(self, inputs: Mapping[str, Any]) -> None:
+        for name, v in inputs.items():
+            d = self.model.datum(name)
+            if d.scope != "input":
+                raise ParameterError(f"chart '{self.model.name}' has no input '{name}'")
+            if d.dtype == "packet":
+                for k, x in zip(d.keys(), v, strict=True):
+                    if d.is_array:
+                        self.s[self.slots[k]][...] = x
+                    else:
+                        self.s[self.slots[k]] = _PY[d.kind_of(k)](x)
+            elif d.is_array:
+                self.s[self.slots[name]][...] = v
+            else:
+                self.s[self.slots[name]] = _PY[d.kind_of(name)](v)
+
+    def get(self, name: str) -> Any:
+        d = self.model.datum(name)
+        if d.dtype == "packet":
+            vals = [self.s[self.slots[k]] for k in d.keys()]
+            return PacketFrame(*(v.copy() for v in vals)) if d.is_array else Packet(*vals)
+        v = self.s[self.slots[name]]
+        if d.is_array:
+            return v.copy()
+        return d.values[v] if d.dtype == "enum" else v
+
+    def outputs(self) -> dict[str, Any]:
+        return {d.name: self.get(d.name) for d in self.model.outputs}
+
+    def last_actions(self) -> tuple[str, ...]:
+        return tuple(self._actions)
+
+    def last_fired(self) -> tuple[str, ...]:
+        return tuple(self._fired)
+
+    def step(self, inputs: Mapping[str, Any] | None = None,
+             events: Iterable[str] = ()) -> dict[str, Any]:
+        """One tick; returns the outputs."""
+        if inputs:
+            self.set_inputs(inputs)
+        self.tick(events)
+        return self.outputs()
+
+    def tick(self, events: Iterable[str] = ()) -> None:
+        self._events = frozenset(events)
+        self._actions.clear()
+        self._fired.clear()
+        s = self.s
+        s[self._at_slot] = None
+        try:
+            if not s[self.slots[STARTED]]:
+                self._first(s)
+            else:
+                self._step(s)
+        except ChartRuntimeError as exc:
+            raise exc.in_tick(tick_context(self.model.name, self.name, s[self._at_slot],
+                                           self.tick_count)) from None
+        s[self.slots.tick] += 1
+
+    def step_record(self, inputs: Mapping[str, Any] | None = None,
+                    events: Iterable[str] = ()) -> TickRecord:
+        """One tick with a :class:`~.instance.TickRecord` of it (configurations, fired labels
+        joined by "; ", the ordered action labels)."""
+        if inputs:
+            self.set_inputs(inputs)
+        k, before = self.tick_count, self.state
+        self.tick(events)
+        fired = self.last_fired()
+        index = None
+        if fired and fired[0] != "default":
+            index = next((t.index for st in self.model.states for t in (*st.transitions,
+                                                                        *st.inner)
+                          if t.label == fired[0]), None)
+        values: dict[str, Any] = {
+            "tick": k, "time": k * self.model.sample_time + self._offset,
+            "state_before": before, "state_after": self.state,
+            "fired": "; ".join(fired) if fired else None, "transition": index,
+            "actions": self.last_actions(), "outputs": self.outputs(), "fired_all": fired}
+        names = {f.name for f in dataclasses.fields(TickRecord)}
+        return TickRecord(**{n: v for n, v in values.items() if n in names})

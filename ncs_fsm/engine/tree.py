@@ -1,0 +1,450 @@
+"""The state tree of the interpreted reference engine, and the tick workflow walked over it.
+
+A chart compiles once to a tree of :class:`Node` s (one per state, plus the chart's own top
+level) and :class:`Arc` s (its transitions, with their exit root and entry path computed from
+parent links). Every instance walks that tree at run time (:class:`TreeRunner`), following
+docs/design/hierarchy.md section 7:
+
+- each *exclusive region* (the chart when its top level is exclusive, and every exclusive
+  superstate) has its own flat ``transitions.Machine`` on a private model object, whose states are
+  the region's children (short names) plus ``__inactive__``: pulling ``__enter_<child>`` makes a
+  child active and runs its ``on_enter`` callback (counter, history memory, ``entry``); pulling
+  ``__leave`` runs the child's ``on_exit`` callback (``exit``) and leaves the region inactive.
+  The machines hold the configuration; the children of a parallel state (and the top level of a
+  parallel chart) have no machine and are marked active with a flag;
+- executing a state: counter, outer transitions in order, ``during`` and ``on``, inner
+  transitions, then the active child (exclusive) or every child in order (parallel);
+- firing a transition: condition action, exit below the lowest common proper ancestor (children
+  before parents, parallel children in reverse), transition action, entry down to the target
+  (parents before children, parallel siblings in order, defaults and history below it);
+- a parallel state's loop over its children stops when a transition left (or left and re-entered)
+  it, detected with an *activation number* per state that changes at every entry and exit.
+
+None of this uses the lowering (:mod:`ncs_fsm.chart.lower`): this engine is the independent
+reference the lowered batch engine is compared with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from functools import partial
+from typing import Any
+
+from transitions import Machine
+
+from ..chart.model import ChartModel, StateDef
+
+INACTIVE = "__inactive__"
+OUTER, INNER, SELF, HISTORY = 0, 1, 2, 3  # Arc kinds: outer; inner to a descendant; inner
+# self-loop of a leaf (action only); inner to the source's history
+Code = Any  # a compiled block or condition (``fn(s)``), or None
+
+
+class Node:
+    """One state (or the chart's top level, ``name == ""``) of a compiled chart."""
+
+    __slots__ = ("name", "short", "id", "parent", "children", "kids", "exclusive", "parallel",
+                 "leaf", "region", "parent_region", "flag", "history", "count", "entry", "during",
+                 "exit", "on", "transitions", "inner", "default_action", "default_label",
+                 "default_path", "entry_label", "during_label", "exit_label")
+
+    def __init__(self, name: str, ident: int, kind: str):
+        self.name = name
+        self.short = name.rsplit(".", 1)[-1]
+        self.id = ident
+        self.parent: Node | None = None
+        self.children: tuple[Node, ...] = ()
+        self.kids: dict[str, Node] = {}  # short name -> child (exclusive nodes)
+        self.exclusive = kind == "exclusive"
+        self.parallel = kind == "parallel"
+        self.leaf = kind == "leaf"
+        self.region = -1  # index of this node's machine (exclusive nodes)
+        self.parent_region = -1  # index of the parent's machine (when the parent is exclusive)
+        self.flag = -1  # index of this node's active flag (when the parent is parallel)
+        self.history: str | None = None
+        self.count = -1  # storage slot of the tick counter
+        self.entry: Code = None
+        self.during: Code = None
+        self.exit: Code = None
+        self.on: tuple[tuple[Code, Code, str], ...] = ()
+        self.transitions: tuple[Arc, ...] = ()
+        self.inner: tuple[Arc, ...] = ()
+        self.default_action: Code = None
+        self.default_label = f"{name}.default.action" if name else "default.action"
+        self.default_path: tuple[Node, ...] = ()  # from the default child down to the target
+        self.entry_label = f"{name}.entry"
+        self.during_label = f"{name}.during"
+        self.exit_label = f"{name}.exit"
+
+    def chain(self) -> list[Node]:
+        """This node and its ancestors, up to (and including) the chart's top level."""
+        out, n = [self], self.parent
+        while n is not None:
+            out.append(n)
+            n = n.parent
+        return out
+
+    def path_below(self, ancestor: Node) -> tuple[Node, ...]:
+        """The nodes from ``ancestor``'s child on the way to this node, down to this node."""
+        chain = self.chain()
+        return tuple(reversed(chain[:chain.index(ancestor)]))
+
+
+class Arc:
+    """A compiled transition: its test, its actions, and what it exits and enters."""
+
+    __slots__ = ("index", "label", "event", "cond", "cond_action", "action", "kind", "source",
+                 "exit_root", "path", "deep", "ca_label", "a_label")
+
+    def __init__(self, index: int, label: str, event: str | None, kind: int, source: Node):
+        self.index = index
+        self.label = label
+        self.event = event
+        self.cond: Code = None
+        self.cond_action: Code = None
+        self.action: Code = None
+        self.kind = kind
+        self.source = source
+        self.exit_root: Node | None = None  # OUTER: the child of the LCA on the way to the source
+        self.path: tuple[Node, ...] = ()  # OUTER, INNER: the entry path down to the target
+        self.deep = False  # HISTORY: the source's history is deep
+        self.ca_label = ""  # trace labels of the actions (the blocks' labels, set on compile)
+        self.a_label = ""
+
+
+class Tree:
+    """The structure of a chart: nodes, regions, flags, and the ``in()`` tests."""
+
+    def __init__(self, model: ChartModel):
+        self.root = Node("", -1, model.decomposition)
+        self.nodes: dict[str, Node] = {}
+        for i, st in enumerate(model.states):
+            self.nodes[st.name] = Node(st.name, i, st.decomposition)
+        self.regions: list[Node] = []  # exclusive chart first, then exclusive superstates
+        self.flags = 0
+        self._link(self.root, model.top, model)
+        for st in model.states:
+            node = self.nodes[st.name]
+            node.history = st.history
+            self._link(node, st.children, model)
+        self.flat = not model.hierarchical
+
+    def _link(self, node: Node, children: Sequence[str], model: ChartModel) -> None:
+        node.children = tuple(self.nodes[c] for c in children)
+        if node.exclusive and node.children:
+            node.region = len(self.regions)
+            self.regions.append(node)
+            node.kids = {c.short: c for c in node.children}
+        for c in node.children:
+            c.parent = node
+            if node.exclusive:
+                c.parent_region = node.region
+            else:
+                c.flag = self.flags
+                self.flags += 1
+
+    def in_steps(self, path: str) -> tuple[tuple[bool, int, str], ...]:
+        """What ``in(path)`` checks, from the state up to the top: ``(True, region, short)``
+        (that region's machine holds the short name) or ``(False, flag, "")`` (that flag is
+        set)."""
+        steps = []
+        for n in self.nodes[path].chain()[:-1]:
+            steps.append((True, n.parent_region, n.short) if n.parent_region >= 0
+                         else (False, n.flag, ""))
+        return tuple(steps)
+
+    def arc(self, tr: Any, source: Node) -> Arc:
+        """The :class:`Arc` of transition ``tr`` (a ``TransitionDef``) of ``source``."""
+        if not tr.inner:
+            arc = Arc(tr.index, tr.label, tr.event, OUTER, source)
+            target = self.nodes[tr.target]
+            above_target = target.chain()[1:]
+            lca = next(n for n in source.chain()[1:] if n in above_target)
+            if lca.parallel:  # rejected by the loader (design 7.4)
+                raise ValueError(f"{tr.label}: a transition cannot cross parallel regions")
+            arc.exit_root = source.path_below(lca)[0]
+            arc.path = target.path_below(lca)
+            return arc
+        if tr.to_history:
+            arc = Arc(tr.index, tr.label, tr.event, HISTORY, source)
+            arc.deep = source.history == "deep"
+            return arc
+        if tr.target == source.name:
+            return Arc(tr.index, tr.label, tr.event, SELF, source)
+        arc = Arc(tr.index, tr.label, tr.event, INNER, source)
+        arc.path = self.nodes[tr.target].path_below(source)
+        return arc
+
+    def default_path(self, node: Node, st: StateDef | None, model: ChartModel) -> None:
+        """Set ``node.default_path`` from the model's default transition of ``node``."""
+        default = model.default if st is None else st.default
+        if default is not None and node.exclusive and node.children:
+            node.default_path = self.nodes[default.target].path_below(node)
+
+
+class TreeRunner:
+    """The tick workflow of one instance over its compiled chart's tree (a base of
+    :class:`~.instance.ChartInstance`, which provides ``s``, ``compiled`` and the API)."""
+
+    s: list[Any]
+    tree: Tree
+    _trace: list[str] | None
+
+    def _build_machines(self) -> None:
+        """One machine per exclusive region; the callbacks of its children."""
+        tree = self.tree
+        self.models: list[_RegionModel] = []
+        self.machines: list[Machine] = []
+        self._enter_fns: dict[int, Callable[[], Any]] = {}  # node id -> pull __enter_<child>
+        self._leave_fns: list[Callable[[], Any]] = []  # region -> pull __leave
+        for node in tree.regions:
+            model = _RegionModel()
+            states: list[dict[str, Any]] = [{"name": INACTIVE}]
+            for c in node.children:
+                states.append({"name": c.short, "on_enter": partial(self._entered, c),
+                               "on_exit": partial(self._exiting, c)})
+            machine = Machine(model=model, states=states, initial=INACTIVE,
+                              auto_transitions=False, ignore_invalid_triggers=False)
+            for c in node.children:
+                machine.add_transition(f"__enter_{c.short}", INACTIVE, c.short)
+            machine.add_transition("__leave", [c.short for c in node.children], INACTIVE)
+            for c in node.children:
+                self._enter_fns[c.id] = partial(machine.events[f"__enter_{c.short}"].trigger,
+                                                model)
+            self._leave_fns.append(partial(machine.events["__leave"].trigger, model))
+            self.models.append(model)
+            self.machines.append(machine)
+        self._root_model = self.models[0] if tree.root.exclusive else None
+
+    def _clear_tree(self) -> None:
+        """Nothing active, no history, activation numbers from zero (``reset()``)."""
+        for machine, model in zip(self.machines, self.models, strict=True):
+            if model.state != INACTIVE:
+                machine.set_state(INACTIVE, model)
+        self.flags = [False] * self.tree.flags
+        self.memory: list[str | None] = [None] * len(self.models)
+        self.act = [0] * len(self.tree.nodes)
+        self.started = False
+        self._fired: list[Arc] = []
+
+    def _note(self, label: str) -> None:
+        if self._trace is not None:
+            self._trace.append(label)
+
+    # ------------------------------------------------------- entry and exit
+    def _entered(self, node: Node) -> None:
+        """``on_enter`` of a machine-held state (the machine already holds it)."""
+        s = self.s
+        s[node.count] = 0
+        self.act[node.id] += 1
+        self.memory[node.parent_region] = node.short
+        if node.entry is not None:
+            if self._trace is not None:
+                self._trace.append(node.entry_label)
+            node.entry(s)
+
+    def _exiting(self, node: Node) -> None:
+        """``on_exit`` of a machine-held state (the machine still holds it)."""
+        if node.exit is not None:
+            if self._trace is not None:
+                self._trace.append(node.exit_label)
+            node.exit(self.s)
+
+    def _enter_one(self, node: Node) -> None:
+        """Make ``node`` active and run its entry action (not its children's)."""
+        if node.parent_region >= 0:
+            self._enter_fns[node.id]()
+            return
+        self.flags[node.flag] = True
+        self.s[node.count] = 0
+        self.act[node.id] += 1
+        if node.entry is not None:
+            self._note(node.entry_label)
+            node.entry(self.s)
+
+    def _enter_full(self, node: Node, deep: bool) -> None:
+        """Enter ``node`` and below it its history, default or every parallel child."""
+        self._enter_one(node)
+        self._enter_children(node, deep)
+
+    def _enter_children(self, node: Node, deep: bool) -> None:
+        if node.parallel:
+            for c in node.children:
+                self._enter_full(c, deep)
+            return
+        if not node.exclusive:
+            return
+        if deep or node.history is not None:
+            remembered = self.memory[node.region]
+            if remembered is not None:
+                self._enter_full(node.kids[remembered], deep or node.history == "deep")
+                return
+        if node.default_action is not None:
+            self._note(node.default_label)
+            node.default_action(self.s)
+        if node.default_path:
+            self._enter_path(node.default_path, 0, deep)
+
+    def _enter_path(self, path: tuple[Node, ...], i: int, deep: bool) -> None:
+        """Enter ``path[i:]``: each state on the path, parallel siblings in order around it,
+        and the last one with its children."""
+        node = path[i]
+        self._enter_one(node)
+        if i + 1 == len(path):
+            self._enter_children(node, deep)
+        elif node.parallel:
+            nxt = path[i + 1]
+            for c in node.children:
+                if c is nxt:
+                    self._enter_path(path, i + 1, deep)
+                else:
+                    self._enter_full(c, False)
+        else:
+            self._enter_path(path, i + 1, deep)
+
+    def _exit(self, node: Node) -> None:
+        """Exit ``node``: its active descendants first (parallel children in reverse), then its
+        exit action, then it stops being active."""
+        if node.exclusive:
+            current = self.models[node.region].state
+            if current != INACTIVE:
+                self._exit(node.kids[current])
+        elif node.parallel:
+            for c in reversed(node.children):
+                self._exit(c)
+        if node.parent_region >= 0:
+            self._leave_fns[node.parent_region]()
+        else:
+            if node.exit is not None:
+                self._note(node.exit_label)
+                node.exit(self.s)
+            self.flags[node.flag] = False
+        self.act[node.id] += 1
+
+    def _active_child(self, node: Node) -> Node:
+        return node.kids[self.models[node.region].state]
+
+    # ------------------------------------------------------------- the tick
+    def _start(self) -> None:
+        """The first tick: the chart's default action and default configuration (R1, 7.5)."""
+        root = self.tree.root
+        self.memory = [None] * len(self.models)
+        self.started = True
+        self._enter_children(root, False)
+
+    def _walk(self, events: frozenset[str]) -> None:
+        """A later tick: execute the top level."""
+        root = self.tree.root
+        if root.exclusive:
+            assert self._root_model is not None
+            self._execute(root.kids[self._root_model.state], events)
+        else:
+            for c in root.children:
+                self._execute(c, events)
+
+    def _execute(self, node: Node, events: frozenset[str]) -> None:
+        s = self.s
+        s[node.count] += 1
+        for arc in node.transitions:
+            if arc.event is not None and arc.event not in events:
+                continue
+            if arc.cond is not None and not arc.cond(s):
+                continue
+            self._fire(arc)
+            return
+        if node.during is not None:
+            if self._trace is not None:
+                self._trace.append(node.during_label)
+            node.during(s)
+        for test, body, label in node.on:
+            if test(s):
+                if self._trace is not None:
+                    self._trace.append(label)
+                body(s)
+        for arc in node.inner:
+            if arc.event is not None and arc.event not in events:
+                continue
+            if arc.cond is not None and not arc.cond(s):
+                continue
+            self._fire(arc)
+            return
+        if node.exclusive:
+            self._execute(node.kids[self.models[node.region].state], events)
+        elif node.parallel:
+            act, i = self.act, node.id
+            activation = act[i]
+            for c in node.children:
+                if act[i] != activation:  # left (and maybe re-entered) by an earlier child
+                    break
+                self._execute(c, events)
+
+    def _fire(self, arc: Arc) -> None:
+        s = self.s
+        if arc.cond_action is not None:
+            self._note(arc.ca_label)
+            arc.cond_action(s)
+        kind = arc.kind
+        child: Node | None = None
+        if kind == OUTER:
+            assert arc.exit_root is not None
+            self._exit(arc.exit_root)
+        elif kind != SELF:
+            child = self._active_child(arc.source)
+            self._exit(child)
+        if arc.action is not None:
+            self._note(arc.a_label)
+            arc.action(s)
+        if kind == OUTER or kind == INNER:
+            self._enter_path(arc.path, 0, False)
+        elif kind == HISTORY:
+            assert child is not None
+            self._enter_full(child, arc.deep)
+        self._fired.append(arc)
+
+    # ------------------------------------------------------- configuration
+    def is_active(self, steps: tuple[tuple[bool, int, str], ...]) -> bool:
+        models, flags = self.models, self.flags
+        for region, i, short in steps:
+            if region:
+                if models[i].state != short:
+                    return False
+            elif not flags[i]:
+                return False
+        return True
+
+    def configuration(self) -> str | None:
+        """The active leaves' paths in execution order joined by `` | `` (None before start)."""
+        if not self.started:
+            return None
+        if self.tree.flat:
+            assert self._root_model is not None
+            state = self._root_model.state
+            return None if state == INACTIVE else state
+        out: list[str] = []
+        self._leaves(self.tree.root, out)
+        return " | ".join(out)
+
+    def _leaves(self, node: Node, out: list[str]) -> None:
+        if node.exclusive:
+            current = self.models[node.region].state
+            if current == INACTIVE:  # only in the middle of a failed tick
+                if node.name:
+                    out.append(node.name)
+                return
+            self._leaves(node.kids[current], out)
+        elif node.parallel:
+            for c in node.children:
+                if self.flags[c.flag]:
+                    self._leaves(c, out)
+        else:
+            out.append(node.name)
+
+    def region_states(self) -> dict[str, str | None]:
+        return {node.name: (None if m.state == INACTIVE else m.state)
+                for node, m in zip(self.tree.regions, self.models, strict=True)}
+
+
+class _RegionModel:
+    """The object whose ``state`` one region's ``transitions.Machine`` keeps (internal)."""
+
+    state: str
