@@ -124,7 +124,7 @@ class _Gen:
     # -------------------------------------------------------------- structure
     def tree(self) -> Node:
         root = Node("", None, kind=self.pick(["exclusive", "exclusive", "parallel"]))
-        self.children(root, self.draw(st.integers(1 if root.kind == "parallel" else 2, 3)))
+        self.children(root, self.pick([2, 3] if root.kind == "exclusive" else [2, 1, 3]))
         return root
 
     def children(self, parent: Node, n: int) -> None:
@@ -134,10 +134,11 @@ class _Gen:
             self.count += 1
             node = Node(f"S{self.count}", parent)
             parent.kids.append(node)
-            if node.depth() < MAX_DEPTH and self.count < MAX_STATES - 1 and self.chance(0.45):
+            p_super = 0.8 if parent.kind == "parallel" else 0.45  # regions that can change
+            if node.depth() < MAX_DEPTH and self.count < MAX_STATES - 1 and self.chance(p_super):
                 kinds = ["exclusive"] if parent.kind == "parallel" else ["exclusive", "parallel"]
                 node.kind = self.pick(kinds)
-                self.children(node, self.draw(st.integers(1, 3)))
+                self.children(node, self.pick([2, 1, 3]))
         if parent.kind == "parallel" and len(parent.kids) > 1 and self.chance(0.5):
             orders = self.draw(st.permutations(list(range(1, len(parent.kids) + 1))))
             for k, o in zip(parent.kids, orders, strict=True):
@@ -147,7 +148,7 @@ class _Gen:
             if self.chance(0.4):
                 parent.default_action = self.act()
             if parent.parent is not None:
-                parent.history = self.pick([None, None, "shallow", "deep"])
+                parent.history = (None, "shallow", "deep")[self.draw(st.integers(0, 5)) // 2]
 
     # ---------------------------------------------------------------- behaviour
     def path_text(self, n: Node) -> str:
@@ -194,7 +195,14 @@ class _Gen:
                 when = self.pick(["every(2, tick)", "after(2, tick)", "every(1, tick)"])
                 s.on.append((when, self.act()))
             targets = [t for t in states if valid_pair(s, t)]
-            for _ in range(self.draw(st.integers(0, 3)) if targets else 0):
+            away = [t for t in targets if t is not s and s not in t.proper_ancestors()]
+            if s.parent is root and root.kind == "exclusive" and away:
+                # a way out of every top-level state, so that runs visit several of them
+                guard = self.pick(["u0", "u1", "u2", "rand() < 0.5", "after(2, tick)"])
+                s.transitions.append(self.transition(states, {"to": self.path_text(
+                    self.pick(away)), "condition": guard}))
+                s.transitions[-1]["condition"] = guard
+            for _ in range(self.pick([1, 2, 0, 3, 1]) if targets else 0):
                 t = self.pick(self.weighted(s, targets))
                 s.transitions.append(self.transition(states, {"to": self.path_text(t)}))
             if s.kind == "parallel":

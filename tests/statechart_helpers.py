@@ -1,7 +1,8 @@
 """Run a hierarchical chart text on one engine and record every tick (test helper).
 
-:func:`run_lanes` runs a chart on the interpreted engine (one :class:`ChartInstance` per lane)
-or on the batch engine (one :class:`BatchChart` with ``trace=True`` holding every lane), feeding
+:func:`run_lanes` runs a chart on the interpreted engine (one :class:`ChartInstance` per lane),
+on the batch engine (one :class:`BatchChart` with ``trace=True`` holding every lane) or on the
+IR-scalar path (``ncs_fsm.engine.ir_scalar``, one lane per instance), feeding
 each lane its own list of :class:`Step` s, and returns per lane and per tick a :class:`Tick`:
 the configuration before and after, the ordered action labels, the fired transition labels and
 the outputs. Both engines are read through their public APIs only (``TickRecord`` for the
@@ -19,10 +20,13 @@ import numpy as np
 
 from ncs_fsm.chart.loader import load_chart_text
 from ncs_fsm.chart.model import ChartModel
+from ncs_fsm.engine import ir_scalar
 from ncs_fsm.engine.batch import BatchChart
 from ncs_fsm.engine.instance import ChartInstance
 
-ENGINES = ("interp", "batch")
+# the interpreted reference engine, the batch engine and the IR-scalar path (the lowered tick
+# program on one lane: not an engine users see, run here to tell lowering bugs from batch ones)
+ENGINES = ("interp", "batch", "ir_scalar")
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,19 @@ def step(*events: str, **inputs: Any) -> Step:
 
 
 RESET = Step(reset=True)
+D = ("default",)  # the fired labels of a first tick
+N: tuple[str, ...] = ()  # nothing (no action, no fired transition)
+
+
+def head(name: str, data: str = "", events: str = "") -> str:
+    """A chart's first lines: name, ``sample_time: 1.0``, events, data (one declaration a
+    line, indentation free)."""
+    text = f"chart: {name}\nsample_time: 1.0\n"
+    if events:
+        text += f"events: [{events}]\n"
+    if data:
+        text += "data:\n" + "".join(f"  {line.strip()}\n" for line in data.strip().splitlines())
+    return text
 
 
 @dataclass(frozen=True)
@@ -136,6 +153,9 @@ def run_lanes(engine: str, text: str | ChartModel, lanes: Sequence[Sequence[Step
         return run_interp(model, lanes, seeds)
     if engine == "batch":
         return run_batch(model, lanes, seeds)
+    if engine == "ir_scalar":
+        return [[Tick(t.before, tuple(t.actions), tuple(t.fired), t.after, dict(t.outputs))
+                 for t in lane] for lane in ir_scalar.run_lanes(model, lanes, seeds)]
     raise ValueError(engine)
 
 
@@ -164,7 +184,7 @@ def check(engine: str, text: str, steps: Sequence[Step], want: Sequence[Expect],
     wants: list[Sequence[Expect]] = [want] * lanes
     if contrast is not None:
         runs[-1], wants[-1] = contrast
-    if engine == "interp":  # one instance per distinct run is enough
+    if engine != "batch":  # one instance per distinct run is enough
         runs, wants = ([steps, contrast[0]], [want, contrast[1]]) if contrast else ([steps], [want])
     result = run_lanes(engine, text, runs)
     for i, (got, w) in enumerate(zip(result, wants, strict=True)):

@@ -852,3 +852,53 @@ def test_temporal_tests_the_same_in_every_lane_are_decided_once() -> None:
         batch.step({"inp": (1.0, 0.01 * k, k, True)})
     assert np.ndim(batch.S[batch.compiled.layout.counts["Sample"]]) == 0
     assert batch.get("sent").tolist() == [3] * lanes  # ticks 0, 4 and 8
+
+
+NESTED_ERROR = """\
+chart: err
+sample_time: 1.0
+data:
+  a: {scope: local, type: int, size: 3}
+  i: {scope: local, type: int, initial: 5}
+default: P
+states:
+  P:
+    default: X
+    states:
+      X:
+        during: a[i] = 1
+"""
+
+
+def test_runtime_error_names_the_nested_state_executing() -> None:
+    """The tick context of a failing action in a substate is the substate's path, as in the
+    interpreted engine."""
+    model = load_chart_text(NESTED_ERROR)
+    batch, inst = BatchChart(model, 2), ChartInstance(model)
+    batch.step()
+    inst.step()
+    with pytest.raises(ChartRuntimeError) as got:
+        batch.step()
+    with pytest.raises(ChartRuntimeError) as want:
+        inst.step()
+    assert "in P.X.during, line 12; chart 'err', state P.X, tick 1" in str(got.value)
+    assert str(want.value).split("(in ")[1] == str(got.value).split("(in ")[1]
+
+
+def test_trace_of_a_flat_chart_equals_the_interpreted_one() -> None:
+    """trace=True: last_actions()/last_fired() per lane equal TickRecord.actions/fired_all;
+    the untraced batch gives the same outputs."""
+    model = load_chart(str(CHARTS / "packet_drop.yaml"))
+    lanes = 3
+    traced = BatchChart(model, lanes, seeds=[1, 2, 3], trace=True)
+    plain = BatchChart(model, lanes, seeds=[1, 2, 3])
+    refs = [ChartInstance(model, seed=s) for s in (1, 2, 3)]
+    for k in range(25):
+        pkt = (float(k), 0.01 * k, k, True)
+        a, b = traced.step({"inp": pkt}), plain.step({"inp": pkt})
+        assert a["sent"].tolist() == b["sent"].tolist()
+        acts, fired = traced.last_actions(), traced.last_fired()
+        for i, ref in enumerate(refs):
+            rec = ref.step_record({"inp": Packet(*pkt)})
+            assert acts[i] == tuple(rec.actions) and fired[i] == tuple(rec.fired_all)
+    assert any(acts)  # the chart's during and on actions are recorded

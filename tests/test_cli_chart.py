@@ -350,11 +350,127 @@ def test_names_with_terminal_escapes_are_escaped(tmp_path: Path, capsys: Capture
     code, _, err = _run(["validate", path], capsys)
     assert code == 2
     assert "\x1b" not in err
-    assert err == (f"{path}:12: states.Idle.transitions[0].to: unknown state 'Run\\x1b[0m'; did "
-                   "you mean 'Run'?\n")
+    # one located line, the name shown with its escape spelt out (the loader says why the name
+    # is not a state path)
+    assert err.startswith(f"{path}:12: states.Idle.transitions[0].to: ")
+    assert "'Run\\x1b[0m'" in err and err.count("\n") == 1
     code, out, _ = _run(["validate", _write(tmp_path, "ok.yaml", text.replace("Run\\e[0m",
                                                                               "Run"))], capsys)
     assert code == 0 and "\x1b" not in out and "chart '\\x1b[2J\\x1b[31mred'" in out
     for option in ([], ["--dot"], ["--mermaid"]):
         code, out, _ = _run(["chart", "show", str(tmp_path / "ok.yaml"), *option], capsys)
         assert code == 0 and "\x1b" not in out and ("\\x1b[2J" in out or option)
+
+
+# ------------------------------------------------------------ hierarchical charts (issue 12)
+# docs/design/hierarchy.md, section 12: --trace shows configurations and every fired
+# transition, the CSV has one state.<path> column per exclusive superstate, show --lowered
+# prints the tick program.
+
+LINK = """\
+chart: link
+sample_time: 1.0
+decomposition: parallel
+data:
+  n: {scope: output, type: int}
+states:
+  Conn:
+    default: Idle
+    states:
+      Idle:
+        transitions:
+          - to: Busy
+            condition: after(1, tick)
+      Busy:
+        entry: n += 1
+        transitions:
+          - to: /Conn.Idle
+            condition: in(Outage.Down)
+  Outage:
+    default: Up
+    states:
+      Up:
+        transitions:
+          - to: Down
+            condition: after(2, tick)
+      Down: {}
+"""
+
+
+def test_trace_and_csv_of_a_parallel_chart(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "link.yaml", LINK)
+    code, out, err = _run(["chart", "run", path, "--ticks", "4", "--trace"], capsys)
+    assert code == 0
+    assert err.splitlines() == [
+        "tick 0 t=0 - -> Conn.Idle | Outage.Up fired default: (nothing)",
+        "tick 1 t=1 Conn.Idle | Outage.Up -> Conn.Busy | Outage.Up fired Conn.Idle -> "
+        "Conn.Busy [after(1, tick)]: Conn.Busy.entry",
+        "tick 2 t=2 Conn.Busy | Outage.Up -> Conn.Busy | Outage.Down fired Outage.Up -> "
+        "Outage.Down [after(2, tick)]: (nothing)",
+        "tick 3 t=3 Conn.Busy | Outage.Down -> Conn.Idle | Outage.Down fired Conn.Busy -> "
+        "Conn.Idle [in(Outage.Down)]: (nothing)",
+    ]
+    lines = out.splitlines()
+    assert lines[0] == "tick,t,state,state.Conn,state.Outage,n"  # region columns after state
+    assert lines[1:] == ["0,0.0,Conn.Idle | Outage.Up,Idle,Up,0",
+                         "1,1.0,Conn.Busy | Outage.Up,Busy,Up,1",
+                         "2,2.0,Conn.Busy | Outage.Down,Busy,Down,1",
+                         "3,3.0,Conn.Idle | Outage.Down,Idle,Down,1"]
+
+
+def test_trace_joins_transitions_fired_in_one_tick(tmp_path: Path, capsys: Capture) -> None:
+    text = LINK.replace("condition: after(2, tick)", "condition: after(1, tick)")
+    code, _, err = _run(["chart", "run", _write(tmp_path, "l.yaml", text), "--ticks", "2",
+                         "--trace"], capsys)
+    assert code == 0
+    assert err.splitlines()[1] == (
+        "tick 1 t=1 Conn.Idle | Outage.Up -> Conn.Busy | Outage.Down fired Conn.Idle -> "
+        "Conn.Busy [after(1, tick)]; Outage.Up -> Outage.Down [after(1, tick)]: "
+        "Conn.Busy.entry")
+
+
+def test_an_inactive_superstate_has_an_empty_column(capsys: Capture) -> None:
+    arq = str(Path(chart_path("examples/arq_link")))
+    code, out, _ = _run(["chart", "run", arq, "--ticks", "300", "--set", "p_fail=0.1",
+                         "--seed", "3"], capsys)
+    assert code == 0
+    rows = _rows(out)
+    assert list(rows[0])[:4] == ["tick", "t", "state", "state.Connected"]
+    for row in rows:
+        if row["state"] == "LinkDown":
+            assert row["state.Connected"] == ""
+        else:
+            assert row["state"] == f"Connected.{row['state.Connected']}"
+    assert {r["state"] for r in rows} >= {"LinkDown", "Connected.Idle"}
+
+
+def test_a_flat_chart_has_no_region_columns(tmp_path: Path, capsys: Capture) -> None:
+    code, out, _ = _run(["chart", "run", _write(tmp_path, "c.yaml", COUNTER), "--ticks", "2"],
+                        capsys)
+    assert code == 0 and out.splitlines()[0] == "tick,t,state,n,y"
+
+
+@pytest.mark.parametrize("chart", ["packet_drop", "examples/arq_link", "examples/outage_link"])
+def test_show_lowered_prints_the_tick_program(chart: str, capsys: Capture) -> None:
+    code, out, err = _run(["chart", "show", chart_path(chart), "--lowered"], capsys)
+    assert code == 0 and err == ""
+    assert out.startswith("int keys: ::__started")
+    assert "\nfirst:\n" in out and "\nstep:\n" in out
+    if chart == "examples/arq_link":
+        assert "Connected::__history" in out and "fired Connected -> LinkDown" in out
+
+
+def test_show_takes_one_view(capsys: Capture) -> None:
+    code, _, err = _run(["chart", "show", chart_path("packet_drop"), "--dot", "--lowered"],
+                        capsys)
+    assert code == 2 and "not allowed with argument" in err
+
+
+@pytest.mark.parametrize("option", [[], ["--dot"], ["--mermaid"]])
+def test_show_a_hierarchical_chart(option: list[str], capsys: Capture) -> None:
+    code, out, err = _run(["chart", "show", chart_path("examples/arq_link"), *option], capsys)
+    assert code == 0 and err == ""
+    marker = {"": "  Connected (default) [history: shallow] (exclusive, default Idle)",
+              "--dot": 'subgraph "cluster_Connected" {',
+              "--mermaid": 'state "Connected" as Connected {'}[" ".join(option)]
+    assert marker in out

@@ -1,5 +1,8 @@
 """Fuzzing the loaders: mutated copies of the shipped charts and diagram, thousands of them.
 
+The chart cases also mutate one hierarchical chart, ``tests/data/hier_fuzz.yaml`` (a quarter of
+them: the four chart seeds share the same number of cases as before).
+
 Each case takes a shipped file and applies one to three mutations: deleted, swapped and doubled
 lines, typos in keys, values of another type, unicode, control bytes and bytes that are not
 UTF-8, deep nesting, anchors and aliases (recursive ones, alias bombs), tags, huge and
@@ -47,6 +50,11 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 CHARTS_DIR = ROOT / "charts"
 CHART_NAMES = ("packet_drop.yaml", "random_delay.yaml", "ooo_removal.yaml")
+# a hierarchical chart (every key of issue #12: substates, parallel states with order, deep
+# history, inner transitions to a substate and to the history, in(), absolute paths), mutated as
+# one seed among the chart cases (the number of cases is unchanged)
+HIER_CHART = ROOT / "tests" / "data" / "hier_fuzz.yaml"
+CHART_SEEDS = (*CHART_NAMES, HIER_CHART.name)
 DIAGRAM_NAME = "paper_loop.yaml"
 SEED = 20_111
 CASE_SECONDS = 5.0  # CPU seconds one case may take (the machine may be busy: not wall time)
@@ -367,7 +375,7 @@ def make_case(i: int, work: Path, seeds: dict[str, bytes]) -> tuple[str, Callabl
     """Case ``i``: its description, the call to make, and the mutations applied."""
     r = random.Random(SEED + i)
     if i % (CHART_CASES + DIAGRAM_CASES) < CHART_CASES:
-        name = r.choice(CHART_NAMES)
+        name = r.choice(CHART_SEEDS)
         data, how = mutate(r, seeds[name])
         path = work / f"case{i}_{name}"
         path.write_bytes(data)
@@ -406,6 +414,7 @@ def run_cases(first: int, count: int, only: int | None = None) -> dict[str, Any]
     import ncs_fsm.diagram.build  # noqa: F401
 
     seeds = {n: (CHARTS_DIR / n).read_bytes() for n in (*CHART_NAMES, DIAGRAM_NAME)}
+    seeds[HIER_CHART.name] = HIER_CHART.read_bytes()
     with open("/proc/self/statm") as fh:
         vm = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
     resource.setrlimit(resource.RLIMIT_AS, (vm + MEMORY_MARGIN,

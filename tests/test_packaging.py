@@ -24,7 +24,8 @@ from ncs_fsm import resources
 from ncs_fsm.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
-CHARTS = sorted((ROOT / "charts").glob("*.yaml"))
+CHARTS = sorted([*(ROOT / "charts").glob("*.yaml"),  # and the examples of issue 12
+                 *(ROOT / "charts").glob("examples/*.yaml")])
 PACKAGING_INPUTS = ("pyproject.toml", "setup.py", "README.md", "LICENSE", "ncs_fsm", "charts")
 
 
@@ -68,7 +69,8 @@ def test_wheel_carries_the_charts_and_every_package(wheel: Path) -> None:
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
         for chart in CHARTS:  # the same bytes as the source of truth
-            assert z.read(f"ncs_fsm/charts/{chart.name}") == chart.read_bytes(), chart.name
+            rel = chart.relative_to(ROOT / "charts").as_posix()
+            assert z.read(f"ncs_fsm/charts/{rel}") == chart.read_bytes(), rel
         meta = email.parser.Parser().parsestr(
             z.read(f"ncs_fsm-{ncs_fsm.__version__}.dist-info/METADATA").decode())
         entry = z.read(f"ncs_fsm-{ncs_fsm.__version__}.dist-info/entry_points.txt").decode()
@@ -102,6 +104,10 @@ def test_installed_cli_takes_charts_paths_from_the_package(installed: Path,
     lines = proc.stdout.splitlines()
     assert lines[0].startswith(f"{shipped / 'paper_loop.yaml'}: ok (diagram 'paper_loop'")
     assert lines[1].startswith(f"{shipped / 'packet_drop.yaml'}: ok (chart 'packet_drop'")
+    proc = _run_installed(installed, tmp_path, "-m", "ncs_fsm.cli", "validate",
+                          "charts/examples/arq_loop.yaml")  # a diagram naming ../ charts
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"{shipped / 'examples' / 'arq_loop.yaml'}: ok (diagram")
 
 
 def test_source_tree_uses_the_top_level_charts() -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 
 import pytest
-from conftest import SHIPPED_CHARTS, load_text
+from conftest import CHARTS_DIR, SHIPPED_CHARTS, load_text
 
 from ncs_fsm.chart import render
 from ncs_fsm.chart.loader import load_chart
@@ -159,3 +159,192 @@ def test_shipped_charts_render(path: object) -> None:
         assert f"{f.name}({', '.join(f.inputs)})" in text
     for d in m.data:
         assert f"  {d.name}: " in text
+
+
+# ------------------------------------------------------------ hierarchical charts
+# The views of docs/design/hierarchy.md, section 12: the tree in text, nested Mermaid blocks with
+# `--` between parallel regions, Graphviz clusters (dashed for parallel children) with anchors.
+
+NESTED = """\
+chart: nested
+sample_time: 1.0
+data:
+  c: {scope: input, type: bool}
+  n: {scope: output, type: int}
+default: P
+states:
+  P:
+    history: shallow
+    default:
+      to: A
+      action: n = 0
+    entry: n += 1
+    inner:
+      - to: B
+        condition: c
+      - to_history: true
+        condition: n > 5
+    transitions:
+      - to: Q.R2
+        condition: after(3, tick)
+    states:
+      A:
+        transitions:
+          - to: B
+            condition: c
+      B:
+        during: n += 2
+        transitions:
+          - to: /P_A
+  Q:
+    decomposition: parallel
+    transitions:
+      - to: P.B
+        condition: n > 9
+        action: n = 1
+    states:
+      R1:
+        order: 2
+        default: X
+        states:
+          X: {}
+      R2:
+        order: 1
+        entry: pass
+  P_A:
+    transitions:
+      - to: P
+"""
+
+
+@pytest.fixture(scope="module")
+def nested() -> ChartModel:
+    return load_text(NESTED)
+
+
+def test_text_shows_the_tree(nested: ChartModel) -> None:
+    lines = render.summary(nested).splitlines()
+    assert lines[lines.index("states (exclusive):"):] == [
+        "states (exclusive):",
+        "  P (default) [history: shallow] (exclusive, default A / n = 0)",
+        "    entry: n += 1",
+        "    [0] -> Q.R2 [after(3, tick)]",
+        "    [i0] => P.B [c]",
+        "    [i1] => (history) [n > 5]",
+        "    A (default)",
+        "      [0] -> P.B [c]",
+        "    B",
+        "      during: n += 2",
+        "      [0] -> P_A",
+        "  Q (parallel)",
+        "    [0] -> P.B [n > 9] / n = 1",
+        "    R2 (1)",  # execution order, not file order
+        "      entry: pass",
+        "    R1 (2) (exclusive, default X)",
+        "      X (default)",
+        "  P_A",
+        "    [0] -> P",
+    ]
+
+
+def _blocks(lines: list[str]) -> dict[str, list[str]]:
+    """Mermaid composite states: id -> the lines directly inside its block."""
+    stack: list[str] = []
+    out: dict[str, list[str]] = {}
+    for ln in lines:
+        s = ln.strip()
+        m = re.match(r'^state "[^"]*" as (\w+) \{$', s)
+        if stack and not m and s != "}":
+            out[stack[-1]].append(s)
+        if m:
+            if stack:
+                out[stack[-1]].append(s)
+            stack.append(m[1])
+            out[m[1]] = []
+        elif s == "}":
+            stack.pop()
+    assert not stack, "unbalanced braces"
+    return out
+
+
+def test_mermaid_nests_states_and_separates_parallel_regions(nested: ChartModel) -> None:
+    lines = render.mermaid(nested).splitlines()
+    assert lines[:2] == ["stateDiagram-v2", "  [*] --> P"]
+    ids = re.findall(r'state "[^"]*" as (\w+)', "\n".join(lines))
+    assert len(ids) == len(set(ids)) == len(nested.states)  # one unique id per state
+    assert {"P_A", "P_A_2"} <= set(ids)  # P.A and the top-level P_A do not collide
+    blocks = _blocks(lines)
+    assert set(blocks) == {"P", "Q", "Q_R1"}
+    assert blocks["P"][0] == "[*] --> P_A : / n = 0"  # P's own default, with its action
+    assert "P_A --> P_B : 1 [c]" in blocks["P"]  # drawn inside the block of its LCA
+    assert blocks["Q"].count("--") == 1  # between the two regions, in execution order
+    sep = blocks["Q"].index("--")
+    assert blocks["Q"][sep - 2].startswith('state "R2 (1)" as Q_R2')
+    assert blocks["Q"][sep + 1] == 'state "R1 (2)" as Q_R1 {'
+    text = "\n".join(lines)
+    assert "  note right of P\n    history (shallow)\n    entry: n += 1\n" \
+           "    inner 1: => P.B [c]\n    inner 2: => (history) [n > 5]\n  end note" in text
+    for arrow in ("  P --> Q_R2 : 1 [after(3, tick)]", "  P_B --> P_A_2 : 1",
+                  "  Q --> P_B : 1 [n > 9] / n = 1", "  P_A_2 --> P : 1"):
+        assert arrow in lines
+
+
+def test_mermaid_of_a_parallel_chart_wraps_the_regions() -> None:
+    m = load_chart(str(CHARTS_DIR / "examples" / "outage_link.yaml"))
+    lines = render.mermaid(m).splitlines()
+    assert lines[1] == '  state "outage_link (parallel)" as chart {'
+    blocks = _blocks(lines)
+    assert blocks["chart"].count("--") == 1 and "[*] --> Outage_Up" in blocks["Outage"]
+
+
+def test_dot_draws_clusters_anchors_history_and_inner_transitions(nested: ChartModel) -> None:
+    text = render.dot(nested)
+    lines = text.splitlines()
+    assert lines[0] == 'digraph "nested" {' and lines[-1] == "}" and "  compound=true;" in lines
+    assert text.count("{") == text.count("}")
+    assert all(_unescaped_quotes(ln) % 2 == 0 for ln in lines)
+    clusters = re.findall(r'subgraph "cluster_([\w.]+)" \{', text)
+    assert clusters == ["P", "Q", "Q.R1"]  # one per superstate, nested in the tree's order
+    assert '    label="P [history: shallow]\\nentry: n += 1";' in lines
+    assert '    "P.__H" [shape=circle, label="H"];' in lines
+    assert '    "P.__start" -> "P.A" [label="/ n = 0"];' in lines
+    assert '      label="R1 (2)";' in lines and "      style=dashed;" in lines  # parallel child
+    assert '    "Q.R2" [label="R2 (1)\\nentry: pass", style="rounded,dashed"];' in lines
+    for edge in ('  __start -> "P" [lhead="cluster_P"];',
+                 '  "P" -> "Q.R2" [label="1: [after(3, tick)]", ltail="cluster_P"];',
+                 '  "P" -> "P.B" [label="i1: [c]", style=dashed];',
+                 '  "P" -> "P.__H" [label="i2: [n > 5]", style=dashed];',
+                 '  "Q" -> "P.B" [label="1: [n > 9] / n = 1", ltail="cluster_Q"];',
+                 '  "P_A" -> "P" [label="1:", lhead="cluster_P"];'):
+        assert edge in lines, edge
+
+
+@pytest.mark.parametrize("name", ["arq_link", "outage_link"])
+def test_the_examples_render(name: str) -> None:
+    m = load_chart(str(CHARTS_DIR / "examples" / f"{name}.yaml"))
+    text, dot, mer = render.summary(m), render.dot(m), render.mermaid(m)
+    for s in m.states:
+        assert f" {s.short}" in text and f'"{s.name}"' in dot
+        assert re.search(rf'state "{s.short}( \(\d\))?" as {s.name.replace(".", "_")}\b', mer)
+        for tr in s.transitions:
+            assert f"-> {tr.target}" in text
+
+
+def test_a_leaf_inner_self_loop_in_a_flat_chart() -> None:
+    m = load_text("chart: loop\nsample_time: 1\ndata:\n  n: {scope: output, type: int}\n"
+                  "default: A\nstates:\n  A:\n    inner:\n      - to: A\n"
+                  "        condition: n < 3\n        action: n += 1\n")
+    assert not m.hierarchical
+    assert render.summary(m).splitlines()[-1] == "    [i0] => A [n < 3] / n += 1"
+    note = "  note right of A : inner 1: => A [n < 3] / n += 1"
+    assert render.mermaid(m).splitlines()[-1] == note
+    assert '  "A" -> "A" [label="i1: [n < 3] / n += 1", style=dashed];' in render.dot(m)
+
+
+def test_dot_does_not_clip_at_a_cluster_holding_the_other_end() -> None:
+    m = load_text("chart: up\nsample_time: 1\ndefault: P\nstates:\n  P:\n    default: A\n"
+                  "    transitions:\n      - to: P.B\n    states:\n      A: {}\n      B:\n"
+                  "        transitions:\n          - to: P\n")
+    lines = render.dot(m).splitlines()
+    assert '  "P" -> "P.B" [label="1:"];' in lines  # no ltail: P.B is inside P's cluster
+    assert '  "P.B" -> "P" [label="1:"];' in lines  # no lhead either

@@ -281,3 +281,79 @@ states:
 """
     load_chart_text(text, "x.yaml")
     assert _schema_errors(_plain(text)) == []
+
+
+# --------------------------------------------------------------- hierarchy (issue #12)
+PARALLEL = """\
+chart: par
+sample_time: 1
+decomposition: parallel
+states:
+  A:
+    order: 1
+    default: X
+    states:
+      X:
+        inner: [{to: X}]
+  B:
+    order: 2
+"""
+
+
+def test_a_parallel_chart_needs_no_default_and_may_not_have_one() -> None:
+    load_chart_text(PARALLEL, "x.yaml")
+    assert _schema_errors(_plain(PARALLEL)) == []
+    doc = _plain(PARALLEL)
+    doc["default"] = "A"
+    assert _schema_errors(doc)
+    (error,) = _load_errors(doc)
+    assert error.endswith(": default: a parallel chart enters all its top-level states; "
+                          "remove 'default'")
+
+
+def test_an_exclusive_chart_needs_a_default_in_both() -> None:
+    for decomposition in ("exclusive", None):
+        doc = _plain(FULL)
+        del doc["default"]
+        if decomposition is None:
+            del doc["decomposition"]
+        assert _schema_errors(doc), decomposition
+        assert any(e.endswith(": default: missing required key 'default'")
+                   for e in _load_errors(doc)), decomposition
+
+
+@pytest.mark.parametrize("item", [{"to": "A1", "to_history": True}, {"condition": "u > 0"}])
+def test_an_inner_transition_needs_exactly_one_target_in_both(item: dict[str, Any]) -> None:
+    doc = _plain(FULL)
+    doc["states"]["A"]["inner"] = [item]
+    assert _schema_errors(doc)
+    assert any("states.A.inner[0]: an inner transition needs exactly one of 'to' and "
+               "'to_history: true'" in e for e in _load_errors(doc))
+
+
+@pytest.mark.parametrize(("key", "value"), [("decomposition", "or"), ("history", "wide"),
+                                            ("order", 0), ("order", 1.5)])
+def test_bad_hierarchy_values_are_rejected_by_both(key: str, value: Any) -> None:
+    doc = _plain(FULL)
+    doc["states"]["A"][key] = value
+    assert _schema_errors(doc), (key, value)
+    assert any(f"states.A.{key}: " in e for e in _load_errors(doc)), (key, value)
+
+
+def test_substates_are_checked_by_the_schema_at_every_level() -> None:
+    doc = _plain(FULL)
+    doc["states"]["A"]["states"]["A2"]["states"]["X"]["bogus"] = 1
+    assert _schema_errors(doc)
+    assert any("states.A.states.A2.states.X.bogus: unknown key 'bogus'" in e
+               for e in _load_errors(doc))
+
+
+HIERARCHICAL = sorted(p for p in [*(ROOT / "charts" / "examples").glob("*.yaml"),
+                                  ROOT / "tests" / "data" / "hier_fuzz.yaml"]
+                      if "chart" in (read_yaml_file(str(p)).plain() or {}))
+
+
+@pytest.mark.parametrize("path", HIERARCHICAL, ids=lambda p: p.name)
+def test_hierarchical_charts_validate(path: Path) -> None:
+    assert load_chart(str(path)).hierarchical
+    assert _schema_errors(read_yaml_file(str(path)).plain()) == []

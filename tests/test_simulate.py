@@ -120,16 +120,17 @@ def test_engines_agree_bit_for_bit() -> None:
 # ------------------------------------------------------------------- result object
 @pytest.fixture(scope="module")
 def mc() -> SimulationResult:
-    """20 realisations of the paper loop over 30 s, all kept."""
-    return simulate(runs=20, seed=11, keep=20)
+    """20 realisations of the paper loop over 15 s (the transient and the settled loop), all
+    kept."""
+    return simulate(runs=20, seed=11, keep=20, horizon=15.0)
 
 
 def test_result_has_named_arrays(mc: SimulationResult) -> None:
     assert isinstance(mc, SimulationResult)
     assert mc.runs == 20 and len(mc.seeds) == 20
-    assert mc.t.shape == (3000,)
+    assert mc.t.shape == (1500,)
     for name, arr in mc.signals.items():
-        assert arr.shape == (20, 3000), name
+        assert arr.shape == (20, 1500), name
     assert set(mc.per_run) == set(METRICS)
     for k, v in mc.per_run.items():
         assert v.shape == (20,), k
@@ -159,7 +160,7 @@ def test_summary_fields(mc: SimulationResult) -> None:
     for key in ("J_mean", "J_std", "J_ci95", "runs", "kp", "ki", "IAE_mean", "ITAE_mean",
                 "ISCO_mean", "links", "p_drop", "horizon"):
         assert key in d, key
-    assert d["J_mean"] == s.J_mean and d["links"]["sc"]["sent"] == 300.0
+    assert d["J_mean"] == s.J_mean and d["links"]["sc"]["sent"] == 150.0
     one = simulate(horizon=2.0).stats()
     assert one.runs == 1 and one.J_std == 0.0 and all(math.isnan(x) for x in one.J_ci95)
 
@@ -180,7 +181,7 @@ def test_link_stats_sanity(mc: SimulationResult) -> None:
     for name, st in mc.links.items():
         assert isinstance(st, LinkStats) and st.stages == ("packet_drop", "random_delay",
                                                            "ooo_removal")
-        np.testing.assert_array_equal(st.sent, np.full(20, 300))  # 30 s / 0.1 s
+        np.testing.assert_array_equal(st.sent, np.full(20, 150))  # 15 s / 0.1 s
         for f in ("dropped", "discarded", "received"):
             assert getattr(st, f).shape == (20,) and (getattr(st, f) >= 0).all()
         # every packet is dropped, received, discarded, or still in the delay queue at the end
@@ -191,14 +192,14 @@ def test_link_stats_sanity(mc: SimulationResult) -> None:
         assert (st.in_flight >= flying).all()  # also: left the queue after ooo's last step
         assert st.in_flight.max() <= 3  # only the last 0.2 s of packets can still be in flight
         late = tr.sent[tr.reached(0) & ~tr.reached(1)]
-        assert (late >= 3000 - 20).all()
+        assert (late >= 1500 - 20).all()
         rate = st.dropped.sum() / st.sent.sum()
         assert 0.07 < rate < 0.13  # p_drop = 0.1
         # uniform delays on [0, 0.2 s), floored to 0.01 s: bins 0..19
         assert st.delay_counts[:20].min() > 0 and st.delay_counts[20:].sum() == 0
         assert st.delay_counts.sum() == (st.sent - st.dropped - flying).sum()
         m = st.mean()
-        assert m["sent"] == 300.0
+        assert m["sent"] == 150.0
         assert 0.085 < m["delay_mean_s"] < 0.105  # E[floor(U(0, 20))] * 0.01 = 0.095 s
 
 
@@ -346,19 +347,19 @@ def test_result_repr_is_short_and_summary_is_a_table(mc: SimulationResult) -> No
     r = repr(mc)
     assert len(r) < 600 and "\n" not in r
     assert r.startswith("SimulationResult(diagram='paper_loop', runs=20, kept=20, "
-                        "horizon=30.0, ticks=3000, t: (3000,), signals={r: (20, 3000)")
+                        "horizon=15.0, ticks=1500, t: (1500,), signals={r: (20, 1500)")
     assert "per_run={J: (20,)" in r and "links=['ca', 'sc'], diverged=0)" in r
     text = mc.summary()
     assert isinstance(text, str)
     lines = text.splitlines()
-    assert lines[0] == ("paper_loop: 20 run(s) from seed 11, horizon 30 s (3000 steps of "
+    assert lines[0] == ("paper_loop: 20 run(s) from seed 11, horizon 15 s (1500 steps of "
                         "0.01 s), batch engine, network on")
     assert "0 of 20 run(s) diverged" in text
     row = next(line for line in lines if line.startswith("J "))
     s = mc.stats()
     assert row.split()[:3] == ["J", f"{s.J_mean:.4f}", f"{s.J_std:.4f}"]
     link = next(line for line in lines if line.startswith("sc "))
-    assert link.split()[1] == "300"  # a count, not 300.0
+    assert link.split()[1] == "150"  # a count, not 150.0
     assert str(s) == text
 
 
@@ -396,13 +397,14 @@ def test_online_link_counts_equal_the_per_packet_tables() -> None:
 
 
 def test_packets_lost_to_a_full_queue_are_reported() -> None:
-    ok = simulate(runs=20, horizon=10.0)
+    ok = simulate(runs=8, horizon=6.0)
     assert ok.warnings() == [] and set(ok.overflow) >= {"sc.random_delay", "ca.random_delay"}
     assert all(n == 0 for n in ok.overflow.values())
-    # 2.5 s delay bound at 0.1 s packets: up to 26 in flight, more than the queue of 16
-    lossy = simulate(runs=20, horizon=10.0, delay_max=2.5)
+    # 4 s delay bound at 0.1 s packets: up to 41 in flight, on average 20 once the first packets
+    # could be out (after 4 s): more than the queue of 16
+    lossy = simulate(runs=8, horizon=6.0, delay_max=4.0)
     assert lossy.overflow["sc.random_delay"] > 0 and lossy.overflow["ca.random_delay"] > 0
     assert any("sc.random_delay" in w and "queue_size" in w for w in lossy.warnings())
-    roomy = simulate(runs=20, horizon=10.0, delay_max=2.5,
-                     sets={"sc.random_delay.queue_size": 32, "ca.random_delay.queue_size": 32})
+    roomy = simulate(runs=8, horizon=6.0, delay_max=4.0,  # 48 slots hold the 41
+                     sets={"sc.random_delay.queue_size": 48, "ca.random_delay.queue_size": 48})
     assert roomy.warnings() == []

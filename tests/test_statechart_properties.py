@@ -3,21 +3,24 @@ the batch engine (docs/design/hierarchy.md section 13): per tick and per lane, t
 before and after, the ordered action labels, the fired transition labels and the outputs must be
 equal. The reference engine walks the state tree at run time; the batch engine runs the chart
 lowered to a flat tick program, so agreement checks the lowering and the batch compiler against an
-independent implementation of the semantics. When the IR-scalar path
-(``ncs_fsm/engine/ir_scalar.py``, the lowered program on one lane) exists it is compared too.
+independent implementation of the semantics. The IR-scalar path (``ncs_fsm/engine/ir_scalar.py``,
+the lowered program on one lane with scalar closures) is compared too, so that a mismatch points
+at the lowering (IR-scalar differs from the reference) or at the batch compiler (it agrees).
 """
 
 from __future__ import annotations
 
-import importlib
 import re
 from typing import Any
 
 import chartgen_tree
+import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from statechart_helpers import Step, Tick, load, run_batch, run_interp
+from statechart_helpers import RESET, Step, Tick, load, run_batch, run_interp, run_lanes
 
+from ncs_fsm.engine.batch import BatchChart
+from ncs_fsm.engine.instance import ChartInstance
 from ncs_fsm.errors import LoadError
 
 TICKS = 30
@@ -26,8 +29,14 @@ EXAMPLES = 60
 
 
 def _lane_steps(data: st.DataObject) -> list[list[Step]]:
+    """Random inputs and events per lane and tick; sometimes a reset of every lane (history
+    memories are cleared, design 7.5) at a random tick."""
     lanes: list[list[Step]] = [[] for _ in range(LANES)]
-    for _ in range(TICKS):
+    reset_at = data.draw(st.sampled_from([None, None, *range(5, TICKS)]), label="reset_at")
+    for k in range(TICKS):
+        if k == reset_at:
+            for lane in lanes:
+                lane.append(RESET)
         for lane in lanes:
             bits = data.draw(st.integers(0, 15))
             lane.append(Step({f"u{i}": bool(bits >> i & 1) for i in range(3)},
@@ -46,27 +55,66 @@ def _compare(want: list[list[Tick]], got: list[list[Tick]], who: str) -> None:
             assert g.outputs == w.outputs, f"{where}: outputs {g.outputs} vs {w.outputs}"
 
 
-def _ir_scalar() -> Any:
-    try:
-        return importlib.import_module("ncs_fsm.engine.ir_scalar")
-    except ImportError:
-        return None
-
-
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(tree=chartgen_tree.trees(), data=st.data())
 def test_generated_hierarchical_charts_agree(tree: chartgen_tree.Tree, data: st.DataObject) -> None:
     text = tree.text()
     model = load(text, "gen.yaml")  # a load error here is a bug of the generator or loader
-    seeds = [data.draw(st.integers(0, 2**63), label=f"seed{i}") for i in range(LANES)]
+    seeds = data.draw(st.lists(st.integers(0, 2**63), min_size=LANES, max_size=LANES,
+                               unique=True), label="seeds")
     lanes = _lane_steps(data)
     want = run_interp(model, lanes, seeds)
     assert all(len(lane) == TICKS for lane in want)
     _compare(want, run_batch(model, lanes, seeds), "batch")
-    scalar = _ir_scalar()
-    if scalar is not None and hasattr(scalar, "run_lanes"):
-        _compare(want, scalar.run_lanes(model, lanes, seeds), "ir_scalar")
+    _compare(want, run_lanes("ir_scalar", model, lanes, seeds), "ir_scalar")
+
+
+def _leaves_active(config: str | None, path: str) -> bool:
+    """Whether ``path`` is active in a configuration string (a leaf in it or an ancestor of
+    one)."""
+    return config is not None and any(leaf == path or leaf.startswith(path + ".")
+                                      for leaf in config.split(" | "))
+
+
+@settings(max_examples=15, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(tree=chartgen_tree.trees(), data=st.data())
+def test_regions_and_activity_agree_with_the_configuration(tree: chartgen_tree.Tree,
+                                                           data: st.DataObject) -> None:
+    """``ChartInstance.regions()``/``active()`` and ``BatchChart.regions()`` (design 12, the
+    CSV's ``state.<path>`` columns) agree with each other and with the configuration, tick by
+    tick: every exclusive region names its active child (None / 0 when inactive)."""
+    model = load(tree.text(), "gen.yaml")
+    seeds = [1, 2, 3]
+    batch = BatchChart(model, 3, seeds=seeds)
+    refs = [ChartInstance(model, seed=s) for s in seeds]
+    owners = [""] if model.decomposition == "exclusive" else []
+    owners += [s.name for s in model.states if s.decomposition == "exclusive"]
+    for k in range(TICKS // 2):
+        bits = [data.draw(st.integers(0, 15)) for _ in seeds]
+        batch.step({f"u{j}": np.array([b >> j & 1 for b in bits], dtype=bool)
+                    for j in range(3)}, {"e0": np.array([b & 8 for b in bits], dtype=bool)})
+        mine = batch.regions()
+        assert sorted(mine) == sorted(owners), f"tick {k}: region keys {list(mine)}"
+        configs = batch.state_names()
+        for i, ref in enumerate(refs):
+            ref.step({f"u{j}": bool(bits[i] >> j & 1) for j in range(3)},
+                     ["e0"] if bits[i] & 8 else [])
+            assert ref.state == configs[i], f"tick {k} lane {i}"
+            theirs = ref.regions()
+            assert list(theirs) == owners, f"tick {k}: region keys {list(theirs)}"
+            for owner in owners:
+                kids = model.children(owner or None)
+                want = next((model.state(c).short for c in kids
+                             if _leaves_active(ref.state, c)), None)
+                assert theirs[owner] == want, f"tick {k} lane {i} region {owner!r}"
+                index = int(mine[owner][i])
+                got = model.state(kids[index - 1]).short if index else None
+                assert got == want, f"tick {k} lane {i} batch region {owner!r}: {index}"
+            for st_ in model.states:
+                assert ref.active(st_.name) == _leaves_active(ref.state, st_.name), (
+                    f"tick {k} lane {i} active({st_.name})")
 
 
 def test_the_generator_makes_varied_structures() -> None:

@@ -33,7 +33,7 @@ from ncs_fsm.testbed.wire import DataMsg, SyncMsg, encode
 
 ROOT = Path(__file__).resolve().parent.parent
 LO = "127.0.0.1"
-HORIZON = 4.0  # s of wall clock: the forgery goes out after 0.3 s, long before the end
+HORIZON = 2.0  # s of wall clock: the forgery goes out after 0.3 s, long before the end
 FORGED = 2**64 - 1
 
 
@@ -82,8 +82,10 @@ def _wait_rows(path: Path, n: int, procs: dict[str, subprocess.Popen[bytes]]) ->
 
 def _run_with_forgery(tmp_path: Path, key: bytes | None) -> tuple[dict[str, int], Any]:
     sc = NodeScenario.make(seed=4, horizon=HORIZON)
-    cfg = TestbedConfig(sc, str(tmp_path), clock="wall", reply_timeout_s=1.0,
-                        peer_timeout_s=2.0, auth=key is not None, key=key)
+    # Timeouts far above any stall of a loaded machine: a late reply would change the run.
+    cfg = TestbedConfig(sc, str(tmp_path), clock="wall", reply_timeout_s=10.0,
+                        peer_timeout_s=20.0, start_timeout_s=90.0, auth=key is not None,
+                        key=key)
     plan = split(load(None), {}, horizon=HORIZON)
     to_plant = next(cl.link_id for cl in plan.links if cl.dst_node == "plant")
     pd, ps, cd, cs = free_ports(4)
@@ -122,6 +124,7 @@ def test_forged_datagrams_during_a_run(tmp_path: Path, keyed: bool) -> None:
         pytest.skip(reason)
     codes, res = _run_with_forgery(tmp_path, os.urandom(32) if keyed else None)
     assert codes == {"controller": 0, "plant": 0}, res.messages
+    assert res.master["counters"]["late_replies"] == 0  # else the run may differ, legitimately
     off = simulate(seed=4, runs=1, horizon=HORIZON)
     # Every genuine datagram was accepted and used in its step: the offline run, exactly.
     assert res.J[0] == off.J[0]

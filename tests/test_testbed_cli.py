@@ -111,7 +111,8 @@ def test_the_key_is_out_of_sight_and_progress_goes_to_stderr(tmp_path: Path) -> 
     env.pop(KEY_ENV, None)
     env.pop("NCS_FSM_PROGRESS", None)
     proc = subprocess.Popen([sys.executable, "-m", "ncs_fsm.cli", "testbed", "run", "--horizon",
-                             "3", "--reply-timeout", "1", "--out", str(tmp_path)],
+                             "3", "--reply-timeout", "10", "--peer-timeout", "20", "--out",
+                             str(tmp_path)],  # timeouts far above any stall of a loaded machine
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     seen: dict[int, tuple[bytes, bytes]] = {}
     try:

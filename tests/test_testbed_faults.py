@@ -176,8 +176,12 @@ def _wait_rows(path: Path, n: int, timeout: float = 30.0) -> None:
 
 
 def test_stray_datagrams_at_the_plant_during_a_run(tmp_path: Path) -> None:
-    sc = NodeScenario.make(seed=6, horizon=3.0)
-    cfg = TestbedConfig(sc, str(tmp_path), clock="simulated")
+    # Unpaced (the run equals the offline one whatever the load) and 1 s of simulated time:
+    # the strays arrive from the nodes' start to their end. A generous start timeout: on a
+    # loaded 2-core machine two node processes may take many seconds to import and warm up.
+    sc = NodeScenario.make(seed=6, horizon=1.0)
+    cfg = TestbedConfig(sc, str(tmp_path), clock="simulated", start_timeout_s=90.0,
+                        peer_timeout_s=30.0)
     procs, (pd, ps, _, _) = _pair(tmp_path, cfg)
     stop = threading.Event()
     sent = [0]
@@ -191,19 +195,21 @@ def test_stray_datagrams_at_the_plant_during_a_run(tmp_path: Path) -> None:
                     s.sendto(m, (LO, pd))
                     s.sendto(m, (LO, ps))
                     sent[0] += 2
-                time.sleep(0.002)
+                time.sleep(0.005)
 
     t = threading.Thread(target=spray, daemon=True)
     t.start()
     try:
-        codes = {n: p.wait(60) for n, p in procs.items()}
+        codes = {n: p.wait(180) for n, p in procs.items()}
     finally:
         stop.set()
         t.join(5)
         _cleanup(procs)
-    assert codes == {"plant": 0, "controller": 0}
+    assert codes == {"plant": 0, "controller": 0}, {
+        n: _status(tmp_path, n).get("message") for n in procs
+        if (tmp_path / f"{n}.status.json").exists()}
     res = merge(str(tmp_path), split_plan(sc), cfg)
-    off = simulate(seed=6, runs=1, horizon=3.0)
+    off = simulate(seed=6, runs=1, horizon=1.0)
     assert res.J[0] == off.J[0] and np.array_equal(res.signals["y"][0], off.signals["y"][0])
     rej = res.nodes["plant"]["rejected"]
     assert rej["unexpected_sender"] > 0 and rej["total"] == rej["unexpected_sender"]
@@ -218,11 +224,14 @@ def split_plan(sc: NodeScenario) -> Any:
 
 @pytest.mark.parametrize("how", ["sigkill", "sigint"])
 def test_controller_lost_plant_holds_safe_output(tmp_path: Path, how: str) -> None:
+    # Timeouts long enough that a loaded machine does not lose the controller before the test
+    # stops it, short enough that the plant gives up soon after.
     cfg = TestbedConfig(NodeScenario.make(seed=1, horizon=60.0), str(tmp_path), clock="wall",
-                        peer_timeout_s=0.3, reply_timeout_s=0.2)
+                        peer_timeout_s=1.5, reply_timeout_s=0.5)
     procs, _ = _pair(tmp_path, cfg)
     try:
-        _wait_rows(tmp_path / "plant.csv", 150)  # past the 1 s dead time: u_rx moves
+        _wait_rows(tmp_path / "plant.csv", 150, 90.0)  # past the 1 s dead time: u_rx moves
+        _wait_rows(tmp_path / "controller.csv", 150, 90.0)  # it may lag one step behind
         procs["controller"].send_signal(signal.SIGKILL if how == "sigkill" else signal.SIGINT)
         code = procs["plant"].wait(30)
         ctrl = procs["controller"].wait(30)

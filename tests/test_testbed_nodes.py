@@ -8,7 +8,7 @@ same (run seed, instance name); packets cross the sockets as (seq, integer stamp
 double value) and are rebuilt bit for bit; the cost halves are integrated with the offline
 arithmetic and joined as ``w1 * ITAE + w2 * ISCO`` exactly as the offline accumulator does.
 
-The wall-clock run is given a reply timeout of 1 s (default: half a step) so that a loaded
+The wall-clock run is given a reply timeout of 10 s (default: half a step) so that a loaded
 test machine cannot turn a slow reply into a late one: the point here is the lock-step
 protocol over the real pacer and sockets; the timing figures are measured by
 ``bench/realtime.py`` and ``ncs-fsm testbed run``, not asserted (no timed unit tests).
@@ -33,7 +33,8 @@ from ncs_fsm.testbed.netns import unavailable_reason
 from ncs_fsm.testbed.node import NodeScenario
 from ncs_fsm.testbed.run import TestbedConfig, TestbedResult, free_ports, run_testbed
 
-HORIZON = 5.0
+HORIZON = 3.0  # s: the 1 s dead time, then 2 s of response (30 packets per link)
+STEPS = round(HORIZON / 0.01)
 SIGNALS = ("r", "y", "u", "e", "y_rx", "u_rx")
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -61,18 +62,18 @@ def assert_same_as_offline(res: TestbedResult, off: Any) -> None:
 def test_key_check_wall_clock(tmp_path: Path) -> None:
     seed = 21
     cfg = TestbedConfig(NodeScenario.make(seed=seed, horizon=HORIZON), str(tmp_path),
-                        clock="wall", reply_timeout_s=1.0, spin_s=0.002)
+                        clock="wall", reply_timeout_s=10.0, peer_timeout_s=20.0, spin_s=0.002)
     res = run_testbed(cfg)
     assert "spin 2 ms before each deadline" in res.master["sched"]
     off = simulate(seed=seed, runs=1, horizon=HORIZON)
     assert_same_as_offline(res, off)
     # The master was paced: one lateness and TET sample per step, all finite.
     plant = read_log(str(tmp_path / "plant.csv"))
-    assert plant["k"].tolist() == list(range(500))
+    assert plant["k"].tolist() == list(range(STEPS))
     assert np.isfinite(plant["lateness_ms"]).all() and (plant["tet_ms"] > 0).all()
     timing = res.master["timing"]
     assert timing["lateness_p99_ms"] >= timing["lateness_median_ms"] >= 0.0
-    assert res.master["steps"] == res.nodes["controller"]["steps"] == 500
+    assert res.master["steps"] == res.nodes["controller"]["steps"] == STEPS
 
 
 def test_cli_run_simulated_clock_and_files(tmp_path: Path,
@@ -92,7 +93,7 @@ def test_cli_run_simulated_clock_and_files(tmp_path: Path,
     for link in ("sc", "ca"):
         for field in ("sent", "dropped", "discarded", "received"):
             assert d["links"][link][field] == float(getattr(off.links[link], field)[0])
-    assert d["udp"]["sensor.out"]["sent"] == d["udp"]["sensor.out"]["received"] == 50
+    assert d["udp"]["sensor.out"]["sent"] == d["udp"]["sensor.out"]["received"] == STEPS // 10
     for name in ("signals.csv", "packets_sc.csv", "packets_ca.csv", "runs.csv", "ncs_run.mat",
                  "nodes.mat", "step_response.png", "packet_delays.png", "plant.csv",
                  "controller.csv", "plant.status.json", "controller.status.json"):

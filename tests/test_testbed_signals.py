@@ -63,7 +63,8 @@ def _status(out: Path, node: str) -> dict[str, Any]:
 def test_signal_to_testbed_run_alone(tmp_path: Path, sig: int, code: int, why: str) -> None:
     out = tmp_path / "rt"
     argv = [sys.executable, "-m", "ncs_fsm.cli", "testbed", "run", "--seed", "5", "--horizon",
-            str(HORIZON), "--reply-timeout", "1", "--out", str(out), "--json"]
+            str(HORIZON), "--reply-timeout", "10", "--peer-timeout", "20", "--out", str(out),
+            "--json"]  # timeouts far above any stall of a loaded machine
     proc = subprocess.Popen(argv, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             stdin=subprocess.DEVNULL)
     try:
@@ -100,7 +101,7 @@ def test_signal_to_testbed_run_alone(tmp_path: Path, sig: int, code: int, why: s
 # -- the plant node -----------------------------------------------------------------------
 def _pair(tmp_path: Path) -> dict[str, subprocess.Popen[bytes]]:
     cfg = TestbedConfig(NodeScenario.make(seed=1, horizon=HORIZON), str(tmp_path),
-                        clock="wall", reply_timeout_s=1.0, peer_timeout_s=2.0)
+                        clock="wall", reply_timeout_s=10.0, peer_timeout_s=20.0)
     pd, ps, cd, cs = free_ports(4)
     addrs = {"plant": {"data": f"{LO}:{pd}", "sync": f"{LO}:{ps}", "peer-data": f"{LO}:{cd}",
                        "peer-sync": f"{LO}:{cs}"},

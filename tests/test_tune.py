@@ -22,6 +22,8 @@ from ncs_fsm.tune.ga import (
 from ncs_fsm.tune.objective import PENALTY, LaneEvaluator, scenario_from
 
 SHORT = scenario_from(load(), {}, engine="batch", horizon=4.0)
+# Reproducibility needs no long runs: past the 1 s dead time, 1 s of response.
+SHORTER = scenario_from(load(), {}, engine="batch", horizon=2.0)
 BOUNDS = ((0.0, 0.5), (0.0, 0.3))
 
 
@@ -50,21 +52,22 @@ def test_fresh_seeds_are_disjoint_from_the_search_seeds() -> None:
 
 @pytest.mark.parametrize("optimizer", ["ga", "de"])
 def test_same_seed_same_answer_and_workers_do_not_matter(optimizer: str) -> None:
-    kw = dict(optimizer=optimizer, pop_size=6, generations=2, runs=2, validation_runs=3, seed=5)
-    a = tune(make, BOUNDS, **kw)  # type: ignore[arg-type]
-    b = tune(lambda s: LaneEvaluator(SHORT, s, workers=2), BOUNDS, **kw)  # type: ignore[arg-type]
+    kw = dict(optimizer=optimizer, pop_size=4, generations=2, runs=2, validation_runs=3, seed=5)
+    a = tune(lambda s: LaneEvaluator(SHORTER, s), BOUNDS, **kw)  # type: ignore[arg-type]
+    b = tune(lambda s: LaneEvaluator(SHORTER, s, workers=2), BOUNDS,
+             **kw)  # type: ignore[arg-type]
     assert (a.kp, a.ki, a.J_mean, a.J_in_sample) == (b.kp, b.ki, b.J_mean, b.J_in_sample)
     assert BOUNDS[0][0] <= a.kp <= BOUNDS[0][1] and BOUNDS[1][0] <= a.ki <= BOUNDS[1][1]
     assert a.J_ci95[0] <= a.J_mean <= a.J_ci95[1]
     assert len(a.history) >= 2 and a.history[-1].best <= a.history[0].best
-    assert a.evaluations >= 6 * 2 + 3
+    assert a.evaluations >= 4 * 2 + 3
 
 
 def test_cli_tune_saves_its_result_history_and_validation_runs(  # type: ignore[no-untyped-def]
         tmp_path, capsys) -> None:
     out = tmp_path / "tune"
     code = main(["tune", "--pop", "4", "--generations", "2", "--runs", "2",
-                 "--validation-runs", "3", "--horizon", "3", "--landscape", "3",
+                 "--validation-runs", "3", "--horizon", "2", "--landscape", "2",
                  "--landscape-runs", "1", "--out", str(out), "--json"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
@@ -88,7 +91,7 @@ def test_cli_tune_saves_its_result_history_and_validation_runs(  # type: ignore[
     assert runs["J"].size == 3
     assert float(np.mean(runs["J"])) == d["J_mean"]
     land = read_csv(str(out / "landscape.csv"))
-    assert land["E_J"].size == 9 and float(np.min(land["E_J"])) == d["landscape_min"]
+    assert land["E_J"].size == 4 and float(np.min(land["E_J"])) == d["landscape_min"]
     for name in ("convergence.png", "landscape.png", "validation/step_response.png",
                  "validation/signals.csv", "validation/envelope.csv"):
         assert (out / name).is_file(), name

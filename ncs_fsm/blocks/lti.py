@@ -202,6 +202,31 @@ class PlantState:
         return PlantState(self.x.copy(), self.buffer.copy(), self.head, self.tick)
 
 
+def tf2ss(num: ArrayLike, den: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``scipy.signal.tf2ss`` for one input and one output (``den[0] != 0``): the controllable
+    canonical form, with the operations scipy performs in the same order, so the same bits
+    (``tests/test_lti_tf2ss.py`` compares them). Local because importing ``scipy.signal`` takes
+    more than a second, in every test-bed node and every command that builds a plant."""
+    n_ = np.asarray(num, dtype=np.float64).reshape(-1)
+    d_ = np.asarray(den, dtype=np.float64).reshape(-1)
+    n_, d_ = n_ / d_[0], d_ / d_[0]
+    lead = 0
+    while lead < n_.size - 1 and abs(n_[lead]) <= 1e-14:  # scipy's normalize() trims these
+        lead += 1
+    n_ = n_[lead:]
+    k, m = d_.size, n_.size
+    if m > k:
+        raise ValueError("improper transfer function: num is longer than den")
+    n_ = np.concatenate((np.zeros(k - m), n_))
+    d = np.array([[n_[0]]])
+    if k == 1:
+        return np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), d
+    a = np.r_[-np.array([d_[1:]]), np.eye(k - 2, k - 1)]
+    b = np.eye(k - 1, 1)
+    c = n_[None, 1:] - np.outer(n_[:1], d_[1:])
+    return a, b, c, d
+
+
 class DiscretePlant:
     """Exact ZOH discretisation of a :class:`TransferFunction` at base step ``h``.
 
@@ -227,9 +252,6 @@ class DiscretePlant:
         self.h = float(h)
         self.delay_steps = delay_steps(tf.dead_time, self.h, allow_rounding)
         self.initial_input = float(initial_input)
-        # imported here: scipy.signal takes about a second to import (ncs-fsm --help)
-        from scipy.signal import tf2ss
-
         a, b, c, d = tf2ss(np.asarray(tf.num), np.asarray(tf.den))
         self.a: FloatArray = np.asarray(a, dtype=np.float64).reshape(-1, a.shape[-1])
         n = self.a.shape[0]

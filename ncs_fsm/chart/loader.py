@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from ..errors import Diagnostic, LoadError, did_you_mean, limit_exceeded
+from ..errors import Diagnostic, LoadError, limit_exceeded
 from .lang.ir import VType
 from .lang.parse import ChartScope, FuncSig, check_chart_calls, parse_block
 from .lang.work import check_tick_work

@@ -45,9 +45,10 @@ class LoaderBase:
             if self.type_ok(value, spec[name], sub):
                 good[name] = value
         for k in spec.values():
-            required = k.required or (k.required_unless is not None and (
-                k.required_unless[0] not in good
-                or good[k.required_unless[0]].value != k.required_unless[1]))
+            other = k.required_unless
+            required = k.required or (other is not None and (
+                other[0] not in node.value  # given but refused: no second error
+                or (other[0] in good and good[other[0]].value != other[1])))
             if required and k.name not in node.value:
                 where = f"{place}.{k.name}" if place else k.name
                 self.err(node, where, f"missing required key '{k.name}'")

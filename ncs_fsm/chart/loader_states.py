@@ -21,7 +21,7 @@ from .lang.ir import Block
 from .lang.parse import ChartScope, parse_block, parse_condition, parse_temporal_when
 from .loader_base import LoaderBase
 from .model import DefaultTransition, OnAction, StateDef, TransitionDef
-from .paths import StateTree, place_of
+from .paths import PATH_RE, Resolved, StateTree, place_of
 from .yamlio import Node
 
 
@@ -93,6 +93,9 @@ class StatesLoader(LoaderBase):
     def structure(self, raw: RawState) -> None:
         """The checks of one state that need only its own keys."""
         k, place, path = raw.keys, raw.place, raw.path
+        refused = _given(raw.node, k)
+        if "states" in refused:
+            return  # its substates are unknown: nothing more to say about them
         if raw.decomposition == "leaf":
             if "decomposition" in k:
                 self.err(k["decomposition"], f"{place}.decomposition",
@@ -114,7 +117,7 @@ class StatesLoader(LoaderBase):
             if "inner" in k:
                 self.err(k["inner"], f"{place}.inner",
                          f"inner transitions are for exclusive states; '{path}' is parallel")
-        elif "default" not in k and raw.kids:
+        elif "default" not in k and raw.kids and "decomposition" not in refused:
             first = self.raw[raw.kids[0]].path.rsplit(".", 1)[-1]
             self.err(raw.node, place, f"'{path}' has substates but no 'default:'; add "
                                       f"'default: {first}' (its first substate)")
@@ -131,8 +134,9 @@ class StatesLoader(LoaderBase):
             return [r.path for r in found]
         for i, r in enumerate(found):
             r.order = i + 1
-        if not with_order:
-            return [r.path for r in found]
+        if not with_order or any("order" in _given(r.node, r.keys) for r in found) \
+                or len(found) < len(self.named[parent or ""]):
+            return [r.path for r in found]  # none, or a refused one (reported): file order
         missing = [r for r in found if "order" not in r.keys]
         subs = f"substate of {owner}" if parent else "top-level state"
         if missing:
@@ -266,7 +270,7 @@ class StatesLoader(LoaderBase):
             if not ok:
                 continue
             out.append(self.transition(scope, keys, item, p, i, source, target, event,
-                                       raw.parent, inner=False))
+                                       raw.parent or "", inner=False))
         return out
 
     def transition(self, scope: ChartScope, keys: dict[str, Node], item: Node, p: str, i: int,
@@ -309,7 +313,7 @@ class StatesLoader(LoaderBase):
                     self.err(keys["to_history"], f"{p}.to_history",
                              f"'{source}' has no substates, so no history to go to")
                     continue
-                if "history" not in raw.keys:
+                if "history" not in raw.node.value:
                     self.err(keys["to_history"], f"{p}.to_history", f"'{source}' has no "
                              f"history; add 'history: shallow' to '{source}'")
                     continue
@@ -354,7 +358,11 @@ class StatesLoader(LoaderBase):
         owner = raw.path if raw is not None else None
         kids = raw.kids if raw is not None else self.tree.kids[""]
         text = str(keys["to"].value)
-        res = self.tree.resolve(text, owner)
+        if PATH_RE.fullmatch(text) and not text.startswith("/"):  # a child: no search
+            hit = self.tree.below(owner or "", text.split("."))
+            res = Resolved(hit) if hit is not None else Resolved(None, "unknown")
+        else:
+            res = self.tree.resolve(text, owner)
         if res.path in self.bad:
             return None  # a refused state: already reported
         if res.path is None or res.path not in kids:
@@ -404,6 +412,11 @@ class StatesLoader(LoaderBase):
                     "no transition, default or history leads to it"
                 raw = self.raw[s.name]
                 self.warn(raw.node, place_of(s.name), f"state '{s.name}' is unreachable ({why})")
+
+
+def _given(node: Node, good: dict[str, Node]) -> set[str]:
+    """The keys written in a mapping but refused (already reported)."""
+    return set(node.value) - set(good) if isinstance(node.value, dict) else set()
 
 
 def _hint(word: str, choices: list[str]) -> str:

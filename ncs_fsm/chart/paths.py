@@ -107,6 +107,25 @@ class StateTree:
                 return text
         return "/" + path
 
+    def suggest(self, text: str, scope: str | None) -> str:
+        """Did-you-mean for a path naming nothing (design 6.5): the closest spelling valid at
+        ``scope``, else the states whose path ends with ``text`` (a name given without its
+        superstate), spelled as they must be written there."""
+        if text.startswith("/"):
+            choices = ["/" + p for p in self.descendants("")]
+        else:
+            choices = self.spellings(scope)
+        hint = did_you_mean(text, choices)
+        if hint.startswith("; did you mean"):
+            return hint
+        tail = text.lstrip("/")
+        ends = [p for p in self.descendants("") if p.endswith("." + tail)]
+        if ends:
+            ways = [("/" + p) if text.startswith("/") else self.shortest(p, scope)
+                    for p in ends[:3]]
+            return "; did you mean " + " or ".join(f"'{w}'" for w in ways) + "?"
+        return hint
+
     def resolve(self, text: str, scope: str | None) -> Resolved:
         """``text`` resolved from ``scope`` (a state's full path, or None/"" for the chart)."""
         if not PATH_RE.fullmatch(text):
@@ -115,11 +134,7 @@ class StateTree:
         if len(found) == 1:
             return Resolved(found[0])
         if not found:
-            if text.startswith("/"):
-                choices = ["/" + p for p in self.descendants("")]
-            else:
-                choices = self.spellings(scope)
-            return Resolved(None, f"unknown state '{text}'" + did_you_mean(text, choices))
+            return Resolved(None, f"unknown state '{text}'" + self.suggest(text, scope))
         named = " and ".join(f"'/{p}'" for p in found)
         ways = " or ".join(f"'{self.shortest(p, scope)}'" for p in found)
         return Resolved(None, f"'{text}' is ambiguous here: it names {named}; write {ways}")

@@ -157,7 +157,7 @@ def _mermaid_level(m: ChartModel, parent: str | None, ids: dict[str, str],
         if s.children:
             notes.extend(acts(s))
         for tr in s.inner:
-            notes.append(f"inner {tr.index + 1}{label(tr)} => {tr.target_text}")
+            notes.append(f"inner {tr.index + 1}: => {tr.target_text}{label(tr)}")
         if len(notes) == 1:
             lines.append(f"{pad}note right of {ids[name]} : {notes[0]}")
         elif notes:
@@ -204,11 +204,17 @@ def _attrs(m: ChartModel, tail: str | None, head: str | None, text: str | None,
     parts = [f'label="{esc(text)}"'] if text is not None else []
     if dashed:
         parts.append("style=dashed")
-    if tail is not None and m.state(tail).children:
+    # clipping at a cluster that contains the other end is not possible (P -> P.B, P.B -> P)
+    if tail is not None and m.state(tail).children and not _inside(head, tail):
         parts.append(f'ltail="{_cluster(tail)}"')
-    if head is not None and m.state(head).children:
+    if head is not None and m.state(head).children and not _inside(tail, head):
         parts.append(f'lhead="{_cluster(head)}"')
     return f" [{', '.join(parts)}]" if parts else ""
+
+
+def _inside(path: str | None, outer: str) -> bool:
+    """Whether state ``path`` lies in ``outer``'s cluster (is ``outer`` or below it)."""
+    return path is not None and (path == outer or path.startswith(outer + "."))
 
 
 def _dot_state(m: ChartModel, s: StateDef, depth: int, lines: list[str]) -> None:

@@ -21,6 +21,7 @@ from .common import (
     _Parser,
     add_scenario_options,
     examples,
+    expand_file_matches,
     json_clean,
     parse_sets,
 )
@@ -60,6 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help and --version (usage errors raise UsageError)
             return int(exc.code or 0)
+        expand_file_matches(args)
         return int(args.func(args))
     except UsageError as exc:
         if exc.usage:  # argparse's: the usage line(s) of the (sub)command, then the error

@@ -171,7 +171,7 @@ def add_commands(sub: Any) -> None:
     g.add_argument("--dot", action="store_true", help="Graphviz source")
     g.add_argument("--mermaid", action="store_true", help="Mermaid state diagram")
     g.add_argument("--lowered", action="store_true",
-                   help="the tick program the engines execute (for developers)")
+                   help="the lowered tick program the batch engine executes (for developers)")
     s.set_defaults(func=cmd_chart_show)
     sc = csub.add_parser("schema", help="print the JSON Schema of chart files",
                          epilog=examples(("ncs-fsm chart schema > chart.schema.json", "")))

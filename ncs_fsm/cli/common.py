@@ -4,13 +4,17 @@ JSON output. (Progress: :mod:`.progress`; output paths: :mod:`.outputs`.)"""
 from __future__ import annotations
 
 import argparse
+import glob
 import math
+import os
 import re
 from collections.abc import Sequence
+from pathlib import PurePath
 from typing import Any, NoReturn
 
 from ..analysis.export import json_plain
-from ..resources import CHARTS_DIR, resolve_chart_path
+from ..errors import printable
+from ..resources import CHARTS_DIR, CHARTS_PREFIX, resolve_chart_path
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -78,12 +82,53 @@ def examples(*pairs: tuple[str, str], columns: int = 79) -> str:
 
 
 CHART_PATHS = (f"A relative path charts/NAME that does not exist in the working directory is "
-               f"read from the charts shipped with ncs_fsm ({CHARTS_DIR}).")
+               f"read from the charts shipped with ncs_fsm ({CHARTS_DIR}). So is a pattern "
+               f"such as charts/*.yaml that matches nothing there (the shell then passes it "
+               f"as it is): it is matched against the shipped charts. A pattern that matches no "
+               f"file at all is an error.")
+
+
+class FileMatches(list):  # type: ignore[type-arg]
+    """The files a pattern the shell left unexpanded matches (see :func:`chart_file`);
+    :func:`expand_file_matches` puts them in place of the pattern after parsing."""
+
+    def __init__(self, pattern: str, files: list[str]):
+        super().__init__(files)
+        self.pattern = pattern
 
 
 def chart_file(text: str) -> str:
-    """A chart or diagram file given on the command line (see CHART_PATHS)."""
-    return resolve_chart_path(text)
+    """A chart or diagram file given on the command line (see CHART_PATHS).
+
+    A glob pattern that names no file as it is (the shell passes ``charts/*.yaml`` unexpanded
+    when nothing matches in the working directory) is matched here: in the working directory,
+    then, for a relative ``charts/...`` pattern, against the shipped charts. It gives a
+    :class:`FileMatches`, or a one-line UsageError when nothing matches.
+    """
+    if os.path.exists(text) or not glob.has_magic(text):
+        return resolve_chart_path(text)
+    found = sorted(glob.glob(text))
+    parts = PurePath(text).parts
+    if not found and not os.path.isabs(text) and len(parts) >= 2 and parts[0] == CHARTS_PREFIX:
+        found = sorted(glob.glob(os.path.join(glob.escape(CHARTS_DIR), *parts[1:])))
+    if not found:
+        raise UsageError(f"no file matches '{printable(text)}' (here, nor among the shipped "
+                         f"charts in {CHARTS_DIR})")
+    return FileMatches(text, found)  # type: ignore[return-value]
+
+
+def expand_file_matches(args: argparse.Namespace) -> None:
+    """Put the files of each :class:`FileMatches` in place of its pattern: in a list argument
+    (``validate FILE...``) all of them, in a one-file argument the single match."""
+    for name, value in vars(args).items():
+        if isinstance(value, FileMatches):
+            if len(value) != 1:
+                raise UsageError(f"'{printable(value.pattern)}' matches {len(value)} files; "
+                                 f"give one")
+            setattr(args, name, value[0])
+        elif isinstance(value, list) and any(isinstance(v, FileMatches) for v in value):
+            setattr(args, name, [f for v in value
+                                 for f in (v if isinstance(v, FileMatches) else [v])])
 
 
 class _Parser(argparse.ArgumentParser):

@@ -18,7 +18,8 @@ lane agrees). This engine holds no state logic of its own.
 A loop whose ``range()`` bounds differ between lanes, or an array whose size parameter does,
 cannot be vectorised: :class:`BatchChartError` names the chart line when the batch is built.
 
-Here: the compiled chart and the batch itself. Statements compile in :mod:`.batch_compile`,
+Here: the compiled chart and the batch itself. The tick program compiles in
+:mod:`.batch_program`, action statements in :mod:`.batch_compile`,
 expressions in :mod:`.batch_ops` (integer arithmetic, draws and temporal logic in
 :mod:`.batch_scalar`), the storage layout and user-facing conversions are :mod:`.batch_storage`,
 the lane primitives (index checks, loop compaction) :mod:`.batch_lanes`. Integers, the work of a
@@ -141,6 +142,8 @@ class BatchChart:
 
     ``seeds``: one seed per lane, or one int for every lane. Lane ``i`` reproduces
     ``ChartInstance(chart, params_i, seed=seeds[i], name=name, offset=offset_i)``.
+    ``trace=True`` runs a compilation that records, per tick, the actions run and the
+    transitions fired in each lane (:meth:`last_actions`, :meth:`last_fired`).
     """
 
     def __init__(self, chart: ChartModel | CompiledChart | CompiledBatchChart, lanes: int,

@@ -129,13 +129,31 @@ class ProgramCompiler:
         return f
 
     def exec(self, x: ir.Exec) -> Prog:
-        at, path = self.sl.at, x.path
-        body = self.seq(x.body)
+        """The state's counter increment (its first statement) runs inline and the rest without
+        a sequence closure: this is the paper charts' whole tick, so calls count."""
+        at, path, all_slot = self.sl.at, x.path, self.sl.all
+        stmts = x.body
+        first = stmts[0] if stmts else None
+        if isinstance(first, ir.Assign) and first.key == f"{path}::__count":
+            c = self.sl[first.key]
+            stmts = stmts[1:]
+        else:
+            c = -1
+        if c < 0:
+            body = self.seq(x.body)
 
-        def exec_(S: list[Any], m: np.ndarray) -> None:
+            def exec_(S: list[Any], m: np.ndarray) -> None:
+                S[at] = path
+                body(S, m)
+            return exec_
+        fs = [f for f in (self.stmt(s) for s in stmts) if f is not _nothing]
+
+        def exec_count(S: list[Any], m: np.ndarray) -> None:
             S[at] = path
-            body(S, m)
-        return exec_
+            S[c] = S[c] + 1 if m is S[all_slot] else S[c] + m
+            for f in fs:
+                f(S, m)
+        return exec_count
 
     def assign(self, x: ir.Assign) -> Prog:
         """The lowering's own stores: ``k = c`` and ``k = k + 1`` on int keys."""

@@ -70,6 +70,9 @@ class ChartInstance(TreeRunner):
         self._readers = {n: c.reader(n) for n in c.outputs}
         self._trace: list[str] | None = None
         self._build_machines()
+        self._simple = self.tree.flat  # one exclusive level of leaves
+        self._root_kids = self.tree.root.kids
+        self._tick_slot = c.slots.tick
         self.models_by_region = dict(zip((n.name for n in self.tree.regions), self.models,
                                          strict=True))
         self.reset()
@@ -162,24 +165,29 @@ class ChartInstance(TreeRunner):
 
     def _tick(self, events: frozenset[str]) -> bool:
         """One tick; True if it was the first (the chart's entry)."""
-        if self.tree.flat:
-            root = self._root_model
-            before = None if root is None or not self.started else root.state
-        else:
-            before = self.configuration()
         self._fired = []
+        first = not self.started
+        if self._simple and not first:  # a flat chart: one leaf executes (the fast path)
+            state = self._root_model.state  # type: ignore[union-attr]
+            try:
+                self._execute(self._root_kids[state], events)
+            except ChartRuntimeError as exc:
+                raise exc.in_tick(self._context(state)) from None
+            except RecursionError:  # only from a caller's stack already near Python's limit
+                raise ChartRuntimeError(STACK_MESSAGE).in_tick(self._context(state)) from None
+            self.s[self._tick_slot] += 1
+            return False
+        before = self.configuration()
         try:
-            if self.started:
-                self._walk(events)
-                first = False
-            else:
+            if first:
                 self._start()
-                first = True
+            else:
+                self._walk(events)
         except ChartRuntimeError as exc:
             raise exc.in_tick(self._context(before)) from None
-        except RecursionError:  # only from a caller's stack already near Python's limit
+        except RecursionError:
             raise ChartRuntimeError(STACK_MESSAGE).in_tick(self._context(before)) from None
-        self.s[self.compiled.slots.tick] += 1
+        self.s[self._tick_slot] += 1
         return first
 
     def _context(self, state: str | None) -> str:

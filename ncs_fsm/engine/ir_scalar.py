@@ -30,7 +30,7 @@ Fn = Callable[[list[Any]], Any]
 _PY: dict[str, Callable[[Any], Any]] = {"double": float, "int": int, "bool": bool}
 _NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
-__all__ = ["IRScalarChart"]
+__all__ = ["IRScalarChart", "LaneTick", "run_lanes"]
 
 
 def _labelled(fn: Fn, label: str, line: int) -> Fn:
@@ -53,7 +53,8 @@ class IRScalarChart:
     def __init__(self, model: ChartModel, params: Mapping[str, Any] | None = None,
                  seed: int = 0, name: str | None = None, offset: float = 0.0):
         self.model = model
-        self.program: TickProgram = prog = lower(model)
+        self.program: TickProgram = lower(model)
+        prog = self.program
         self.name = name or model.name
         self.seed = int(seed)
         self._key = stream_key(self.seed, self.name)
@@ -81,7 +82,7 @@ class IRScalarChart:
         self.slots = Slots({k: i for i, k in enumerate(keys)}, tick=n, key=n + 1, occ=n + 2,
                            sample_time=model.sample_time, offset=n + 3)
         self._at_slot, self.size = n + 4, n + 5
-        self._int_slots = [self.slots[k] for k in (*counts, *prog.int_keys)]
+        self._int_slots = [*counts.values(), *(self.slots[k] for k in prog.int_keys)]
         holders: dict[str, list[Any]] = {f.name: [None] for f in prog.functions}
         funcs = {f.name: ([self.slots[f"{f.name}::{a}"] for a in f.inputs],
                           self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
@@ -333,3 +334,36 @@ class IRScalarChart:
             "actions": self.last_actions(), "outputs": self.outputs(), "fired_all": fired}
         names = {f.name for f in dataclasses.fields(TickRecord)}
         return TickRecord(**{n: v for n, v in values.items() if n in names})
+
+
+@dataclasses.dataclass(frozen=True)
+class LaneTick:
+    """What one tick of one lane did (the property tests' ``Tick``)."""
+
+    before: str | None
+    actions: tuple[str, ...]
+    fired: tuple[str, ...]
+    after: str | None
+    outputs: dict[str, Any] = dataclasses.field(compare=False)
+
+
+def run_lanes(model: ChartModel, lanes: Iterable[Iterable[Any]],
+              seeds: Iterable[int] | None = None) -> list[list[LaneTick]]:
+    """Each lane's steps (objects with ``inputs``, ``events`` and ``reset``) on its own
+    :class:`IRScalarChart` (seed ``seeds[i]``, else 0); per lane, one :class:`LaneTick` per
+    tick (a reset records none)."""
+    seed_list = list(seeds) if seeds is not None else None
+    out: list[list[LaneTick]] = []
+    for i, steps in enumerate(lanes):
+        chart = IRScalarChart(model, seed=seed_list[i] if seed_list else 0)
+        ticks: list[LaneTick] = []
+        for s in steps:
+            if getattr(s, "reset", False):
+                chart.reset()
+                continue
+            before = chart.state
+            outputs = chart.step(s.inputs, s.events)
+            ticks.append(LaneTick(before, chart.last_actions(), chart.last_fired(), chart.state,
+                                  outputs))
+        out.append(ticks)
+    return out

@@ -4,6 +4,11 @@ Inputs come from a CSV file (one row per tick; a column per scalar input, ``name
 field) or from a built-in source: a scalar packet input receives a packet every ``every`` ticks
 (value = its sequence number, stamp = chart time); a packet-array input receives that packet in
 slot 0; numeric inputs stay at their initial value.
+
+Each row holds the tick, the time, the configuration (``state``: the state of a flat chart, the
+active leaves' paths joined by `` | `` for a hierarchical one), then for a hierarchical chart one
+``state.<path>`` column per exclusive superstate in pre-order (the short name of its active child,
+empty while it is inactive: Stateflow's "child activity"), then the outputs.
 """
 
 from __future__ import annotations

@@ -343,6 +343,8 @@ class TreeRunner:
                 self._execute(c, events)
 
     def _execute(self, node: Node, events: frozenset[str]) -> None:
+        """Execute the active state ``node`` (7.2): counter, outer transitions, ``during`` and
+        ``on``, inner transitions, then its active child or every child in order."""
         s = self.s
         s[node.count] += 1
         for arc in node.transitions:
@@ -352,15 +354,18 @@ class TreeRunner:
                 continue
             self._fire(arc)
             return
+        trace = self._trace
         if node.during is not None:
-            if self._trace is not None:
-                self._trace.append(node.during_label)
+            if trace is not None:
+                trace.append(node.during_label)
             node.during(s)
         for test, body, label in node.on:
             if test(s):
-                if self._trace is not None:
-                    self._trace.append(label)
+                if trace is not None:
+                    trace.append(label)
                 body(s)
+        if node.leaf and not node.inner:
+            return
         for arc in node.inner:
             if arc.event is not None and arc.event not in events:
                 continue
@@ -394,7 +399,7 @@ class TreeRunner:
         if arc.action is not None:
             self._note(arc.a_label)
             arc.action(s)
-        if kind == OUTER or kind == INNER:
+        if kind in (OUTER, INNER):
             self._enter_path(arc.path, 0, False)
         elif kind == HISTORY:
             assert child is not None

@@ -12,7 +12,10 @@ is counted through the chart functions it calls: a call adds the nesting of the 
 - :func:`check_calls` finds recursion among the chart's functions and then the nesting of every
   action and function counted through its calls, both without recursion.
 
-The numbers are in :data:`LIMITS`; docs/chart-format.md ("Limits") states each of them.
+The numbers are in :data:`LIMITS`; docs/chart-format.md ("Limits") states each of them. How deeply
+states nest is not a limit of its own: each level of substates is two YAML mappings, so the YAML
+reader's ``max_yaml_depth`` (64) allows at most 31 levels, which the loader and the engines walk
+level by level.
 """
 
 from __future__ import annotations

@@ -108,13 +108,13 @@ class _Checker(ExprChecker):
                                      "call a function")
             self.enter(node.value)  # the call is one level below its statement, as in x = f()
             try:
-                value = self.call(node.value)
+                called = self.call(node.value)
             finally:
                 self.depth -= 1
-            if isinstance(value, Active):
+            if isinstance(called, Active):
                 raise self.err(node, "in() is a test of a state; use it in a condition or "
                                      "an expression")
-            return [ExprStmt(value, line)]
+            return [ExprStmt(called, line)]
         if isinstance(node, ast.Assign):
             if len(node.targets) != 1 or isinstance(node.targets[0], ast.Tuple):
                 raise self.err(node, "assign one target at a time")
@@ -366,7 +366,7 @@ def rewrite_in(text: str) -> tuple[str, int | None]:
         if t.type == tokenize.NAME and t.string == IN_STATE:
             return text, t.start[0]
     starts = [0]
-    for ln in text.splitlines(keepends=True):
+    for ln in io.StringIO(text).readlines():  # the lines tokenize read (split at "\n" only)
         starts.append(starts[-1] + len(ln))
 
     def offset(pos: tuple[int, int]) -> int:

@@ -20,9 +20,9 @@ from . import builtins as bi
 from .int64 import fits
 from .ir import (
     BOOL,
-    Active,
     DOUBLE,
     INT,
+    Active,
     Bin,
     BoolOp,
     Call,

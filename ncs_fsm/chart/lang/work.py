@@ -14,9 +14,17 @@ It is counted in *operations*, the same for both engines (per lane in the batch 
 One tick runs the default transition's action and the entry of its target (the first tick), or,
 in a state, every transition's condition in turn and then either the costliest transition
 (condition action, exit, action, entry of the target) or the ``during`` action and every ``on``
-action. The worst of these, over the states, is the chart's tick work. A chart whose tick work
-exceeds the limit is refused when it loads (with its parameters' initial values) and when an
-instance or a batch is made with other parameter values, before any tick runs.
+action. The worst of these, over the states, is the chart's tick work. In a chart with substates
+(or a parallel top level) the count is taken over the state tree (:class:`_Tree`, an upper
+bound): executing a state tests its outer transitions, then fires the costliest (its exits and
+entries counted as exiting and entering whole subtrees, default actions included) or runs its
+during and on actions, tests its inner transitions and fires the costliest of them or executes
+its children (the costliest of an exclusive state's, all of a parallel state's); the first tick
+enters the whole default configuration. A flat chart is counted exactly as before.
+
+A chart whose tick work exceeds the limit is refused when it loads (with its parameters' initial
+values) and when an instance or a batch is made with other parameter values, before any tick
+runs.
 
 A loop bound that cannot be evaluated (division by zero, 64-bit overflow) counts no iterations:
 the loop stops the tick with that error before its first iteration.
@@ -268,7 +276,7 @@ W = tuple[Cost, list[Any]]  # a cost and the actions counted in it
 
 
 def _plus(*ws: W) -> W:
-    total, members = Cost(0), []
+    total, members = Cost(0), list[Any]()
     for c, m in ws:
         total, members = total + c, members + m
     return total, members

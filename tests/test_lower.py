@@ -1,0 +1,359 @@
+"""The lowering of charts to a flat tick program (docs/design/hierarchy.md section 9), checked by
+structure (the statements of 9.4's "cases checked by hand") and by running it on the batch engine
+and on the IR-scalar path, lane by lane, against the interpreted reference engine."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ncs_fsm.chart.lang import ir
+from ncs_fsm.chart.loader import load_chart_text
+from ncs_fsm.chart.lower import format_program, lower
+from ncs_fsm.engine.batch import BatchChart
+from ncs_fsm.engine.instance import ChartInstance
+from ncs_fsm.engine.ir_scalar import IRScalarChart
+
+FLAT = """\
+chart: flat
+sample_time: 1.0
+data:
+  go: {scope: input, type: bool}
+  n: {scope: output, type: int}
+default: A
+states:
+  A:
+    entry: n += 1
+    during: n += 10
+    exit: n += 100
+    transitions:
+      - to: B
+        condition: go
+        condition_action: n += 1000
+        action: n += 10000
+  B:
+    entry: n += 2
+    transitions:
+      - to: A
+        condition: after(2, tick)
+"""
+
+ARQ = """\
+chart: arq_sender
+sample_time: 0.01
+data:
+  new_data:  {scope: input, type: bool}
+  ack:       {scope: input, type: bool}
+  link_up:   {scope: input, type: bool, initial: true}
+  send:      {scope: output, type: bool}
+  sent:      {scope: output, type: int}
+  gave_up:   {scope: output, type: int}
+  tries:     {scope: local, type: int}
+  timeout:   {scope: parameter, type: int, initial: 3}
+  max_tries: {scope: parameter, type: int, initial: 2}
+default: Connected
+states:
+  Connected:
+    history: shallow
+    default: Idle
+    transitions:
+      - to: LinkDown
+        condition: not link_up
+    states:
+      Idle:
+        transitions:
+          - to: Sending
+            condition: new_data
+            action: tries = 0
+      Sending:
+        entry: |
+          send = True
+          tries += 1
+          sent += 1
+        exit: send = False
+        transitions:
+          - to: WaitAck
+      WaitAck:
+        transitions:
+          - to: Idle
+            condition: ack
+          - to: Sending
+            condition: after(timeout, tick) and tries < max_tries
+          - to: Idle
+            condition: after(timeout, tick)
+            action: gave_up += 1
+  LinkDown:
+    transitions:
+      - to: Connected
+        condition: link_up
+"""
+
+LINK = """\
+chart: outage_link
+sample_time: 0.01
+decomposition: parallel
+data:
+  lost:     {scope: output, type: int}
+  p_fail:   {scope: parameter, type: double, initial: 0.2}
+  p_repair: {scope: parameter, type: double, initial: 0.3}
+  p_drop:   {scope: parameter, type: double, initial: 0.1}
+states:
+  Outage:
+    default: Up
+    states:
+      Up:
+        transitions: [{to: Down, condition: rand() < p_fail}]
+      Down:
+        transitions: [{to: Up, condition: rand() < p_repair}]
+  Loss:
+    default: Pass
+    states:
+      Pass:
+        during: |
+          if in(Outage.Down) or rand() < p_drop:
+              lost += 1
+"""
+
+# a parallel state inside an exclusive chart, whose first child can leave it (section 7.6)
+GUARD = """\
+chart: guard
+sample_time: 1.0
+data:
+  go: {scope: input, type: bool}
+  n: {scope: output, type: int}
+default: P
+states:
+  P:
+    decomposition: parallel
+    states:
+      A:
+        during: n += 1
+        transitions:
+          - {to: Q, condition: go}
+      B:
+        during: n += 100
+  Q:
+    transitions:
+      - {to: P, condition: not go}
+"""
+
+DEEP = """\
+chart: deep
+sample_time: 1.0
+data:
+  go: {scope: input, type: bool}
+  a: {scope: input, type: bool}
+default: P
+states:
+  P:
+    history: deep
+    default: X
+    transitions:
+      - {to: Out, condition: go}
+    states:
+      X:
+        default: X1
+        transitions:
+          - {to: P.Y, condition: a and go}
+        states:
+          X1:
+            transitions:
+              - {to: P.X.X2, condition: a}
+          X2: {}
+      Y: {}
+  Out:
+    transitions:
+      - {to: P, condition: not go}
+"""
+
+
+def _flat_stmts(stmts: tuple[ir.Stmt, ...]) -> list[ir.Stmt]:
+    return [n for n in ir.nodes(stmts) if isinstance(n, ir.Stmt)]
+
+
+def test_flat_chart_lowers_to_todays_tick() -> None:
+    """9.4 "flat chart": a switch on the chart region, per state its counter, a Select of its
+    transitions with during in the orelse; each arm condition action, exit, action, region,
+    counter, entry, fired, in that order."""
+    prog = lower(load_chart_text(FLAT))
+    assert prog.int_keys == ("::__started", "::__region")
+    (sw,) = prog.step
+    assert isinstance(sw, ir.Switch) and sw.key == "::__region"
+    assert [k for k, _ in sw.cases] == [1, 2]
+    (ex,) = sw.cases[0][1]
+    assert isinstance(ex, ir.Exec) and ex.path == "A"
+    incr, sel = ex.body
+    assert isinstance(incr, ir.Assign) and incr.key == "A::__count"
+    assert isinstance(sel, ir.Select) and [a.label for a in sel.arms] == ["A -> B [go]"]
+    assert [type(x).__name__ for x in sel.orelse] == ["Do"]
+    body = sel.arms[0].body
+    shape = [(type(x).__name__, getattr(x, "key", None) or getattr(x, "sub", None)
+              or getattr(getattr(x, "block", None), "label", None)) for x in body]
+    assert shape == [("Do", "A->B.condition_action"), ("Run", "exit:A"),
+                     ("Do", "A->B.action"), ("Assign", "::__region"), ("Assign", "B::__count"),
+                     ("Do", "B.entry"), ("Fired", None)]
+    exit_a = prog.subs["exit:A"]
+    assert isinstance(exit_a[0], ir.Do) and exit_a[0].block.label == "A.exit"
+    assert isinstance(exit_a[1], ir.Assign) and exit_a[1].key == "::__region"
+    assert exit_a[1].value == ir.Const(0, ir.INT)
+    # the first tick: the default transition into A, then started, then the fired marker
+    assert [type(x).__name__ for x in prog.first] == ["Run", "Assign", "Fired"]
+    assert prog.configuration({"::__started": 1, "::__region": 2}.__getitem__) == "B"
+    assert prog.configuration({"::__started": 0}.__getitem__) is None
+
+
+def test_one_state_chart_has_a_single_case_switch() -> None:
+    prog = lower(load_chart_text("""\
+chart: one
+sample_time: 1.0
+data:
+  n: {scope: output, type: int}
+default: S
+states:
+  S:
+    during: n += 1
+"""))
+    (sw,) = prog.step
+    assert isinstance(sw, ir.Switch) and len(sw.cases) == 1
+    assert not any(isinstance(x, ir.Select) for x in _flat_stmts(prog.step))
+
+
+def _run_all(text: str, inputs: list[dict[str, list[bool]]], lanes: int = 3,
+             params: dict | None = None) -> BatchChart:
+    """Run ``inputs`` (per tick, name -> per-lane values) on a traced batch and on one
+    IR-scalar chart per lane; every lane must agree tick by tick (configuration, actions,
+    fired labels, outputs). Returns the batch."""
+    model = load_chart_text(text)
+    batch = BatchChart(model, lanes, params, seeds=list(range(lanes)), trace=True)
+    scalars = [IRScalarChart(model, params, seed=i) for i in range(lanes)]
+    refs = [ChartInstance(model, params, seed=i) for i in range(lanes)]
+    for k, tick in enumerate(inputs):
+        out = batch.step({n: np.array(v) for n, v in tick.items()})
+        names, acts, fired = batch.state_names(), batch.last_actions(), batch.last_fired()
+        for i, (sc, ref) in enumerate(zip(scalars, refs, strict=True)):
+            lane_in = {n: v[i] for n, v in tick.items()}
+            sout = sc.step(lane_in)
+            rec = ref.step_record(lane_in)
+            where = f"tick {k} lane {i}"
+            assert sc.state == names[i] == rec.state_after, where
+            assert sc.last_actions() == acts[i] == tuple(rec.actions), where
+            assert sc.last_fired() == fired[i] == tuple(rec.fired_all), where
+            for name, v in sout.items():
+                assert v == out[name][i] == rec.outputs[name], f"{where} output {name}"
+    return batch
+
+
+def test_flat_chart_runs_the_same_on_both_paths() -> None:
+    go = [[False, True, False], [True, True, False], [False, False, True], [False, False, False],
+          [False, True, True], [True, False, False]]
+    batch = _run_all(FLAT, [{"go": g} for g in go])
+    assert batch.active.tolist() == [1, 1, 0]  # 0-based index of the root region's child
+
+
+def test_arq_chart_program_and_run() -> None:
+    """5.2: the supertransition out exits whichever child is active (a switch in exit:Connected),
+    the way back enters Connected through its shallow history."""
+    model = load_chart_text(ARQ)
+    prog = lower(model)
+    assert set(prog.int_keys) == {"::__started", "::__region", "Connected::__region",
+                                  "Connected::__history"}
+    exit_c = prog.subs["exit:Connected"]
+    assert isinstance(exit_c[0], ir.Switch) and exit_c[0].key == "Connected::__region"
+    assert [c[1][0].sub for c in exit_c[0].cases] == [  # type: ignore[union-attr]
+        "exit:Connected.Idle", "exit:Connected.Sending", "exit:Connected.WaitAck"]
+    assert isinstance(exit_c[-1], ir.Assign) and exit_c[-1].key == "::__region"
+    back = [n for n in _flat_stmts(prog.step)
+            if isinstance(n, ir.Switch) and n.key == "Connected::__history"]
+    assert back and [k for k, _ in back[0].cases] == [0, 1, 2, 3]
+    # lane 0: send, wait, the link drops and comes back: history re-enters WaitAck
+    # lane 1: idle throughout; lane 2: send, then acked
+    T, F = True, False
+    ticks = [
+        {"new_data": [F, F, F], "ack": [F, F, F], "link_up": [T, T, T]},  # enter Idle
+        {"new_data": [T, F, T], "ack": [F, F, F], "link_up": [T, T, T]},  # -> Sending
+        {"new_data": [F, F, F], "ack": [F, F, F], "link_up": [T, T, T]},  # -> WaitAck
+        {"new_data": [F, F, F], "ack": [F, F, T], "link_up": [F, T, T]},  # LinkDown | Idle
+        {"new_data": [F, F, F], "ack": [F, F, F], "link_up": [T, T, T]},  # back: WaitAck
+    ]
+    batch = _run_all(ARQ, ticks)
+    assert batch.state_names() == ["Connected.WaitAck", "Connected.Idle", "Connected.Idle"]
+    regions = batch.regions()
+    assert list(regions) == ["", "Connected"]
+    assert regions[""].tolist() == [1, 1, 1] and regions["Connected"].tolist() == [3, 1, 1]
+    assert batch.get("sent").tolist() == [1, 0, 1]
+
+
+def test_arq_link_down_trace() -> None:
+    """The supertransition's trace: the active child's exit (Sending's), then the entry of
+    LinkDown; history brings Sending back with its entry."""
+    model = load_chart_text(ARQ)
+    b = BatchChart(model, 1, trace=True)
+    b.step({"link_up": True})
+    b.step({"new_data": True})
+    assert b.last_actions() == [("Connected.Idle->Connected.Sending.action",
+                                 "Connected.Sending.entry")]
+    b.step({"new_data": False, "link_up": False})
+    assert b.last_fired() == [("Connected -> LinkDown [not link_up]",)]
+    assert b.last_actions() == [("Connected.Sending.exit",)]
+    assert b.state_names() == ["LinkDown"] and b.regions()["Connected"].tolist() == [0]
+    b.step({"link_up": True})
+    assert b.last_actions() == [("Connected.Sending.entry",)]
+    assert b.state_names() == ["Connected.Sending"]
+
+
+def test_parallel_chart_program_and_run() -> None:
+    """5.3: no chart region; both regions entered in order on the first tick, executed in order
+    after; in(Outage.Down) becomes a comparison of Outage's region with Down's index."""
+    model = load_chart_text(LINK)
+    prog = lower(model)
+    assert "::__region" not in prog.int_keys
+    assert [x.path for x in prog.step if isinstance(x, ir.Exec)] == ["Outage", "Loss"]
+    assert [x.sub for x in prog.first if isinstance(x, ir.Run)] == ["enter:Outage", "enter:Loss"]
+    everything = list(ir.nodes((prog.step, tuple(prog.subs.values()))))
+    assert not any(isinstance(n, ir.Active) for n in everything)
+    assert ir.Cmp("==", ir.Load("Outage::__region", ir.INT), ir.Const(2, ir.INT),
+                  ir.BOOL) in everything
+    batch = _run_all(LINK, [{}] * 40, lanes=4)
+    names = set(batch.state_names())
+    assert names <= {"Outage.Up | Loss.Pass", "Outage.Down | Loss.Pass"}
+    with pytest.raises(ValueError, match="parallel"):
+        batch.active  # noqa: B018
+
+
+def test_parallel_guard_skips_the_remaining_children() -> None:
+    """7.6: a transition of P's first child leaving P ends the tick for P's other children."""
+    prog = lower(load_chart_text(GUARD))
+    guards = [n for n in _flat_stmts(prog.step) if isinstance(n, ir.If)]
+    assert len(guards) == 1 and isinstance(guards[0].test, ir.BoolOp)
+    T, F = True, False
+    batch = _run_all(GUARD, [{"go": [F, F]}, {"go": [F, T]}, {"go": [F, F]}], lanes=2)
+    # lane 0 ran A and B at ticks 1 and 2; lane 1 left P at tick 1 (B skipped), came back at 2
+    assert batch.get("n").tolist() == [202, 0]
+    assert batch.last_actions() == [("P.A.during", "P.B.during"), ()]
+
+
+def test_deep_history_restores_the_inner_configuration() -> None:
+    """7.8: deep history on P keeps a memory for X inside it; P's entry through its history
+    restores X.X2, not X's default X1."""
+    prog = lower(load_chart_text(DEEP))
+    assert "P.X::__history" in prog.int_keys and "P::__history" in prog.int_keys
+    assert any(name.startswith("enter*:") for name in prog.subs)
+    T, F = True, False
+    batch = _run_all(DEEP, [{"go": [F, F], "a": [F, F]}, {"go": [F, F], "a": [T, F]},
+                            {"go": [T, T], "a": [F, F]}, {"go": [F, F], "a": [F, F]}], lanes=2)
+    assert batch.state_names() == ["P.X.X2", "P.X.X1"]
+
+
+def test_state_names_and_traces_before_the_start() -> None:
+    batch = BatchChart(load_chart_text(ARQ), 2)
+    assert batch.state_names() == [None, None] and batch.active.tolist() == [-1, -1]
+    with pytest.raises(ValueError, match="trace=True"):
+        batch.last_actions()
+
+
+def test_format_program_prints_every_part() -> None:
+    text = format_program(lower(load_chart_text(ARQ)))
+    for line in ("int keys: ::__started, ::__region, Connected::__region, Connected::__history",
+                 "first:", "step:", "  switch ::__region:", "sub exit:Connected:",
+                 "      run exit:Connected.Sending", "do Connected.Sending.entry"):
+        assert line in text, line
