@@ -357,3 +357,40 @@ def test_format_program_prints_every_part() -> None:
                  "first:", "step:", "  switch ::__region:", "sub exit:Connected:",
                  "      run exit:Connected.Sending", "do Connected.Sending.entry"):
         assert line in text, line
+
+
+SIBLINGS = """\
+chart: siblings
+sample_time: 1.0
+data:
+  go: {scope: input, type: bool}
+  x: {scope: output, type: int}
+default: P
+states:
+  P:
+    decomposition: parallel
+    transitions:
+      - {to: Q, condition: go}
+    states:
+      A:
+        entry: x = x * 10 + (1 if in(P.B) else 2)
+        exit: x = x * 10 + (3 if in(P.B) else 4)
+      B:
+        entry: x = x * 10 + (5 if in(P.A) else 6)
+        exit: x = x * 10 + (7 if in(P.A) else 8)
+  Q: {}
+"""
+
+
+def test_in_of_a_parallel_sibling_during_entry_and_exit() -> None:
+    """7.3/7.9: P.B is not active yet during P.A's entry, and no longer during P.A's exit
+    (children exit in reverse order); P.A is active during P.B's entry and exit. ``in()`` of a
+    parallel child reads its parent's count of active children."""
+    prog = lower(load_chart_text(SIBLINGS))
+    assert "P::__active" in prog.int_keys
+    everything = list(ir.nodes((tuple(prog.subs.values()),)))
+    assert ir.Cmp(">=", ir.Load("P::__active", ir.INT), ir.Const(2, ir.INT),
+                  ir.BOOL) in everything
+    batch = _run_all(SIBLINGS, [{"go": [False, False]}, {"go": [True, False]}], lanes=2)
+    # entry: A sees B inactive (2), B sees A active (5); exit: B first (A active: 7), then A (4)
+    assert batch.get("x").tolist() == [2574, 25]

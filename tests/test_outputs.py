@@ -255,3 +255,24 @@ def test_tune_progress_covers_search_and_validation(
     assert phases == {"tune (ga)", "tune: validation", "tune: landscape",
                       "tune: validation runs for the files"}
     assert any(line.startswith("tune (ga): 100 % (2/2 generations)") for line in err)
+
+
+def test_no_eta_from_the_first_sliver_of_work() -> None:
+    # A start-up (imports, compiling the charts) reported as 0.1 % done gave "ETA 10:33:50".
+    import io
+    import time
+
+    from ncs_fsm.cli.progress import ProgressBar
+
+    f = io.StringIO()
+    bar = ProgressBar("simulate", total=100, unit="runs", file=f, interval=0, enabled=True)
+    bar.update_to(0.1)
+    time.sleep(0.02)
+    bar.update_to(1.0)
+    time.sleep(0.02)
+    bar.update_to(50)
+    bar.close()
+    lines = f.getvalue().splitlines()
+    early = [ln for ln in lines if "(0/100" in ln or "(1/100" in ln]
+    assert early and all(ln.endswith("ETA ?") for ln in early), lines
+    assert any("(50/100 runs)" in ln and "ETA 00:0" in ln for ln in lines), lines

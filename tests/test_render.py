@@ -284,8 +284,10 @@ def test_mermaid_nests_states_and_separates_parallel_regions(nested: ChartModel)
     text = "\n".join(lines)
     assert "  note right of P\n    history (shallow)\n    entry: n += 1\n" \
            "    inner 1: => P.B [c]\n    inner 2: => (history) [n > 5]\n  end note" in text
-    for arrow in ("  P --> Q_R2 : 1 [after(3, tick)]", "  P_B --> P_A_2 : 1",
-                  "  Q --> P_B : 1 [n > 9] / n = 1", "  P_A_2 --> P : 1"):
+    # Mermaid cannot draw an arrow into a composite's block from outside it: the arrow joins
+    # the states visible at the level of the transition's LCA, the label names the real ends
+    for arrow in ("  P --> Q : 1 [after(3, tick)] (to Q.R2)", "  P --> P_A_2 : 1 (from P.B)",
+                  "  Q --> P : 1 [n > 9] / n = 1 (to P.B)", "  P_A_2 --> P : 1"):
         assert arrow in lines
 
 
@@ -328,6 +330,11 @@ def test_the_examples_render(name: str) -> None:
         assert re.search(rf'state "{s.short}( \(\d\))?" as {s.name.replace(".", "_")}\b', mer)
         for tr in s.transitions:
             assert f"-> {tr.target}" in text
+    # ";" ends a Mermaid statement: multi-statement actions are written with the entity #59;
+    assert all(";" not in ln.replace("#59;", "") for ln in mer.splitlines())
+    if name == "arq_link":
+        assert "    Connected_Sending : entry: tries += 1#59; sent += 1#59; if tries > 1:#59; ..." \
+            in mer.splitlines()
 
 
 def test_a_leaf_inner_self_loop_in_a_flat_chart() -> None:

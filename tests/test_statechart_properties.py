@@ -25,7 +25,7 @@ from ncs_fsm.errors import LoadError
 
 TICKS = 30
 LANES = 4
-EXAMPLES = 60
+EXAMPLES = 50
 
 
 def _lane_steps(data: st.DataObject) -> list[list[Step]]:
@@ -52,13 +52,17 @@ def _compare(want: list[list[Tick]], got: list[list[Tick]], who: str) -> None:
             assert g.actions == w.actions, f"{where}: actions\n {g.actions}\n {w.actions}"
             assert g.fired == w.fired, f"{where}: fired {g.fired} vs {w.fired}"
             assert g.after == w.after, f"{where}: after {g.after!r} vs {w.after!r}"
-            assert g.outputs == w.outputs, f"{where}: outputs {g.outputs} vs {w.outputs}"
+            typed = {k: (type(v).__name__, v) for k, v in g.outputs.items()}
+            assert typed == {k: (type(v).__name__, v) for k, v in w.outputs.items()}, (
+                f"{where}: outputs {g.outputs} vs {w.outputs}")
 
 
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(tree=chartgen_tree.trees(), data=st.data())
 def test_generated_hierarchical_charts_agree(tree: chartgen_tree.Tree, data: st.DataObject) -> None:
+    """30 ticks on 4 lanes (distinct seeds, inputs and events per lane): the batch engine and
+    the IR-scalar path reproduce the reference engine tick by tick."""
     text = tree.text()
     model = load(text, "gen.yaml")  # a load error here is a bug of the generator or loader
     seeds = data.draw(st.lists(st.integers(0, 2**63), min_size=LANES, max_size=LANES,

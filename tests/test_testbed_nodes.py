@@ -159,8 +159,10 @@ def test_linktest_command(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["testbed", "linktest", "--rate", "200", "--duration", "0.5", "--mode",
                  "thread", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    # A loaded machine may skip a late send slot (the pacer's SKIP policy): sent <= 100.
-    assert 90 <= d["sent"] <= 100 and d["lost"] == 0 and d["stop_seen"]
+    # A loaded machine skips late send slots (the pacer's SKIP policy): at most the 100 slots,
+    # and every datagram sent is received.
+    assert 0 < d["sent"] <= 100 and d["lost"] == 0 and d["stop_seen"], d
+    assert d["received"] == d["sent"], d
 
 
 @pytest.mark.parametrize("argv", [

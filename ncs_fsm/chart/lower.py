@@ -9,7 +9,11 @@ tick may test) is compiled away into IR statements over storage, once per model:
   "run the active child" a :class:`~.lang.ir.Switch` on the region key;
 - entry and exit sequences are computed here from each transition's LCA (section 7.4) and
   shared as subroutines (``exit:X``, ``enter:X``, ``enter*:X`` for a deep-history restore);
-- ``in(X)`` (:class:`~.lang.ir.Active`) becomes a comparison of a region key (section 9.2).
+- ``in(X)`` (:class:`~.lang.ir.Active`) becomes one comparison of an int key (section 9.2):
+  X's exclusive parent's region, or, for a child of a parallel state P, ``{P}::__active``, the
+  number of P's children active (a refinement of 9.2, which compares the nearest exclusive
+  ancestor's region and so would call a parallel sibling active before its entry and after its
+  exit, against 7.3).
 
 An engine running the program needs no knowledge of states: the semantics of section 7 live
 here alone, checked against the interpreted reference engine by the property tests. The
@@ -32,14 +36,19 @@ ROOT = ""  # the chart itself, as a region owner
 STARTED = "::__started"
 INT = ir.INT
 
-__all__ = ["ROOT", "STARTED", "Region", "TickProgram", "count_key", "format_program",
-           "history_key", "lower",
-           "region_key"]
+__all__ = ["ROOT", "STARTED", "Region", "TickProgram", "active_key", "count_key",
+           "format_program", "history_key", "lower", "region_key"]
 
 
 def region_key(owner: str) -> str:
     """``::__region`` for the chart, ``{P}::__region`` for exclusive superstate P."""
     return f"{owner}::__region"
+
+
+def active_key(owner: str) -> str:
+    """``{P}::__active`` (``::__active`` for a parallel chart): how many of parallel P's
+    children are active (always the first ones in execution order)."""
+    return f"{owner}::__active"
 
 
 def history_key(owner: str) -> str:
@@ -194,15 +203,14 @@ class _Lowering:
 
     # -------------------------------------------------------------------- in()
     def active_expr(self, x: str) -> ir.Expr:
-        b = x
-        while True:
-            e = self.parent(b)
-            if self.kind(e) == "exclusive":
-                return ir.Cmp("==", ir.Load(region_key(e), INT), ir.Const(self.idx(b), INT),
-                              ir.BOOL)
-            if e == ROOT:  # parallel chart: every ancestor parallel
-                return ir.Cmp("==", ir.Load(STARTED, INT), ir.Const(1, INT), ir.BOOL)
-            b = e
+        """``in(x)`` as one comparison: an exclusive parent's region points at ``x``; a parallel
+        parent's count of active children reaches ``x`` (children are entered in order and
+        exited in reverse, so the active ones are always the first k; section 7.3: ``x`` is
+        active during its own entry and exit, a later sibling not yet/no longer)."""
+        par, k = self.parent(x), ir.Const(self.idx(x), INT)
+        if self.kind(par) == "exclusive":
+            return ir.Cmp("==", ir.Load(region_key(par), INT), k, ir.BOOL)
+        return ir.Cmp(">=", ir.Load(active_key(par), INT), k, ir.BOOL)
 
     def low(self, node: Any) -> Any:
         """``node`` with every ``in()`` lowered (the same object when it has none)."""
@@ -232,7 +240,9 @@ class _Lowering:
             regions.append(Region(ROOT, region_key(ROOT), m.top))
         regions += [Region(s.name, region_key(s.name), s.children) for s in m.states
                     if s.decomposition == "exclusive"]
-        int_keys = [STARTED] + [r.key for r in regions] + \
+        parallel = ([ROOT] if m.decomposition == "parallel" else []) + \
+            [s.name for s in m.states if s.decomposition == "parallel"]
+        int_keys = [STARTED] + [r.key for r in regions] + [active_key(p) for p in parallel] + \
             [history_key(s.name) for s in m.states if s.name in self.hist_owners]
         # every sub the program runs exists already (created on demand)
         funcs = tuple(dataclasses.replace(f, body=self.low(f.body)) if self.low(f.body)
@@ -350,6 +360,8 @@ class _Lowering:
         par = self.parent(x)
         if self.kind(par) == "exclusive":
             out.append(_set(region_key(par), 0, self.st[x].line))
+        else:  # parallel: the siblings before x stay active until their own exit
+            out.append(_set(active_key(par), self.idx(x) - 1, self.st[x].line))
         return out
 
     def enter_path(self, path: list[str], restore: bool) -> list[ir.Stmt]:
@@ -361,6 +373,8 @@ class _Lowering:
             out.append(_set(region_key(par), self.idx(x), s.line))
             if par in self.hist_owners:
                 out.append(_set(history_key(par), self.idx(x), s.line))
+        else:  # parallel: x and the siblings before it are active
+            out.append(_set(active_key(par), self.idx(x), s.line))
         out += [_set(count_key(x), 0, s.line), *self.do(s.entry)]
         if not rest:
             return out + self.enter_children(x, restore)

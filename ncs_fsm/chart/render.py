@@ -108,6 +108,6 @@ def mermaid(m: ChartModel) -> str:
             guard = _label(tr).strip()
             lines.append(f"  {s.name} --> {tr.target} : {tr.index + 1} {guard}".rstrip())
         for tr in s.inner:
-            lines.append(f"  note right of {s.name} : inner {tr.index + 1}: => "
-                         f"{tr.target_text}{_label(tr)}")
+            note = f"inner {tr.index + 1}: => {tr.target_text}{_label(tr)}"
+            lines.append(f"  note right of {s.name} : {note.replace(';', '#59;')}")
     return "\n".join(lines)

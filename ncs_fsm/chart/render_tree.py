@@ -8,7 +8,10 @@ views follow docs/design/hierarchy.md, section 12:
   outer transitions ``[i] -> target`` and inner ones ``[i0] => target``;
 - Mermaid: nested ``state X { }`` blocks, ``--`` between parallel regions, ids made from the paths,
   notes for history, inner transitions and a superstate's actions (stateDiagram-v2 has no history
-  pseudo-state and no border-to-inside arrow);
+  pseudo-state and no border-to-inside arrow); an arrow is drawn in the block of its
+  transition's lowest common ancestor, between the states visible there, with the real ends in
+  its label when they lie deeper (Mermaid cannot draw an arrow into a block from outside it),
+  and ``;`` is written ``#59;`` (a bare ``;`` ends a Mermaid statement);
 - DOT: a cluster per superstate (dashed with its order number for a parallel child), an
   invisible anchor node per cluster for edges to and from the superstate, a point per default
   transition, an ``H`` node for history, inner transitions dashed from the anchor.
@@ -104,14 +107,33 @@ def _lca_scope(m: ChartModel, a: str, b: str) -> str | None:
     return None
 
 
+def _at_level(m: ChartModel, path: str, scope: str | None) -> str:
+    """The state drawn in ``scope``'s block that is ``path`` or holds it."""
+    while m.state(path).parent != scope:
+        path = m.state(path).parent  # type: ignore[assignment]  # not None below scope
+    return path
+
+
+def _mm(text: str) -> str:
+    """Mermaid text: ``;`` ends a statement there, so it is written as the entity ``#59;``."""
+    return text.replace(";", "#59;")
+
+
 def mermaid(m: ChartModel) -> str:
     ids = mermaid_ids(m)
     edges: dict[str | None, list[str]] = {}
     for s in m.states:
         for tr in s.transitions:
-            guard = label(tr).strip()
-            edges.setdefault(_lca_scope(m, s.name, tr.target), []).append(
-                f"{ids[s.name]} --> {ids[tr.target]} : {tr.index + 1} {guard}".rstrip())
+            scope = _lca_scope(m, s.name, tr.target)
+            # Mermaid cannot draw an arrow into or out of a composite state's block from outside
+            # it (it would draw the inner state again at this level): the arrow joins the states
+            # visible in the block of the transition's LCA, and the label names the real ends
+            src, dst = _at_level(m, s.name, scope), _at_level(m, tr.target, scope)
+            ends = [f"from {s.name}"] if src != s.name else []
+            ends += [f"to {tr.target}"] if dst != tr.target else []
+            text = f"{tr.index + 1} {label(tr).strip()}".rstrip()
+            text += f" ({', '.join(ends)})" if ends else ""
+            edges.setdefault(scope, []).append(_mm(f"{ids[src]} --> {ids[dst]} : {text}"))
     lines = ["stateDiagram-v2"]
     if m.decomposition == "parallel":
         # Mermaid draws concurrency (--) only inside a composite state: the chart becomes one
@@ -123,7 +145,7 @@ def mermaid(m: ChartModel) -> str:
         lines.append("  }")
         return "\n".join(lines)
     if m.default is not None:
-        act = f" : / {one_line(m.default.action.source)}" if m.default.action else ""
+        act = f" : / {_mm(one_line(m.default.action.source))}" if m.default.action else ""
         lines.append(f"  [*] --> {ids[m.default.target]}{act}")
     _mermaid_level(m, None, ids, edges, 1, lines)
     return "\n".join(lines)
@@ -144,13 +166,14 @@ def _mermaid_level(m: ChartModel, parent: str | None, ids: dict[str, str],
             lines.append(f'{pad}state "{title}" as {ids[name]} {{')
             inner = pad + "  "
             if s.decomposition == "exclusive" and s.default is not None:
-                act = f" : / {one_line(s.default.action.source)}" if s.default.action else ""
+                act = f" : / {_mm(one_line(s.default.action.source))}" \
+                    if s.default.action else ""
                 lines.append(f"{inner}[*] --> {ids[s.default.target]}{act}")
             _mermaid_level(m, name, ids, edges, depth + 1, lines)
             lines.append(f"{pad}}}")
         else:
             lines.append(f'{pad}state "{title}" as {ids[name]}')
-            lines.extend(f"{pad}{ids[name]} : {a}" for a in acts(s))
+            lines.extend(f"{pad}{ids[name]} : {_mm(a)}" for a in acts(s))
         notes = []
         if s.history:
             notes.append(f"history ({s.history})")
@@ -158,6 +181,7 @@ def _mermaid_level(m: ChartModel, parent: str | None, ids: dict[str, str],
             notes.extend(acts(s))
         for tr in s.inner:
             notes.append(f"inner {tr.index + 1}: => {tr.target_text}{label(tr)}")
+        notes = [_mm(n) for n in notes]
         if len(notes) == 1:
             lines.append(f"{pad}note right of {ids[name]} : {notes[0]}")
         elif notes:

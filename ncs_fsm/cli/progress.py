@@ -7,7 +7,7 @@ the first after ``interval`` seconds, and a last line when the work ends, e.g.::
 
     simulate: 40 % (400/1000 runs), 0:05 elapsed, ETA 0:07
 
-Work that ends before the first line is due prints nothing. ``NCS_FSM_PROGRESS=0`` turns
+The ETA reads ``?`` until 2 % of the work is done. Work that ends before the first line is due prints nothing. ``NCS_FSM_PROGRESS=0`` turns
 progress off. Progress goes to stderr only, so ``--json`` output on stdout stays clean.
 
 Library code does not print: it takes a ``progress(done, total)`` callback, and
@@ -32,8 +32,18 @@ TTY_REFRESH = 0.5  # s between redraws of a terminal bar
 LOG_INTERVAL = 5.0  # s between plain lines off a terminal
 
 
+ETA_FROM = 0.02  # an ETA is shown once this fraction of the work is done ("?" before)
+
+
 class _Tqdm(tqdm):
     monitor_interval = 0  # no monitor thread: displays are driven by update() alone
+
+    @property
+    def format_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = dict(super().format_dict)
+        if d.get("total") and d["n"] < ETA_FROM * d["total"]:
+            d["rate"] = 0  # the first sliver (a compile, a start-up) would give hours
+        return d
 
 
 class _Lines:

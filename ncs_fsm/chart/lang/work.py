@@ -224,7 +224,7 @@ def tick_work(model: ChartModel, params: Mapping[str, Any]) -> TickWork:
         return c
 
     if model.hierarchical:
-        total, state, members = _Tree(model, part).worst()
+        total, state, members = _Tree(model, part, parts).worst()
     else:
         total, state, members = _flat_worst(model, part)
     heavy = max((m for m in members if m is not None and id(m) in parts),
@@ -272,14 +272,7 @@ def _flat_worst(model: ChartModel, part: Part) -> Worst:
     return max(worst, key=lambda w: w[0].ops)
 
 
-W = tuple[Cost, list[Any]]  # a cost and the actions counted in it
-
-
-def _plus(*ws: W) -> W:
-    total, members = Cost(0), list[Any]()
-    for c, m in ws:
-        total, members = total + c, members + m
-    return total, members
+W = tuple[Cost, list[Any]]  # a cost, and the costliest action counted in it (or none)
 
 
 def _most(ws: list[W]) -> W:
@@ -295,17 +288,30 @@ class _Tree:
     configuration (bounded by entering every child of a parallel state, and the costliest child,
     with its default action, of an exclusive one)."""
 
-    def __init__(self, model: ChartModel, part: Part):
+    def __init__(self, model: ChartModel, part: Part, parts: dict[int, tuple[Cost, int]]):
         self.m = model
         self.part = part
+        self.parts = parts  # id -> (cost, line) of every action counted
         self.by = {s.name: s for s in model.states}
         self.exits: dict[str, W] = {}
         self.enters: dict[str, W] = {}
         self.execs: dict[str, W] = {}
 
+    def plus(self, *ws: W) -> W:
+        """The sum of costs, keeping only the costliest action (the first of equals): a list
+        of every action counted would grow with the square of the states."""
+        total, best, most = Cost(0), None, -1
+        for c, members in ws:
+            total = total + c
+            for x in members:
+                ops = self.parts[id(x)][0].ops if x is not None and id(x) in self.parts else -1
+                if ops > most:
+                    best, most = x, ops
+        return total, [best] if best is not None else []
+
     def combine(self, kids: tuple[str, ...], parallel: bool, f: Callable[[str], W]) -> W:
         ws = [f(k) for k in kids]
-        return _plus(*ws) if parallel else _most(ws)
+        return self.plus(*ws) if parallel else _most(ws)
 
     def block(self, b: Any, line: int) -> W:
         return self.part(b, b.line if b is not None else line), [b]
@@ -313,7 +319,7 @@ class _Tree:
     def exit_all(self, path: str) -> W:
         if path not in self.exits:  # children before parents: no deep recursion needed
             s = self.by[path]
-            self.exits[path] = _plus(
+            self.exits[path] = self.plus(
                 self.combine(s.children, s.decomposition == "parallel", self.exit_all),
                 self.block(s.exit, s.line))
         return self.exits[path]
@@ -322,7 +328,7 @@ class _Tree:
         if path not in self.enters:
             s = self.by[path]
             d = s.default.action if s.default is not None else None
-            self.enters[path] = _plus(
+            self.enters[path] = self.plus(
                 self.block(s.entry, s.line), self.block(d, s.line),
                 self.combine(s.children, s.decomposition == "parallel", self.enter_all))
         return self.enters[path]
@@ -332,11 +338,11 @@ class _Tree:
         ends = (self.block(tr.condition_action, tr.line), self.block(tr.action, tr.line))
         if tr.inner:
             if not s.children:
-                return _plus(*ends)
-            return _plus(ends[0], _most([self.exit_all(c) for c in s.children]), ends[1],
+                return self.plus(*ends)
+            return self.plus(ends[0], _most([self.exit_all(c) for c in s.children]), ends[1],
                          _most([self.enter_all(c) for c in s.children]))
         lca = self.lca(tr.source, tr.target)
-        return _plus(ends[0], self.exit_all(self.toward(lca, tr.source)), ends[1],
+        return self.plus(ends[0], self.exit_all(self.toward(lca, tr.source)), ends[1],
                      self.enter_all(self.toward(lca, tr.target)))
 
     def lca(self, a: str, b: str) -> str | None:
@@ -353,21 +359,21 @@ class _Tree:
         return path
 
     def conds(self, trs: tuple[Any, ...]) -> W:
-        return _plus(*[(self.part(t.condition, t.line), [t.condition]) for t in trs])
+        return self.plus(*[(self.part(t.condition, t.line), [t.condition]) for t in trs])
 
     def execute(self, path: str) -> W:
         if path not in self.execs:
             s = self.by[path]
             stay = self.block(s.during, s.line)
             for o in s.on:
-                stay = _plus(stay, (self.part(o.when, o.line), [o.when]),
+                stay = self.plus(stay, (self.part(o.when, o.line), [o.when]),
                              self.block(o.body, o.line))
             below = _most([self.fire(t) for t in s.inner]
                           + [self.combine(s.children, s.decomposition == "parallel",
                                           self.execute)])
-            stay = _plus(stay, self.conds(s.inner), below)
+            stay = self.plus(stay, self.conds(s.inner), below)
             best = _most([self.fire(t) for t in s.transitions] + [stay])
-            self.execs[path] = _plus(self.conds(s.transitions), best)
+            self.execs[path] = self.plus(self.conds(s.transitions), best)
         return self.execs[path]
 
     def worst(self) -> Worst:
@@ -378,9 +384,9 @@ class _Tree:
         par = self.m.decomposition == "parallel"
         d = self.m.default
         if d is not None:
-            first = _plus(self.block(d.action, d.line), self.enter_all(d.target))
+            first = self.plus(self.block(d.action, d.line), self.enter_all(d.target))
         else:
-            first = _plus(*[self.enter_all(r) for r in self.m.top])
+            first = self.plus(*[self.enter_all(r) for r in self.m.top])
         later = self.combine(self.m.top, par, self.execute)
         if first[0].ops >= later[0].ops:
             return first[0], None, first[1]
