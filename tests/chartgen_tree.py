@@ -8,9 +8,11 @@ Every chart has the same data (bool inputs ``u0..u2``, event ``e0``, outputs ``a
   superstate, exclusive or parallel superstates (a parallel state never directly inside a
   parallel one), random ``order`` permutations among parallel children, ``history`` none,
   shallow or deep on exclusive superstates;
-- 0-3 outer transitions per state to any target whose lowest common proper ancestor with the
-  source is not parallel (self-transitions, child-to-parent, parent-to-child, supertransitions
-  in and out at any depth), inner transitions (to descendants, to history, leaf self-loops);
+- 0-3 outer transitions per state (plus, first, one leaving each top-level state of an
+  exclusive chart on a simple guard, so that runs move between them) to any target whose
+  lowest common proper ancestor with the source is not parallel (self-transitions,
+  child-to-parent, parent-to-child, supertransitions in and out at any depth), inner
+  transitions (to descendants, to history, leaf self-loops);
 - guards built from the inputs, ``rand() < 0.5``, ``after``/``at`` on ticks, ``in()`` of a random
   state and the event ``e0``, combined with ``and``/``or``;
 - every action (entry, during, exit, on, condition action, transition action, default actions)
@@ -200,8 +202,8 @@ class _Gen:
                 # a way out of every top-level state, so that runs visit several of them
                 guard = self.pick(["u0", "u1", "u2", "rand() < 0.5", "after(2, tick)"])
                 s.transitions.append(self.transition(states, {"to": self.path_text(
-                    self.pick(away)), "condition": guard}))
-                s.transitions[-1]["condition"] = guard
+                    self.pick(away))}))
+                s.transitions[-1]["condition"] = guard  # a simple guard that often holds
             for _ in range(self.pick([1, 2, 0, 3, 1]) if targets else 0):
                 t = self.pick(self.weighted(s, targets))
                 s.transitions.append(self.transition(states, {"to": self.path_text(t)}))

@@ -47,7 +47,7 @@ def test_a_pattern_matches_here_first(tmp_path: Path, monkeypatch: pytest.Monkey
     # a program (not a shell) passing the pattern: it matches the local file only
     assert main(["validate", "charts/*.yaml", "charts/m?ne.yaml"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out == [f"charts/mine.yaml: ok (chart 'packet_drop', 1 state(s), 2 function(s))"] * 2
+    assert out == ["charts/mine.yaml: ok (chart 'packet_drop', 1 state(s), 2 function(s))"] * 2
 
 
 def test_one_file_commands_take_a_pattern_of_one_file(tmp_path: Path,

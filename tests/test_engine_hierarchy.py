@@ -653,3 +653,35 @@ def test_parallel_chart_has_no_top_level_machine() -> None:
     assert inst.state == "Fan.Off | Heater.Off"
     inst.reset()
     assert inst.state is None and not inst.active("Fan")
+
+
+def test_a_failed_first_tick_can_be_retried() -> None:
+    """A run-time error in an entry action of the first tick leaves the chart not started: the
+    next tick enters the default configuration again (states entered by the failed attempt are
+    left first, without their exit actions running twice)."""
+    text = """\
+chart: fails
+sample_time: 1.0
+data:
+  z: {scope: input, type: int}
+  y: {scope: output, type: int}
+default: P
+states:
+  P:
+    default: A
+    entry: y = 1
+    exit: y = -1
+    states:
+      A:
+        entry: y = 10 // z
+"""
+    inst = _inst(text)
+    for _ in range(2):
+        with pytest.raises(ChartRuntimeError, match=r"in P\.A\.entry, line 13; chart 'fails', "
+                                                    r"default transition, tick 0"):
+            inst.step()
+        assert inst.state is None
+    r = inst.step_record({"z": 2})
+    assert (r.tick, r.state_after, r.fired, r.actions) == (0, "P.A", "default",
+                                                           ("P.entry", "P.A.entry"))
+    assert r.outputs["y"] == 5

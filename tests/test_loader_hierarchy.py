@@ -361,6 +361,9 @@ ERRORS = [
      "        condition: not x\n", "        condition: not x and in(Idle)\n", 0,
      "states.Connected.transitions[0].condition",
      "unknown state 'Idle'; did you mean 'Connected.Idle'?"),
+    ("in() in the chart's default action searches from the chart", "default: Connected\n",
+     "default:\n  to: Connected\n  action: y = int(in(Idle))\n", 2, "default.action",
+     "unknown state 'Idle'; did you mean 'Connected.Idle'?"),
     ("in() in a function", "  y: {scope: output, type: int}\n",
      "  y: {scope: output, type: int}\nfunctions:\n  f:\n    outputs: {r: bool}\n"
      "    body: r = in(Connected)\n", 4, "functions.f.body",

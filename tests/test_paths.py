@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from ncs_fsm.chart.paths import PATH_RE, StateTree, place_of
+from ncs_fsm.chart.paths import PATH_RE, SUGGEST_BUDGET, StateTree, place_of
 
 # Connected{Idle, WaitAck}, Link{Outage{Up, Down}, Idle}, Idle
 TREE = StateTree({
@@ -105,3 +105,14 @@ def test_structure_helpers() -> None:
                                         "Link.Idle"]
     assert "Link.Idle" in TREE and "Nowhere" not in TREE
     assert place_of("Link.Outage.Up") == "states.Link.states.Outage.states.Up"
+
+
+def test_did_you_mean_is_bounded_over_a_file() -> None:
+    names = [f"S{i}" for i in range(1000)]
+    tree = StateTree({"": names})
+    first = tree.resolve("S1x", None)
+    assert first.problem == "unknown state 'S1x'; did you mean 'S1'?"
+    for _ in range(SUGGEST_BUDGET // len(names)):
+        tree.resolve("S1x", None)
+    assert tree.resolve("S1x", None).problem == "unknown state 'S1x'"  # the budget is spent
+    assert tree.resolve("S1", None).path == "S1"  # resolution itself is unaffected

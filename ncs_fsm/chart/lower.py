@@ -159,6 +159,7 @@ class _Lowering:
         self.m = model
         self.st: dict[str, StateDef] = {s.name: s for s in model.states}
         self.subs: dict[str, tuple[ir.Stmt, ...]] = {}
+        self.lowered: dict[int, tuple[Any, Any]] = {}  # id(node) -> (node, node lowered)
         self.hist_owners: set[str] = set()
         for s in model.states:  # every exclusive superstate with, or inside, a history memory
             if s.decomposition == "exclusive" and (s.history is not None or self._in_deep(s)):
@@ -214,12 +215,18 @@ class _Lowering:
 
     def low(self, node: Any) -> Any:
         """``node`` with every ``in()`` lowered (the same object when it has none)."""
-        if node is None or not any(isinstance(n, ir.Active) for n in ir.nodes(node)):
-            return node
-
-        def fn(x: Any) -> Any:
-            return self.active_expr(x.path) if isinstance(x, ir.Active) else None
-        return _rewrite(node, fn)
+        if node is None:
+            return None
+        done = self.lowered.get(id(node))
+        if done is not None:  # one object per block, so engines compile each block once
+            return done[1]
+        out = node
+        if any(isinstance(n, ir.Active) for n in ir.nodes(node)):
+            def fn(x: Any) -> Any:
+                return self.active_expr(x.path) if isinstance(x, ir.Active) else None
+            out = _rewrite(node, fn)
+        self.lowered[id(node)] = (node, out)  # the key object is held, so its id stays unique
+        return out
 
     def do(self, block: ir.Block | None) -> list[ir.Stmt]:
         return [] if block is None else [ir.Do(self.low(block), block.line)]
@@ -245,8 +252,8 @@ class _Lowering:
         int_keys = [STARTED] + [r.key for r in regions] + [active_key(p) for p in parallel] + \
             [history_key(s.name) for s in m.states if s.name in self.hist_owners]
         # every sub the program runs exists already (created on demand)
-        funcs = tuple(dataclasses.replace(f, body=self.low(f.body)) if self.low(f.body)
-                      is not f.body else f for f in m.functions)
+        funcs = tuple(f if self.low(f.body) is f.body else
+                      dataclasses.replace(f, body=self.low(f.body)) for f in m.functions)
         leaves: dict[str, tuple[str, ...]] = {ROOT: (m.decomposition, *m.top)}
         for s in m.states:
             leaves[s.name] = (s.decomposition, *s.children)

@@ -19,6 +19,10 @@ from ..errors import did_you_mean
 
 PATH_RE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 BAD_SYNTAX = "is not a state path (names joined by '.', optionally starting with '/')"
+# Did-you-mean compares the unknown path with every spelling valid at its place; over one file
+# it compares at most this many in all, so that a file of many states and many unknown paths
+# stays fast to check (the later unknown paths are reported without a suggestion).
+SUGGEST_BUDGET = 200_000
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,8 @@ class StateTree:
         """``children``: for the chart (key ``""``) and for every state (its full path), the
         full paths of its children."""
         self.kids: dict[str, tuple[str, ...]] = {k: tuple(v) for k, v in children.items()}
+        self._spellings: dict[str, list[str]] = {}
+        self.budget = SUGGEST_BUDGET
         self.kids.setdefault("", ())
         self.parent: dict[str, str] = {}
         for p, cs in list(self.kids.items()):
@@ -82,11 +88,15 @@ class StateTree:
 
     def spellings(self, scope: str | None) -> list[str]:
         """Every relative spelling that names a state from ``scope`` (for did-you-mean)."""
+        got = self._spellings.get(scope or "")
+        if got is not None:
+            return got
         out: list[str] = []
         for level in self.chain(scope):
             cut = len(level) + 1 if level else 0
             out.extend(p[cut:] for p in self.descendants(level))
-        return list(dict.fromkeys(out))
+        got = self._spellings[scope or ""] = list(dict.fromkeys(out))
+        return got
 
     def descendants(self, level: str) -> list[str]:
         """The states below ``level`` (the chart: ``""``), in pre-order."""
@@ -115,6 +125,9 @@ class StateTree:
             choices = ["/" + p for p in self.descendants("")]
         else:
             choices = self.spellings(scope)
+        self.budget -= len(choices)
+        if self.budget < 0:
+            return ""  # enough suggestions made for one file (see SUGGEST_BUDGET)
         hint = did_you_mean(text, choices)
         if hint.startswith("; did you mean"):
             return hint

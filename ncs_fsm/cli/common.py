@@ -88,7 +88,7 @@ CHART_PATHS = (f"A relative path charts/NAME that does not exist in the working 
                f"file at all is an error.")
 
 
-class FileMatches(list):  # type: ignore[type-arg]
+class FileMatches(list[str]):
     """The files a pattern the shell left unexpanded matches (see :func:`chart_file`);
     :func:`expand_file_matches` puts them in place of the pattern after parsing."""
 

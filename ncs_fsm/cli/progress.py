@@ -7,8 +7,9 @@ the first after ``interval`` seconds, and a last line when the work ends, e.g.::
 
     simulate: 40 % (400/1000 runs), 0:05 elapsed, ETA 0:07
 
-The ETA reads ``?`` until 2 % of the work is done. Work that ends before the first line is due prints nothing. ``NCS_FSM_PROGRESS=0`` turns
-progress off. Progress goes to stderr only, so ``--json`` output on stdout stays clean.
+The ETA reads ``?`` until 2 % of the work is done. Work that ends before the first line is
+due prints nothing. ``NCS_FSM_PROGRESS=0`` turns progress off. Progress goes to stderr only,
+so ``--json`` output on stdout stays clean.
 
 Library code does not print: it takes a ``progress(done, total)`` callback, and
 :meth:`ProgressBar.callback` is one::

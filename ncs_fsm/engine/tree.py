@@ -226,6 +226,7 @@ class TreeRunner:
         self.act = [0] * len(self.tree.nodes)
         self.started = False
         self._fired: list[Arc] = []
+        self._conf: str | None = None  # the configuration, until the next entry or exit
 
     def _note(self, label: str) -> None:
         if self._trace is not None:
@@ -238,6 +239,7 @@ class TreeRunner:
         s[node.count] = 0
         self.act[node.id] += 1
         self.memory[node.parent_region] = node.short
+        self._conf = None
         if node.entry is not None:
             if self._trace is not None:
                 self._trace.append(node.entry_label)
@@ -258,6 +260,7 @@ class TreeRunner:
         self.flags[node.flag] = True
         self.s[node.count] = 0
         self.act[node.id] += 1
+        self._conf = None
         if node.entry is not None:
             self._note(node.entry_label)
             node.entry(self.s)
@@ -320,6 +323,7 @@ class TreeRunner:
                 node.exit(self.s)
             self.flags[node.flag] = False
         self.act[node.id] += 1
+        self._conf = None
 
     def _active_child(self, node: Node) -> Node:
         return node.kids[self.models[node.region].state]
@@ -327,10 +331,9 @@ class TreeRunner:
     # ------------------------------------------------------------- the tick
     def _start(self) -> None:
         """The first tick: the chart's default action and default configuration (R1, 7.5)."""
-        root = self.tree.root
-        self.memory = [None] * len(self.models)
+        self._clear_tree()  # after a failed first tick, states it entered are left again
+        self._enter_children(self.tree.root, False)
         self.started = True
-        self._enter_children(root, False)
 
     def _walk(self, events: frozenset[str]) -> None:
         """A later tick: execute the top level."""
@@ -425,9 +428,11 @@ class TreeRunner:
             assert self._root_model is not None
             state = self._root_model.state
             return None if state == INACTIVE else state
-        out: list[str] = []
-        self._leaves(self.tree.root, out)
-        return " | ".join(out)
+        if self._conf is None:
+            out: list[str] = []
+            self._leaves(self.tree.root, out)
+            self._conf = " | ".join(out)
+        return self._conf
 
     def _leaves(self, node: Node, out: list[str]) -> None:
         if node.exclusive:

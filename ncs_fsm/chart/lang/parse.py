@@ -395,10 +395,11 @@ def rewrite_in(text: str) -> tuple[str, int | None]:
         path = "".join(x.string for x in toks[i + 2:j])
         breaks = "\n" * (toks[j].start[0] - t.start[0])
         edits.append((offset(t.start), offset(toks[j].end), f"{IN_STATE}({path!r}{breaks})"))
-    out = text
-    for a, b, new in reversed(edits):
-        out = out[:a] + new + out[b:]
-    return out, None
+    pieces, at = [], 0
+    for a, b, new in edits:
+        pieces += [text[at:a], new]
+        at = b
+    return "".join(pieces) + text[at:], None
 
 
 def _parse(text: str, mode: str, ctx: Ctx) -> ast.AST | None:
