@@ -56,12 +56,8 @@ states:
         exit: pass
         default: A
         states:
-          A:
-            entry: pass
-            during: pass
-            exit: pass
-          B:
-            entry: pass
+          A: {entry: pass, during: pass, exit: pass}
+          B: {entry: pass}
   Z:
     entry: pass
     exit: pass
@@ -280,8 +276,7 @@ states:
             transitions:
               - to: D
                 condition: u == 4
-          D:
-            entry: pass
+          D: {entry: pass}
 """
 
 
@@ -412,8 +407,7 @@ states:
             transitions:
               - to: B2
                 condition: u == 5
-          B2:
-            entry: pass
+          B2: {entry: pass}
 """
 
 
@@ -633,9 +627,7 @@ def test_regions_active_and_errors_name_the_configuration() -> None:
 
     text = NESTED.replace("  back: {scope: input, type: bool}\n",
                           "  back: {scope: input, type: bool}\n  z: {scope: local, type: int}\n")
-    text = text.replace("          B:\n            entry: pass\n",
-                        "          B:\n            entry: pass\n            during: "
-                        "z = 1 // z\n")
+    text = text.replace("B: {entry: pass}", "B: {entry: pass, during: z = 1 // z}")
     inst = _inst(text)
     inst.step()
     inst.step({"go": True})  # to Z
@@ -658,7 +650,7 @@ def test_parallel_chart_has_no_top_level_machine() -> None:
 def test_a_failed_first_tick_can_be_retried() -> None:
     """A run-time error in an entry action of the first tick leaves the chart not started: the
     next tick enters the default configuration again (states entered by the failed attempt are
-    left first, without their exit actions running twice)."""
+    left first, without running their exit actions)."""
     text = """\
 chart: fails
 sample_time: 1.0
@@ -677,7 +669,7 @@ states:
 """
     inst = _inst(text)
     for _ in range(2):
-        with pytest.raises(ChartRuntimeError, match=r"in P\.A\.entry, line 13; chart 'fails', "
+        with pytest.raises(ChartRuntimeError, match=r"in P\.A\.entry, line 14; chart 'fails', "
                                                     r"default transition, tick 0"):
             inst.step()
         assert inst.state is None
