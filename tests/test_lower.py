@@ -394,3 +394,20 @@ def test_in_of_a_parallel_sibling_during_entry_and_exit() -> None:
     batch = _run_all(SIBLINGS, [{"go": [False, False]}, {"go": [True, False]}], lanes=2)
     # entry: A sees B inactive (2), B sees A active (5); exit: B first (A active: 7), then A (4)
     assert batch.get("x").tolist() == [2574, 25]
+
+
+def test_ir_scalar_records_and_regions_equal_the_reference() -> None:
+    """IRScalarChart.step_record, regions() and active() against ChartInstance's, tick by tick
+    (the transition index, the joined fired labels, the child activity of every region)."""
+    model = load_chart_text(ARQ)
+    sc, ref = IRScalarChart(model, seed=3), ChartInstance(model, seed=3)
+    rng = np.random.default_rng(7)
+    paths = [s.name for s in model.states]
+    for k in range(40):
+        ins = {n: bool(rng.random() < 0.5) for n in ("new_data", "ack", "link_up")}
+        a, b = sc.step_record(ins), ref.step_record(ins)
+        assert (a.state_before, a.state_after, a.fired, a.transition, a.actions) == \
+            (b.state_before, b.state_after, b.fired, b.transition, b.actions), f"tick {k}"
+        assert a.outputs == b.outputs
+        assert sc.regions() == ref.regions()
+        assert [sc.active(p) for p in paths] == [ref.active(p) for p in paths]

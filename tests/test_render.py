@@ -126,9 +126,11 @@ def test_mermaid_state_diagram(gate: ChartModel) -> None:
     arrows = [ln for ln in lines if "-->" in ln and "[*]" not in ln]
     assert arrows == [
         '  Closed --> Open : 1 go [u > 1.0 and law == "fast"]',
-        "  Closed --> Closed : 2 [after(3, tick)] {n = 5} / n += 1; n *= 2",
+        "  Closed --> Closed : 2 [after(3, tick)] {n = 5} / n += 1#59; n *= 2",
         "  Open --> Closed : 1",
     ]
+    # a bare ';' ends a Mermaid statement (it drew a bogus state 'n *= 2'): always escaped
+    assert not any(";" in ln.replace("#59;", "") for ln in lines)
     for ln in lines[1:]:  # every line is a transition or a state description
         assert re.match(r"^  (\[\*\]|\w+) (-->|:) ", ln), ln
 

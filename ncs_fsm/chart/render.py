@@ -90,22 +90,28 @@ def dot(m: ChartModel) -> str:
     return "\n".join(lines)
 
 
+def _mm(text: str) -> str:
+    """Label text for Mermaid, where a bare ';' would end the statement."""
+    return text.replace(";", "#59;")
+
+
 def mermaid(m: ChartModel) -> str:
     if m.hierarchical:
         return render_tree.mermaid(m)
     assert m.default is not None
-    start = f" :{_default_label(m)}" if m.default.action else ""
+    # In Mermaid a bare ';' ends a statement: every label writes it as the entity '#59;'.
+    start = f" :{_mm(_default_label(m))}" if m.default.action else ""
     lines = ["stateDiagram-v2", f"  [*] --> {m.default.target}{start}"]
     for s in m.states:
         for kind in ("entry", "during", "exit"):
             b = getattr(s, kind)
             if b is not None:
-                lines.append(f"  {s.name} : {kind}: {_one_line(b.source)}")
+                lines.append(f"  {s.name} : {kind}: {_mm(_one_line(b.source))}")
         for o in s.on:
-            lines.append(f"  {s.name} : on {o.text}: {_one_line(o.body.source)}")
+            lines.append(f"  {s.name} : on {_mm(o.text)}: {_mm(_one_line(o.body.source))}")
     for s in m.states:
         for tr in s.transitions:
-            guard = _label(tr).strip()
+            guard = _mm(_label(tr).strip())
             lines.append(f"  {s.name} --> {tr.target} : {tr.index + 1} {guard}".rstrip())
         for tr in s.inner:
             note = f"inner {tr.index + 1}: => {tr.target_text}{_label(tr)}"
