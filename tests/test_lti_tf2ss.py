@@ -18,6 +18,8 @@ CASES = [
     ((0.3,), (1.0, 0.4, 2.5, 0.1)),
     ((2.0, 1.0, 0.5), (4.0, 1.0, 3.0)),  # as many zeros as poles: a D term
     ((1e-16, 1.0), (1.0, 2.0)),  # a leading coefficient scipy's normalize() trims
+    ((1e-320,), (1.5, 1.0)),  # all of them: one is kept (tests/test_diagram_build.py)
+    ((1e-15, 1e-16, 2.0), (1.0, 2.0, 3.0)),
     ((0.1, 0.2, 0.3, 0.4), (7.0, 0.6, 0.5, 0.4)),
     ((3.0,), (2.0,)),  # a pure gain
 ]
@@ -27,10 +29,14 @@ CASES = [
 def test_tf2ss_equals_scipy_bit_for_bit(num: tuple[float, ...], den: tuple[float, ...]) -> None:
     from scipy.signal import tf2ss as scipy_tf2ss
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # scipy warns about the trimmed coefficient
+    with warnings.catch_warnings(record=True) as scipy_warned:
+        warnings.simplefilter("always")  # scipy warns about a trimmed coefficient
         want = scipy_tf2ss(np.asarray(num), np.asarray(den))
-    got = tf2ss(num, den)
+    with warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        got = tf2ss(num, den)
+    # the same warning, in the same words (diagram/build.py turns it into a located error)
+    assert [str(w.message) for w in warned] == [str(w.message) for w in scipy_warned]
     for g, w in zip(got, want, strict=True):
         assert g.shape == np.asarray(w).shape and np.array_equal(g, w), (g, w)
 

@@ -30,6 +30,7 @@ lanes), so lane ``i`` of an ``L``-lane run is bit-identical to an ``L = 1`` run 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -202,6 +203,10 @@ class PlantState:
         return PlantState(self.x.copy(), self.buffer.copy(), self.head, self.tick)
 
 
+class BadCoefficients(UserWarning):
+    """A numerator whose leading coefficients vanish next to the denominator's (as scipy's)."""
+
+
 def tf2ss(num: ArrayLike, den: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """``scipy.signal.tf2ss`` for one input and one output (``den[0] != 0``): the controllable
     canonical form, with the operations scipy performs in the same order, so the same bits
@@ -211,9 +216,12 @@ def tf2ss(num: ArrayLike, den: ArrayLike) -> tuple[FloatArray, FloatArray, Float
     d_ = np.asarray(den, dtype=np.float64).reshape(-1)
     n_, d_ = n_ / d_[0], d_ / d_[0]
     lead = 0
-    while lead < n_.size - 1 and abs(n_[lead]) <= 1e-14:  # scipy's normalize() trims these
+    while lead < n_.size and abs(n_[lead]) <= 1e-14:  # scipy's normalize() trims these
         lead += 1
-    n_ = n_[lead:]
+    if lead:  # and warns, in these words (diagram/build.py makes a warning a located error)
+        warnings.warn(BadCoefficients("Badly conditioned filter coefficients (numerator): the "
+                                      "results may be meaningless"), stacklevel=2)
+        n_ = n_[min(lead, n_.size - 1):]
     k, m = d_.size, n_.size
     if m > k:
         raise ValueError("improper transfer function: num is longer than den")
