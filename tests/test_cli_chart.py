@@ -474,3 +474,13 @@ def test_show_a_hierarchical_chart(option: list[str], capsys: Capture) -> None:
               "--dot": 'subgraph "cluster_Connected" {',
               "--mermaid": 'state "Connected" as Connected {'}[" ".join(option)]
     assert marker in out
+
+
+def test_chart_run_ticks_are_bounded_by_the_named_limit(capsys: Capture) -> None:
+    """``--ticks 2000000`` used to stream CSV for as long as it was left running; it is refused
+    at once, naming max_horizon_steps (the bound of one run)."""
+    rc, out, err = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "2000000"], capsys)
+    assert rc == 2 and out == ""
+    assert "--ticks: limit max_horizon_steps (1000000) exceeded" in err
+    rc, out, _ = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "3"], capsys)
+    assert rc == 0 and len(out.splitlines()) == 4  # header and three ticks

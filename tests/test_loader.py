@@ -472,3 +472,17 @@ def test_a_diagram_is_not_a_chart() -> None:
 def test_names_in_lists_must_be_scalars() -> None:
     text = BASE.replace("default: S", "events: [go, {a: 1}]\ndefault: S")
     assert load_errors(text) == ["x.yaml:14: events[1]: expected a name, got a mapping"]
+
+
+@pytest.mark.parametrize("decl", ["{scope: output, type: dubble}",
+                                  "{scope: output, type: int, size: -1}",
+                                  "{scope: outptu, type: int}"])
+def test_a_refused_declaration_is_one_line_not_a_cascade(decl: str) -> None:
+    """A datum whose declaration is refused gets its own error only, not also an "undefined name"
+    line at every action that uses it."""
+    errs = load_errors(f"chart: c\nsample_time: 1\ndata:\n  x: {decl}\n  y: {{scope: local, "
+                       "type: int}\ndefault: A\nstates:\n  A:\n    during: |\n      x = 1\n"
+                       "      y = z\n")
+    assert len(errs) == 2 and errs[0].startswith("x.yaml:4: data.x"), errs
+    assert not any("undefined name 'x'" in e for e in errs), errs
+    assert any("undefined name 'z'" in e for e in errs), errs  # other names are still checked

@@ -202,3 +202,13 @@ def test_cli_tune_bad_bounds_is_one_line(capsys) -> None:  # type: ignore[no-unt
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and err[0].startswith("usage: ncs-fsm tune [options]"), err
     assert "--bounds" in err[1]
+
+
+def test_one_validation_run_prints_no_nan_interval() -> None:
+    """With one validation run there is no spread: the summary says so instead of printing
+    "+- 0.0000 (95 % CI [nan, nan])"."""
+    r = tune(lambda s: LaneEvaluator(SHORTER, s), BOUNDS, optimizer="ga", pop_size=4,
+             generations=1, runs=1, validation_runs=1, seed=3)  # type: ignore[arg-type]
+    text = r.summary()
+    assert "nan" not in text and "no interval from one run" in text
+    assert f"E[J] on 1 fresh seeds = {r.J_mean:.4f}" in text

@@ -279,7 +279,7 @@ class _Loader(StatesLoader):
         elif "default" in keys:
             default = self.default(keys["default"], scope, None)
         check_chart_calls(scope, funcs)  # recursion, and nesting through calls (lang/limits.py)
-        self.diags.extend(scope.diags)
+        self.diags.extend(_without_follow_ons(scope.diags, keys.get("data"), data))
         if self.diags:
             raise LoadError(sorted(self.diags, key=lambda d: d.line))
         assert (default is not None or top == "parallel") and st is not None
@@ -304,6 +304,18 @@ class _Loader(StatesLoader):
         if over is not None:
             raise LoadError([Diagnostic(self.file, *over)])
         return model
+
+
+def _without_follow_ons(diags: list[Diagnostic], node: Node | None,
+                        data: dict[str, DataDecl]) -> list[Diagnostic]:
+    """The action-text problems, less "undefined name 'x'" for a datum whose declaration was
+    refused (that declaration's own error already says what is wrong with 'x')."""
+    refused = {str(n) for n in node.value if n not in data} \
+        if node is not None and isinstance(node.value, dict) else set()
+    if not refused:
+        return diags
+    return [d for d in diags
+            if not any(d.message.startswith(f"undefined name '{n}'") for n in refused)]
 
 
 class _Bad:

@@ -238,10 +238,10 @@ class _Lowering:
         step: list[ir.Stmt]
         if m.decomposition == "exclusive":
             step = [ir.Switch(region_key(ROOT),
-                              tuple((i + 1, tuple(self.exec(c))) for i, c in enumerate(m.top)),
+                              tuple((i + 1, tuple(self.execute(c))) for i, c in enumerate(m.top)),
                               0)]
         else:
-            step = [s for c in m.top for s in self.exec(c)]
+            step = [s for c in m.top for s in self.execute(c)]
         regions = []
         if m.decomposition == "exclusive":
             regions.append(Region(ROOT, region_key(ROOT), m.top))
@@ -261,7 +261,7 @@ class _Lowering:
                            tuple(regions), funcs, m.decomposition, m.top, leaves)
 
     # ------------------------------------------------------------ execution
-    def exec(self, name: str) -> list[ir.Stmt]:
+    def execute(self, name: str) -> list[ir.Stmt]:
         s = self.st[name]
         pre: list[ir.Stmt] = [_incr(count_key(name), s.line)]
         rest: list[ir.Stmt] = self.do(s.during)
@@ -270,7 +270,7 @@ class _Lowering:
         if s.decomposition == "exclusive":
             kids: list[ir.Stmt] = [ir.Switch(
                 region_key(name),
-                tuple((i + 1, tuple(self.exec(c))) for i, c in enumerate(s.children)), s.line)]
+                tuple((i + 1, tuple(self.execute(c))) for i, c in enumerate(s.children)), s.line)]
             if s.inner:
                 rest.append(ir.Select(tuple(self.arm(t) for t in s.inner), tuple(kids), s.line))
             else:
@@ -304,7 +304,7 @@ class _Lowering:
             b = e
         out: list[ir.Stmt] = []
         for k, c in enumerate(p.children):
-            body = self.exec(c)
+            body = self.execute(c)
             if k > 0 and guard is not None:  # section 7.6: P still the same activation
                 body = [ir.If(guard, tuple(body), (), p.line)]
             out += body

@@ -26,6 +26,18 @@ from .common import (
 )
 
 
+def _ticks(text: str) -> int:
+    """``--ticks``: a whole number from 1 to max_horizon_steps (the bound of one run)."""
+    from ..diagram.values import MAX_HORIZON_STEPS
+    from ..errors import limit_exceeded
+
+    v = _positive_int(text)
+    if v > MAX_HORIZON_STEPS:
+        raise argparse.ArgumentTypeError(limit_exceeded(
+            "max_horizon_steps", MAX_HORIZON_STEPS, f"{v} ticks asked for"))
+    return v
+
+
 def _validate_one(path: str) -> None:
     """Check one chart or diagram file, read and parsed once; raises NcsError when it is bad."""
     from ..diagram.build import build
@@ -149,7 +161,8 @@ def add_commands(sub: Any) -> None:
         ("ncs-fsm chart run my_chart.yaml --input inputs.csv --out outputs.csv", "")))
     r.add_argument("file", metavar="FILE", type=chart_file,
                    help="chart file (a relative charts/NAME not found here is the shipped one)")
-    r.add_argument("--ticks", type=_positive_int, default=100, help="ticks to run")
+    r.add_argument("--ticks", type=_ticks, default=100,
+                   help="ticks to run (at most max_horizon_steps, 1000000)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
     r.add_argument("--seed", type=int, default=0, help="seed of the chart's random stream")
     r.add_argument("--input", metavar="CSV", help="inputs per tick (default: built-in source)")

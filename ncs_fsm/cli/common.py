@@ -120,7 +120,7 @@ def chart_file(text: str) -> str:
 def expand_file_matches(args: argparse.Namespace) -> None:
     """Put the files of each :class:`FileMatches` in place of its pattern: in a list argument
     (``validate FILE...``) all of them, in a one-file argument the single match."""
-    for name, value in vars(args).items():
+    for name, value in args.__dict__.items():
         if isinstance(value, FileMatches):
             if len(value) != 1:
                 raise UsageError(f"'{printable(value.pattern)}' matches {len(value)} files; "

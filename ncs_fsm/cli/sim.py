@@ -185,8 +185,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
     else:
         print(f"tuned with {args.optimizer.upper()}: Kp = {res.kp:.4f}, Ki = {res.ki:.4f}   "
               f"(paper: Kp = {PAPER_GAINS[0]}, Ki = {PAPER_GAINS[1]})")
-        print(f"E[J] on {res.validation_runs} fresh seeds = {res.J_mean:.4f} +- {res.J_std:.4f} "
-              f"(95 % CI [{res.J_ci95[0]:.4f}, {res.J_ci95[1]:.4f}])   paper J_min {PAPER_J}")
+        if res.validation_runs > 1:
+            print(f"E[J] on {res.validation_runs} fresh seeds = {res.J_mean:.4f} +- "
+                  f"{res.J_std:.4f} (95 % CI [{res.J_ci95[0]:.4f}, {res.J_ci95[1]:.4f}])   "
+                  f"paper J_min {PAPER_J}")
+        else:  # one run has no spread and no interval
+            print(f"J on 1 fresh seed = {res.J_mean:.4f} (no interval from one run)   "
+                  f"paper J_min {PAPER_J}")
         print(f"in-sample minimum (optimistic, on the {args.runs} search seeds) = "
               f"{res.J_in_sample:.4f}")
         print(f"{res.diverged_candidates} of {res.evaluated_candidates} candidates diverged "

@@ -84,7 +84,7 @@ class ProgramCompiler:
         if isinstance(x, ir.Fired):
             return self.fired(x.label)
         if isinstance(x, ir.Exec):
-            return self.exec(x)
+            return self.state_exec(x)
         if isinstance(x, ir.Assign):
             return self.assign(x)
         if isinstance(x, ir.If):
@@ -128,7 +128,7 @@ class ProgramCompiler:
             self.subs[name] = f
         return f
 
-    def exec(self, x: ir.Exec) -> Prog:
+    def state_exec(self, x: ir.Exec) -> Prog:
         """The state's counter increment (its first statement) runs inline and the rest without
         a sequence closure: this is the paper charts' whole tick, so calls count."""
         at, path, all_slot = self.sl.at, x.path, self.sl.all

@@ -97,9 +97,11 @@ class TuneResult:
 
     def summary(self) -> str:
         """A readable table of the result (returned, not printed)."""
+        spread = (f"{num(self.J_mean)} +- {num(self.J_std)} (95 % CI [{num(self.J_ci95[0])}, "
+                  f"{num(self.J_ci95[1])}])" if self.validation_runs > 1
+                  else f"{num(self.J_mean)} (no interval from one run)")
         lines = [f"{self.optimizer.upper()}: Kp = {self.kp:.4f}, Ki = {self.ki:.4f}",
-                 f"E[J] on {self.validation_runs} fresh seeds = {num(self.J_mean)} +- "
-                 f"{num(self.J_std)} (95 % CI [{num(self.J_ci95[0])}, {num(self.J_ci95[1])}]); "
+                 f"E[J] on {self.validation_runs} fresh seeds = {spread}; "
                  f"{self.validation_diverged} of them diverged",
                  f"in-sample mean J on the search seeds (optimistic) = {num(self.J_in_sample)}",
                  f"{self.diverged_candidates} of {self.evaluated_candidates} candidates "
