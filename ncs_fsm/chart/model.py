@@ -120,11 +120,28 @@ class FunctionDef:
 
 @dataclass(frozen=True)
 class OnAction:
-    """Stateflow's ``on every(n, tick): ...`` (or after/at/before) inside a state."""
+    """Stateflow's ``on every(n, tick): ...`` (or after/at/before) inside a state, and
+    ``on E: ...`` / ``on every(n, E): ...`` (``event`` set: the item runs only in a dispatch where
+    event E is present, and then only when ``when`` holds; ``when`` is ``Const(True)`` for a bare
+    ``when: E``)."""
 
     when: Expr
     body: Block
     text: str
+    line: int = 0
+    event: str | None = None  # the triggering event of ``on E`` / ``on every(n, E)``
+
+
+EventScope = Literal["input", "local", "output"]
+
+
+@dataclass(frozen=True)
+class EventDef:
+    """An event declared under ``events:`` (design events-junctions-messages.md, 5.1)."""
+
+    name: str
+    scope: EventScope = "input"
+    description: str = ""
     line: int = 0
 
 
@@ -232,7 +249,17 @@ class ChartModel:
     warnings: tuple[str, ...] = field(default=(), compare=False)
     temp_kinds: tuple[tuple[str, str, bool], ...] = ()  # temporaries made by the parser
     decomposition: Literal["exclusive", "parallel"] = "exclusive"  # of the top level
+    # every declared event (``events`` above keeps the INPUT event names only, for the engines'
+    # checks of what a caller may give); local events are sent by the chart with ``send``
+    event_defs: tuple[EventDef, ...] = ()
+    # (state path, event) pairs that keep an event counter ``{S}::__ecount:{E}`` (used by
+    # after/before/at/every(n, E) or temporalCount(E) in that state's actions and transitions)
+    event_counters: tuple[tuple[str, str], ...] = ()
     roots: tuple[str, ...] = ()  # top-level state names, in execution order (set by the loader)
+
+    def events_of(self, scope: str) -> tuple[str, ...]:
+        """Names of the declared events of one scope, in declaration order."""
+        return tuple(e.name for e in self.event_defs if e.scope == scope)
 
     @property
     def top(self) -> tuple[str, ...]:

@@ -230,6 +230,21 @@ class Return:
     line: int
 
 
+@dataclass(frozen=True)
+class Send:
+    """``send(E)`` (``target`` None: broadcast to the chart) or ``send(E, S)`` (directed to the
+    state at the full path ``target``, only if it is active) of the local event E, as written in an
+    action: the receiver runs inside the sender's action, then the early-return check of the
+    action's kind applies (design events-junctions-messages.md, 7.1 and 7.2). ``label`` is the
+    trace label, ``send(E)`` or ``send(E, A.B)`` (full path). The loader allows it in state,
+    transition and default actions, not in functions."""
+
+    event: str
+    target: str | None
+    label: str
+    line: int
+
+
 # ------------------------------------------- statements of the tick program (chart/lower.py)
 @dataclass(frozen=True)
 class Do:
@@ -298,7 +313,7 @@ class Exec:
     line: int
 
 
-Stmt = Assign | If | For | ExprStmt | Return | Do | Select | Switch | Run | Fired | Exec
+Stmt = Assign | If | For | ExprStmt | Return | Send | Do | Select | Switch | Run | Fired | Exec
 
 
 @dataclass(frozen=True)
