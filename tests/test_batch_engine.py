@@ -19,6 +19,7 @@ from ncs_fsm.engine import batch_compile as batch_module
 from ncs_fsm.engine.batch import BatchChart, BatchChartError, CompiledBatchChart
 from ncs_fsm.engine.instance import ChartInstance
 from ncs_fsm.engine.interp import ChartRuntimeError
+from ncs_fsm.engine.ir_scalar import IRScalarChart
 from ncs_fsm.errors import ParameterError
 from ncs_fsm.packets import Packet
 
@@ -902,3 +903,99 @@ def test_trace_of_a_flat_chart_equals_the_interpreted_one() -> None:
             rec = ref.step_record({"inp": Packet(*pkt)})
             assert acts[i] == tuple(rec.actions) and fired[i] == tuple(rec.fired_all)
     assert any(acts)  # the chart's during and on actions are recorded
+
+
+# ------------------------------------------------------------------ events (issue #13)
+# Broadcasts run on the lanes that executed the send (design events-junctions-messages.md,
+# 9.4); draws keep counting per lane across nested dispatches (13.2). Stateflow: "Broadcast
+# Local Events to Synchronize Parallel States",
+# https://mathworks.com/help/stateflow/ug/broadcasting-events-to-synchronize-states.html
+BROADCASTS = """\
+chart: broadcasts
+sample_time: 1
+decomposition: parallel
+events: {go: {scope: input}, F: {scope: local}, G: {scope: local}}
+data:
+  k: {scope: input, type: int}
+  x: {scope: output, type: double}
+  n: {scope: output, type: int}
+states:
+  R1:
+    default: A
+    states:
+      A:
+        during: x = x + rand()
+        on:
+          - {when: go, do: "if k > 0:\\n    send(F)\\nif k > 1:\\n    send(G, R2)\\nn += 1"}
+          - {when: F, do: x = x + 10 * rand()}
+        transitions: [{to: B, condition: k > 2, action: "send(F)"}]
+      B: {entry: "x = x + rand()", transitions: [{to: A, event: go}]}
+  R2:
+    default: X
+    states:
+      X:
+        during: x = x + 100 * rand()
+        transitions: [{to: Y, event: F, condition: rand() < 0.7}]
+      Y:
+        on: [{when: "every(2, G)", do: n += 100}]
+        transitions: [{to: X, event: F, condition: temporalCount(G) > 2}]
+"""
+
+
+def test_lanes_with_different_broadcast_patterns_match_the_reference() -> None:
+    model = load_chart_text(BROADCASTS)
+    lanes = 6
+    rng = np.random.default_rng(5)
+    ks = rng.integers(0, 4, size=(12, lanes))
+    gos = rng.random((12, lanes)) < 0.6
+    seeds = list(range(10, 10 + lanes))
+    batch = BatchChart(model, lanes, seeds=seeds, trace=True)
+    refs = [ChartInstance(model, seed=s) for s in seeds]
+    scalars = [IRScalarChart(model, seed=s) for s in seeds]  # the lowering's one-lane path
+    mixed = 0  # ticks at which some lanes broadcast and others did not
+    for t in range(12):
+        batch.step({"k": ks[t]}, {"go": gos[t]})
+        acts, fired, names = batch.last_actions(), batch.last_fired(), batch.state_names()
+        for i, ref in enumerate(refs):
+            ev = ["go"] if gos[t, i] else []
+            r = ref.step_record({"k": int(ks[t, i])}, events=ev)
+            s = scalars[i].step_record({"k": int(ks[t, i])}, events=ev)
+            assert acts[i] == r.actions == s.actions, (t, i)
+            assert s.outputs == r.outputs, (t, i)
+            assert fired[i] == tuple(r.fired_all), (t, i)
+            assert names[i] == r.state_after, (t, i)
+            assert batch.get("x")[i] == r.outputs["x"], (t, i)  # the same draws, bit for bit
+            assert batch.get("n")[i] == r.outputs["n"], (t, i)
+        sent = [any(label.startswith("send(") for label in a) for a in acts]
+        mixed += any(sent) and not all(sent)
+    assert mixed >= 3
+
+
+DEEP = """\
+chart: deep
+sample_time: 1
+events: {E: {scope: local}}
+data: {k: {scope: input, type: int}}
+default: A
+states:
+  A:
+    during: "if k > 0:\\n    send(E)"
+"""
+
+
+def test_broadcast_depth_limit_names_the_lane() -> None:
+    model = load_chart_text(DEEP)
+    batch = BatchChart(model, 4)
+    batch.step({"k": 0})
+    batch.step({"k": 0})
+    with pytest.raises(ChartRuntimeError) as exc:
+        batch.step({"k": np.array([0, 0, 1, 1])})
+    text = str(exc.value)
+    assert text.startswith("limit max_broadcast_depth (16) exceeded: ")
+    assert "send(E) in lane 2 " in text and "chart 'deep', state A, tick 2" in text
+    ref = ChartInstance(model)
+    ref.step({"k": 0})
+    ref.step({"k": 0})
+    with pytest.raises(ChartRuntimeError) as rexc:
+        ref.step({"k": 1})
+    assert str(rexc.value) == text.replace(" in lane 2", "")  # the same message and tick

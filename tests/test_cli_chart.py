@@ -484,3 +484,132 @@ def test_chart_run_ticks_are_bounded_by_the_named_limit(capsys: Capture) -> None
     assert "--ticks: limit max_horizon_steps (1000000) exceeded" in err
     rc, out, _ = _run(["chart", "run", chart_path("packet_drop"), "--ticks", "3"], capsys)
     assert rc == 0 and len(out.splitlines()) == 4  # header and three ticks
+
+
+# ------------------------------------------------------------------ events (issue #13)
+# Input events from the CSV: one column per input event, 1/true present, 0/false/empty absent.
+BELL = """\
+chart: bell
+sample_time: 1
+events:
+  ring: {scope: input}
+  knock: {scope: input}
+  F: {scope: local}
+data:
+  u: {scope: input, type: int}
+  rings: {scope: output, type: int}
+  knocks: {scope: output, type: int}
+  last: {scope: output, type: int}
+default: Quiet
+states:
+  Quiet:
+    on:
+      - when: ring
+        do: rings += 1
+      - when: knock
+        do: |
+          knocks += 1
+          last = u
+"""
+
+
+def test_input_csv_gives_input_events(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "b.yaml", BELL)
+    data = _write(tmp_path, "in.csv", "ring,u,knock\n0,1,0\n1,2,\ntrue,3,1\n,4,TRUE\nfalse,5,0\n")
+    code, out, err = _run(["chart", "run", path, "--input", data, "--trace"], capsys)
+    assert code == 0
+    rows = _rows(out)
+    assert [r["rings"] for r in rows] == ["0", "1", "2", "2", "2"]
+    assert [r["knocks"] for r in rows] == ["0", "0", "1", "2", "2"]
+    assert [r["last"] for r in rows] == ["0", "0", "3", "4", "4"]
+    assert err.splitlines()[2] == "tick 2 t=2 Quiet -> Quiet: Quiet.on[0], Quiet.on[1]"
+
+
+def test_input_csv_with_an_unknown_event_is_one_located_line(tmp_path: Path,
+                                                             capsys: Capture) -> None:
+    path = _write(tmp_path, "b.yaml", BELL)
+    data = _write(tmp_path, "in.csv", "rign,u\n1,0\n")
+    code, out, err = _run(["chart", "run", path, "--input", data], capsys)
+    assert code == 2 and out == ""
+    assert err.splitlines() == [f"error: {data}:1: unknown column 'rign'; did you mean 'ring'?"]
+    data = _write(tmp_path, "in2.csv", "zzz\n1\n")
+    code, _, err = _run(["chart", "run", path, "--input", data], capsys)
+    assert code == 2
+    assert err.splitlines() == [f"error: {data}:1: unknown column 'zzz'; the chart's inputs are: "
+                                "u; its input events: ring, knock"]
+
+
+def test_input_csv_cannot_give_a_local_event(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "b.yaml", BELL)
+    data = _write(tmp_path, "in.csv", "ring,F\n1,1\n")
+    code, _, err = _run(["chart", "run", path, "--input", data], capsys)
+    assert code == 2
+    assert err.splitlines() == [
+        f"error: {data}:1: column 'F': event 'F' is local (sent by the chart's actions); only "
+        "input events can be given: ring, knock"]
+
+
+def test_input_csv_with_a_bad_event_cell_names_the_line(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "b.yaml", BELL)
+    data = _write(tmp_path, "in.csv", "ring\n1\n0\nyes\n")
+    code, out, err = _run(["chart", "run", path, "--input", data], capsys)
+    assert code == 2
+    assert err.splitlines() == [
+        f"error: {data}:4: event 'ring': 'yes' is not 1, 0, true, false or empty"]
+    assert len(_rows(out)) == 2  # the rows before the bad one ran
+
+
+def test_run_help_documents_event_columns(capsys: Capture) -> None:
+    assert main(["chart", "run", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "a column per input event (1 or true: present at that tick" in out
+
+
+# The early return example of "Early Return Logic for Event Broadcasts" (design section 2, ERL):
+# the trace shows the broadcast (send(F)), what ran in it, and the abandoned block (.return).
+EARLY = """\
+chart: early
+sample_time: 1
+events: {F: {scope: local}}
+data:
+  x: {scope: output, type: int}
+default: A
+states:
+  A:
+    exit: pass
+    transitions:
+      - {to: C, event: F}
+      - {to: B, condition: "after(2, tick)", condition_action: "send(F)\\nx = 1"}
+  B: {entry: pass}
+  C: {entry: pass}
+"""
+
+
+def test_trace_shows_sends_and_early_returns(tmp_path: Path, capsys: Capture) -> None:
+    code, out, err = _run(["chart", "run", _write(tmp_path, "e.yaml", EARLY), "--ticks", "3",
+                           "--trace"], capsys)
+    assert code == 0
+    assert err.splitlines()[2] == (
+        "tick 2 t=2 A -> C fired A -> C F: A->B.condition_action, send(F), A.exit, C.entry, "
+        "A->B.condition_action.return")
+    assert [r["x"] for r in _rows(out)] == ["0", "0", "0"]  # x = 1 never ran
+
+
+def test_trace_shows_a_directed_send_with_the_target_path(tmp_path: Path,
+                                                          capsys: Capture) -> None:
+    text = ("chart: d\nsample_time: 1\nevents: {F: {scope: local}}\ndecomposition: parallel\n"
+            "states:\n  S:\n    on: [{when: 'every(1, tick)', do: 'send(F, R.A)'}]\n"
+            "  R:\n    default: A\n    states:\n      A:\n        on: [{when: F, do: pass}]\n"
+            "      B: {}\n")
+    code, _, err = _run(["chart", "run", _write(tmp_path, "d.yaml", text), "--ticks", "2",
+                         "--trace"], capsys)
+    assert code == 0
+    assert err.splitlines()[1] == "tick 1 t=1 S | R.A -> S | R.A: S.on[0], send(F, R.A), R.A.on[0]"
+
+
+def test_show_lists_events_with_scope(tmp_path: Path, capsys: Capture) -> None:
+    path = _write(tmp_path, "b.yaml", BELL)
+    code, out, _ = _run(["chart", "show", path], capsys)
+    assert code == 0
+    assert "events: ring (input), knock (input), F (local)" in out.splitlines()
+    assert "    on ring: rings += 1" in out.splitlines()

@@ -116,7 +116,8 @@ def test_events_on_transitions() -> None:
     inst = _order()
     inst.step({"a": 0.0})
     assert inst.step_record().fired is None
-    assert inst.step_record(events=["other"]).fired is None
+    with pytest.raises(ParameterError, match="has no input event 'other'"):  # issue #13
+        inst.step_record(events=["other"])
     r = inst.step_record(events=["go"])
     assert r.fired == "A -> A go" and r.transition == 2
     assert r.actions == ("A.exit", "A.entry")

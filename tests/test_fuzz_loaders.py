@@ -1,7 +1,8 @@
 """Fuzzing the loaders: mutated copies of the shipped charts and diagram, thousands of them.
 
-The chart cases also mutate one hierarchical chart, ``tests/data/hier_fuzz.yaml`` (a quarter of
-them: the four chart seeds share the same number of cases as before).
+The chart cases also mutate one hierarchical chart, ``tests/data/hier_fuzz.yaml``, and one chart
+with events, ``tests/data/events_fuzz.yaml`` (a fifth of them each: the five chart seeds share
+the same number of cases as before).
 
 Each case takes a shipped file and applies one to three mutations: deleted, swapped and doubled
 lines, typos in keys, values of another type, unicode, control bytes and bytes that are not
@@ -54,7 +55,10 @@ CHART_NAMES = ("packet_drop.yaml", "random_delay.yaml", "ooo_removal.yaml")
 # history, inner transitions to a substate and to the history, in(), absolute paths), mutated as
 # one seed among the chart cases (the number of cases is unchanged)
 HIER_CHART = ROOT / "tests" / "data" / "hier_fuzz.yaml"
-CHART_SEEDS = (*CHART_NAMES, HIER_CHART.name)
+# a chart with events (issue #13: the mapping form with input and local events, send(E) and
+# send(E, S), on items on events, every(n, E), the trigger notation, temporalCount(E))
+EVENTS_CHART = ROOT / "tests" / "data" / "events_fuzz.yaml"
+CHART_SEEDS = (*CHART_NAMES, HIER_CHART.name, EVENTS_CHART.name)
 DIAGRAM_NAME = "paper_loop.yaml"
 SEED = 20_111
 CASE_SECONDS = 5.0  # CPU seconds one case may take (the machine may be busy: not wall time)
@@ -415,6 +419,7 @@ def run_cases(first: int, count: int, only: int | None = None) -> dict[str, Any]
 
     seeds = {n: (CHARTS_DIR / n).read_bytes() for n in (*CHART_NAMES, DIAGRAM_NAME)}
     seeds[HIER_CHART.name] = HIER_CHART.read_bytes()
+    seeds[EVENTS_CHART.name] = EVENTS_CHART.read_bytes()
     with open("/proc/self/statm") as fh:
         vm = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
     resource.setrlimit(resource.RLIMIT_AS, (vm + MEMORY_MARGIN,

@@ -45,7 +45,7 @@ data:
   new_data:  {scope: input, type: bool}
   ack:       {scope: input, type: bool}
   link_up:   {scope: input, type: bool, initial: true}
-  send:      {scope: output, type: bool}
+  tx:        {scope: output, type: bool}
   sent:      {scope: output, type: int}
   gave_up:   {scope: output, type: int}
   tries:     {scope: local, type: int}
@@ -67,10 +67,10 @@ states:
             action: tries = 0
       Sending:
         entry: |
-          send = True
+          tx = True
           tries += 1
           sent += 1
-        exit: send = False
+        exit: tx = False
         transitions:
           - to: WaitAck
       WaitAck:
@@ -411,3 +411,138 @@ def test_ir_scalar_records_and_regions_equal_the_reference() -> None:
         assert a.outputs == b.outputs
         assert sc.regions() == ref.regions()
         assert [sc.active(p) for p in paths] == [ref.active(p) for p in paths]
+
+
+# ------------------------------------------------------------------ events (issue #13)
+# design docs/design/events-junctions-messages.md, 9.3: a send is a Dispatch of one sub per
+# (event, target); the early-return check follows it only in blocks that send (7.2; Stateflow's
+# "Early Return Logic for Event Broadcasts", ERL in section 2, and the send reference page,
+# https://uk.mathworks.com/help/stateflow/ref/send.html).
+SENDS = """\
+chart: sends
+sample_time: 1
+decomposition: parallel
+events: {go: {scope: input}, F: {scope: local}, G: {scope: local}}
+data: {n: {scope: output, type: int}}
+states:
+  R1:
+    default: A
+    states:
+      A:
+        entry: "send(F)\\nn += 1"
+        on: [{when: go, do: "send(G, R2)"}, {when: "every(2, tick)", do: n += 5}]
+        transitions: [{to: B, condition: "after(3, tick)", action: "send(F)"}]
+      B:
+        entry: n += 2
+        during: "n += temporalCount(F)"
+  R2:
+    default: X
+    states:
+      X: {entry: n += 3, transitions: [{to: Y, event: G}]}
+      Y: {on: [{when: "after(2, F)", do: n += 7}], transitions: [{to: X, event: F}]}
+"""
+
+
+def _blocks(stmts: object) -> dict[str, ir.Block]:
+    return {n.block.label: n.block for n in ir.nodes(stmts) if isinstance(n, ir.Do)}
+
+
+def _all_stmts(prog: object) -> tuple[object, ...]:
+    return (prog.first, prog.step, tuple(prog.subs.values()))  # type: ignore[attr-defined]
+
+
+def test_program_of_directed_and_undirected_sends() -> None:
+    prog = lower(load_chart_text(SENDS))
+    # one sub per (event, target): undirected F is the chart's top level again, directed G to
+    # R2 is If(in(R2), exec(R2))
+    assert {k for k in prog.subs if k.startswith("dispatch:")} == {"dispatch:F", "dispatch:G@R2"}
+    assert prog.subs["dispatch:F"] == prog.step
+    (guard,) = prog.subs["dispatch:G@R2"]
+    assert isinstance(guard, ir.If) and isinstance(guard.body[0], ir.Exec)
+    assert guard.body[0].path == "R2"
+    assert guard.test == ir.Cmp(">=", ir.Load("::__active", ir.INT), ir.Const(2, ir.INT), ir.BOOL)
+    # the sends inside the blocks: Trace(label), Dispatch(k, ...) (k: 1-based among the local
+    # events), then the early return where the check of the block's kind fails
+    blocks = _blocks(_all_stmts(prog))
+    entry = blocks["R1.A.entry"].stmts
+    assert entry[0] == ir.Trace("send(F)", entry[0].line)
+    assert isinstance(entry[1], ir.Dispatch) and (entry[1].event, entry[1].sub) == (1, "dispatch:F")
+    ret = entry[2]
+    assert isinstance(ret, ir.If) and isinstance(ret.test, ir.Unary)
+    assert ret.test.x == ir.Cmp("==", ir.Load("R1::__region", ir.INT), ir.Const(1, ir.INT),
+                                ir.BOOL)  # in(R1.A)
+    assert ret.body == (ir.Trace("R1.A.entry.return", ret.line), ir.Return(ret.line))
+    on0 = blocks["R1.A.on[0]"].stmts
+    assert isinstance(on0[1], ir.Dispatch) and (on0[1].event, on0[1].target) == (2, "R2")
+    # the transition action's check: the LCA (the parallel state R1... here R1, exclusive)
+    # active and its region empty
+    act = blocks["R1.A->R1.B.action"].stmts[2]
+    assert isinstance(act, ir.If) and isinstance(act.test, ir.Unary)
+    assert isinstance(act.test.x, ir.BoolOp)
+    # blocks without a send are untouched
+    for label in ("R1.B.entry", "R1.B.during", "R2.X.entry", "R2.Y.on[0]", "R1.A.on[1]"):
+        assert not any(isinstance(n, ir.Trace | ir.Dispatch | ir.Return)
+                       for n in ir.nodes(blocks[label].stmts)), label
+    assert "::__ev" in prog.int_keys
+    assert {"R1.B::__ecount:F", "R2.Y::__ecount:F"} <= set(prog.int_keys)
+
+
+def _enter_sub_guards(prog: object, sub: str) -> list[ir.If]:
+    return [x for x in prog.subs[sub] if isinstance(x, ir.If)]  # type: ignore[attr-defined]
+
+
+def test_early_return_checks_only_where_a_send_is() -> None:
+    prog = lower(load_chart_text(SENDS))
+    # R1.A's entry sends: the entries below it run under If(in(R1.A)); X's entry does not send
+    text = format_program(prog)
+    assert "do R1.A.entry [send(F): run dispatch:F]" in text
+    assert "do R2.X.entry\n" in text
+    assert "::__ev" in text
+    # A's on[0] sends: the rest of A's step (on[1], nothing else) runs where A is still active
+    (exec_a,) = [n for n in ir.nodes(prog.step) if isinstance(n, ir.Exec) and n.path == "R1.A"]
+    sel = exec_a.body[-1]
+    assert isinstance(sel, ir.Select)
+    on0, rest = sel.orelse
+    assert isinstance(on0, ir.Select) and on0.arms[0].event == "go"
+    assert isinstance(rest, ir.If) and rest.test == ir.Cmp(
+        "==", ir.Load("R1::__region", ir.INT), ir.Const(1, ir.INT), ir.BOOL)
+    (tick_on,) = rest.body  # the every(2, tick) item: the main dispatch only
+    assert isinstance(tick_on, ir.If) and isinstance(tick_on.test, ir.BoolOp)
+    assert tick_on.test.items[0] == ir.Cmp("==", ir.Load("::__ev", ir.INT), ir.Const(0, ir.INT),
+                                           ir.BOOL)
+    # tick counters grow in the main dispatch only; event counters when the event is present
+    assert isinstance(exec_a.body[0], ir.If)
+    (exec_y,) = [n for n in ir.nodes(prog.step) if isinstance(n, ir.Exec) and n.path == "R2.Y"]
+    count_f = exec_y.body[1]
+    assert isinstance(count_f, ir.Select) and count_f.arms[0].event == "F"
+    assert count_f.arms[0].body[0].key == "R2.Y::__ecount:F"  # type: ignore[attr-defined]
+    # after(2, F) is a comparison of that counter
+    assert ir.Cmp(">=", ir.Load("R2.Y::__ecount:F", ir.INT), ir.Const(2, ir.INT), ir.BOOL) in \
+        list(ir.nodes(exec_y.body))
+
+
+def test_a_chart_without_events_has_no_event_storage_or_checks() -> None:
+    prog = lower(load_chart_text(FLAT))
+    assert "::__ev" not in prog.int_keys
+    assert not any(isinstance(n, ir.Trace | ir.Dispatch) for n in ir.nodes(_all_stmts(prog)))
+    (exec_a,) = [n for n in ir.nodes(prog.step) if isinstance(n, ir.Exec) and n.path == "A"]
+    assert isinstance(exec_a.body[0], ir.Assign)  # today's counter increment, unguarded
+
+
+@pytest.mark.parametrize("events", [[], ["go"]])
+def test_sends_run_the_same_in_the_three_engines(events: list[str]) -> None:
+    model = load_chart_text(SENDS)
+    ref, irs, quiet = ChartInstance(model), IRScalarChart(model), ChartInstance(model)
+    batch = BatchChart(model, 2, trace=True)  # lane 1 never gets the events
+    for k in range(8):
+        ev = events if k in (1, 2, 5) else []
+        r = ref.step_record({}, events=ev)
+        s = irs.step_record({}, events=ev)
+        q = quiet.step_record({})
+        batch.step({}, {e: np.array([True, False]) for e in ev})
+        assert r.actions == s.actions == batch.last_actions()[0], k
+        assert q.actions == batch.last_actions()[1], k
+        assert r.state_after == s.state_after == batch.state_names()[0]
+        assert q.state_after == batch.state_names()[1]
+        assert r.outputs["n"] == s.outputs["n"] == batch.get("n")[0]
+        assert q.outputs["n"] == batch.get("n")[1]

@@ -74,7 +74,7 @@ def test_summary_lists_data_functions_states_and_transitions(gate: ChartModel) -
     assert lines[1] == "  opens on demand"
     for expected in ("inputs:", "  u: double = 0.0", "  pk: packet", "outputs:", "  n: int = 0",
                      "parameters:", "  law: enum(fast, slow) = slow", "  k: int = 4",
-                     "locals:", "  buf: double[k] = 1.5", "events: go", "functions:",
+                     "locals:", "  buf: double[k] = 1.5", "events: go (input)", "functions:",
                      "  r = bump(x)", "  reset_all()", "states:",
                      "  Closed (default, action: n = 0)", "    entry: n = bump(n)",
                      "    exit: n -= 1", "    on every(2, tick): n += 10", "  Open",
@@ -100,6 +100,7 @@ def test_dot_is_a_digraph_with_every_state_and_transition(gate: ChartModel) -> N
     text = render.dot(gate)
     lines = text.splitlines()
     assert lines[0] == 'digraph "gate" {' and lines[-1] == "}"
+    assert lines[2:4] == ['  label="events: go (input)";', "  labelloc=t;"]
     assert all(_unescaped_quotes(ln) % 2 == 0 for ln in lines), "a quote is not escaped"
     nodes = dict(re.findall(r'^  "(\w+)" \[label="(.*)"\];$', text, re.MULTILINE))
     assert set(nodes) == {"Closed", "Open"}
@@ -118,6 +119,9 @@ def test_dot_is_a_digraph_with_every_state_and_transition(gate: ChartModel) -> N
 
 def test_mermaid_state_diagram(gate: ChartModel) -> None:
     lines = render.mermaid(gate).splitlines()
+    # front matter: the title above the diagram names the declared events
+    assert lines[:3] == ["---", 'title: "events: go (input)"', "---"]
+    lines = lines[3:]
     assert lines[0] == "stateDiagram-v2"
     assert lines[1] == "  [*] --> Closed : / n = 0"
     assert "  Closed : entry: n = bump(n)" in lines
@@ -357,3 +361,94 @@ def test_dot_does_not_clip_at_a_cluster_holding_the_other_end() -> None:
     lines = render.dot(m).splitlines()
     assert '  "P" -> "P.B" [label="1:"];' in lines  # no ltail: P.B is inside P's cluster
     assert '  "P.B" -> "P" [label="1:"];' in lines  # no lhead either
+
+
+# ------------------------------------------------------------------ events (issue #13)
+# Stateflow: "Synchronize Model Components by Broadcasting Events"
+# (https://uk.mathworks.com/help/stateflow/ug/how-events-work-in-stateflow-charts.html): events
+# have a scope; send (https://uk.mathworks.com/help/stateflow/ref/send.html) is action text.
+EVENTS = """\
+chart: sig
+sample_time: 1
+events:
+  go: {scope: input}
+  F: {scope: local, description: "a \\"quoted\\" one"}
+data:
+  x: {scope: output, type: int}
+default: A
+states:
+  A:
+    on:
+      - when: go
+        do: |
+          send(F)
+          x += 1
+      - when: every(2, F)
+        do: send(F, B)
+    transitions:
+      - to: C
+        event: F
+      - to: B
+        event: after(2, go)
+        condition_action: |
+          send(F, B)
+          x = 2
+  B: {}
+  C:
+    entry: send(F)
+"""
+
+
+@pytest.fixture(scope="module")
+def events_chart() -> ChartModel:
+    return load_text(EVENTS)
+
+
+def test_summary_lists_events_with_their_scope_and_on_event_items(
+        events_chart: ChartModel) -> None:
+    lines = render.summary(events_chart).splitlines()
+    assert "events: go (input), F (local)" in lines
+    for expected in ("    on go: send(F); x += 1", "    on every(2, F): send(F, B)",
+                     "    [0] -> C F", "    [1] -> B go [after(2, go)] {send(F, B); x = 2}",
+                     "    entry: send(F)"):
+        assert expected in lines, expected
+
+
+def test_a_chart_without_events_shows_no_events_line() -> None:
+    m = load_text("chart: one\nsample_time: 1\ndefault: Only\nstates:\n  Only: {}\n")
+    assert not any(ln.startswith("events") for ln in render.summary(m).splitlines())
+    assert "label=" not in render.dot(m).split("__start")[0]
+    assert render.mermaid(m).splitlines()[0] == "stateDiagram-v2"
+
+
+def test_mermaid_shows_events_in_the_title_and_escapes_sends(events_chart: ChartModel) -> None:
+    lines = render.mermaid(events_chart).splitlines()
+    assert lines[:4] == ["---", 'title: "events: go (input), F (local)"', "---",
+                         "stateDiagram-v2"]
+    assert "  A : on go: send(F)#59; x += 1" in lines
+    assert "  A --> B : 2 go [after(2, go)] {send(F, B)#59; x = 2}" in lines
+    assert "  C : entry: send(F)" in lines
+    assert not any(";" in ln.replace("#59;", "") for ln in lines)
+
+
+def test_dot_shows_events_in_the_graph_label_and_sends_on_edges(events_chart: ChartModel) -> None:
+    lines = render.dot(events_chart).splitlines()
+    assert '  label="events: go (input), F (local)";' in lines and "  labelloc=t;" in lines
+    assert all(_unescaped_quotes(ln) % 2 == 0 for ln in lines)
+    nodes = dict(re.findall(r'^  "(\w+)" \[label="(.*)"\];$', "\n".join(lines), re.MULTILINE))
+    assert nodes["A"].split("\\n") == ["A", "on go: send(F); x += 1",
+                                       "on every(2, F): send(F, B)"]
+    assert '  "A" -> "B" [label="2: go [after(2, go)] {send(F, B); x = 2}"];' in lines
+
+
+def test_a_hierarchical_chart_shows_its_events_in_every_view() -> None:
+    m = load_text("chart: h\nsample_time: 1\nevents: {E: {scope: local}}\n"
+                  "decomposition: parallel\nstates:\n  P:\n    on:\n      - when: E\n"
+                  "        do: pass\n  Q:\n    during: send(E, P)\n")
+    assert m.hierarchical
+    text = [ln.strip() for ln in render.summary(m).splitlines()]
+    assert "events: E (local)" in text and "on E: pass" in text and "during: send(E, P)" in text
+    mer = render.mermaid(m).splitlines()
+    assert mer[:4] == ["---", 'title: "events: E (local)"', "---", "stateDiagram-v2"]
+    assert "    Q : during: send(E, P)" in mer and "    P : on E: pass" in mer
+    assert '  label="events: E (local)";' in render.dot(m).splitlines()

@@ -29,7 +29,9 @@ FULL = """\
 chart: full
 description: uses every key
 sample_time: 0.1
-events: [go]
+events:
+  go: {scope: input, description: starts the move}
+  ping: {scope: local}
 data:
   u:    {scope: input, type: double, description: an input}
   pk:   {scope: input, type: packet}
@@ -61,6 +63,8 @@ states:
     on:
       - when: every(2, tick)
         do: y += 1.0
+      - when: ping
+        do: y -= 1.0
     transitions:
       - to: B
         event: go
@@ -113,6 +117,7 @@ def _load_errors(doc: Any) -> list[str]:
 # For each section of the spec, the path to one object of that section in FULL.
 OBJECTS: dict[str, tuple[Any, ...]] = {
     "chart": (),
+    "event": ("events", "go"),
     "data": ("data", "u"),
     "function": ("functions", "f"),
     "state": ("states", "A"),
@@ -221,7 +226,8 @@ def test_a_missing_required_key_is_rejected_by_both(section: str, key: str) -> N
 
 
 _WRONG = {"str": [1], "code": [1], "number": "soon", "int_or_name": [1], "map": "x",
-          "list": "x", "type_map": 5, "default": 5, "count": "x", "true": "yes"}
+          "list": "x", "type_map": 5, "default": 5, "count": "x", "true": "yes",
+          "events": "x"}
 TYPED = [(s, k.name, k.kind) for s, keys in SECTIONS.items() for k in keys if k.kind in _WRONG]
 
 
@@ -263,10 +269,12 @@ def test_bad_values_are_rejected_by_both(what: str, path: tuple[str, ...], value
 
 
 def test_forms_the_loader_accepts_are_valid_in_the_schema() -> None:
-    """Short forms: default as a state name, outputs as one name, inputs as a list, empty state."""
+    """Short forms: default as a state name, outputs as one name, inputs as a list, empty state,
+    events as a list of names (input events)."""
     text = """\
 chart: short
 sample_time: 1
+events: [go, stop]
 default: A
 functions:
   f:
@@ -349,7 +357,8 @@ def test_substates_are_checked_by_the_schema_at_every_level() -> None:
 
 
 HIERARCHICAL = sorted(p for p in [*(ROOT / "charts" / "examples").glob("*.yaml"),
-                                  ROOT / "tests" / "data" / "hier_fuzz.yaml"]
+                                  ROOT / "tests" / "data" / "hier_fuzz.yaml",
+                                  ROOT / "tests" / "data" / "events_fuzz.yaml"]
                       if "chart" in (read_yaml_file(str(p)).plain() or {}))
 
 
@@ -357,3 +366,37 @@ HIERARCHICAL = sorted(p for p in [*(ROOT / "charts" / "examples").glob("*.yaml")
 def test_hierarchical_charts_validate(path: Path) -> None:
     assert load_chart(str(path)).hierarchical
     assert _schema_errors(read_yaml_file(str(path)).plain()) == []
+
+
+# ------------------------------------------------------------------ events (issue #13)
+@pytest.mark.parametrize("value", [None, {}, {"scope": "local"}, {"description": "x"}])
+def test_the_short_forms_of_an_event_declaration_are_valid_in_both(value: Any) -> None:
+    doc = _plain(FULL)
+    doc["events"]["go"] = value
+    assert _schema_errors(doc) == []
+    assert _load_errors(doc) == []
+
+
+def test_output_events_are_refused_by_both() -> None:
+    doc = _plain(FULL)
+    doc["events"]["go"] = {"scope": "output"}
+    assert _schema_errors(doc)
+    (error,) = _load_errors(doc)  # and no follow-on error where 'go' is used
+    assert error.endswith(": events.go.scope: output events are not supported yet (scope input "
+                          "or local)")
+
+
+def test_a_bad_event_scope_is_refused_by_both() -> None:
+    doc = _plain(FULL)
+    doc["events"]["go"] = {"scope": "global"}
+    assert _schema_errors(doc)
+    assert any("events.go.scope: 'global' is not allowed" in e for e in _load_errors(doc))
+
+
+def test_state_events_are_refused_by_both() -> None:
+    doc = _plain(FULL)
+    doc["states"]["B"]["events"] = {"E_one": {"scope": "local"}}
+    assert _schema_errors(doc)
+    (error,) = _load_errors(doc)
+    assert error.endswith(": states.B.events: events owned by a state are not supported yet; "
+                          "declare them under the chart's 'events:'")

@@ -22,6 +22,7 @@ from .model import (
     PACKET_FIELDS,
     ChartModel,
     DataDecl,
+    EventDef,
     FunctionDef,
     show_number,
 )
@@ -166,6 +167,63 @@ class _Loader(StatesLoader):
             return _BAD
         return float(v)
 
+    # ------------------------------------------------------------------- events
+    def events(self, node: Node | None, data: dict[str, DataDecl],
+               funcs: Node | None) -> list[EventDef]:
+        """The chart's ``events:``: a list of input event names, or a mapping ``name: {scope,
+        description}`` (design events-junctions-messages.md, 5.1)."""
+        self.refused_events: set[str] = set()
+        if node is None:
+            return []
+        out: dict[str, EventDef] = {}
+        functions = set(funcs.value) if funcs is not None and isinstance(funcs.value, dict) \
+            else set()
+        items: list[tuple[str, Node, str, Node | None]] = []  # name, node, place, declaration
+        if isinstance(node.value, list):
+            items = [(str(n.value), n, f"events[{i}]", None) for i, n in enumerate(node.value)]
+        else:
+            items = [(str(k), v, f"events.{k}", v) for k, v in node.value.items()]
+        for name, enode, place, decl in items:
+            if name not in out:
+                self.refused_events.add(name)  # until it is accepted below
+            if name in ("tick", "sec"):
+                self.err(enode, place, f"'{name}' is a unit of temporal logic (after(3, {name})) "
+                                       "and cannot name an event")
+                continue
+            if not self.ident(enode, name, place, "event"):
+                continue
+            if name in out:
+                self.err(enode, place, f"event '{name}' is declared twice")
+                continue
+            clash = "datum" if name in data else "function" if name in functions else None
+            if clash is not None:
+                self.err(enode, place, f"'{name}' is both an event and a {clash}; rename one")
+                continue
+            scope, desc = "input", ""
+            if decl is not None:
+                got = self.event_decl(decl, place)
+                if got is None:
+                    continue
+                scope, desc = got
+            out[name] = EventDef(name, scope, desc, enode.line)  # type: ignore[arg-type]
+            self.refused_events.discard(name)
+        return list(out.values())
+
+    def event_decl(self, node: Node, place: str) -> tuple[str, str] | None:
+        """(scope, description) of one event of the mapping form, or None (reported)."""
+        if node.value is None:
+            return "input", ""
+        sc = node.get("scope")
+        if sc is not None and sc.value == "output":
+            self.err(sc, f"{place}.scope", "output events are not supported yet (scope input or "
+                                           "local)")
+            return None
+        keys = self.keys(node, "event", place)
+        if keys is None or len(keys) < len(node.value):
+            return None
+        desc = keys["description"].value if "description" in keys else ""
+        return (str(keys["scope"].value) if "scope" in keys else "input"), desc
+
     # ---------------------------------------------------------------- functions
     def signature(self, name: str, node: Node, keys: dict[str, Node], place: str,
                   data: dict[str, DataDecl]) -> FuncSig | None:
@@ -255,11 +313,12 @@ class _Loader(StatesLoader):
         st = keys.get("sample_time")
         if st is not None and not st.value > 0:
             self.err(st, "sample_time", "sample_time must be a positive number of seconds")
-        events: tuple[str, ...] = ()
-        if "events" in keys:
-            events = tuple(str(e.value) for e in keys["events"].value)
         data = self.data(keys.get("data"))
-        scope = ChartScope(self.file, data, {}, events)
+        event_defs = self.events(keys.get("events"), data, keys.get("functions"))
+        events = tuple(e.name for e in event_defs if e.scope == "input")
+        scope = ChartScope(self.file, data, {}, tuple(e.name for e in event_defs),
+                           event_scopes={e.name: e.scope for e in event_defs},
+                           refused_events=self.refused_events)
         if st is not None and isinstance(st.value, int | float) and st.value > 0:
             scope.sample_time = float(st.value)
         funcs = self.functions(keys.get("functions"), scope)
@@ -293,6 +352,8 @@ class _Loader(StatesLoader):
             states=tuple(states),
             default=default,
             events=events,
+            event_defs=tuple(event_defs),
+            event_counters=tuple(scope.counters),
             file=self.file,
             rand_sites=scope.next_site,
             warnings=tuple(str(w) for w in self.warnings),

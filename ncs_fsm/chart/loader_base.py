@@ -70,6 +70,7 @@ class LoaderBase:
             "default": isinstance(v, str | dict),
             "count": isinstance(v, int) and not isinstance(v, bool),
             "true": v is True,
+            "events": isinstance(v, list | dict),
         }[kind]
         if not ok:
             want = {"str": "a string", "code": "action text (a string)", "number": "a number",
@@ -77,7 +78,8 @@ class LoaderBase:
                     "int_or_name": "an integer or a parameter name", "map": "a mapping",
                     "list": "a list", "type_map": "a list or a mapping of names to types",
                     "default": "a state name or a mapping with 'to'",
-                    "count": "an integer", "true": "true"}[kind]
+                    "count": "an integer", "true": "true",
+                    "events": "a list of event names or a mapping of events"}[kind]
             self.err(node, place, f"expected {want}, got {kind_of(v)}")
             return False
         if kind in ("number", "real") and not finite(v):
@@ -86,7 +88,7 @@ class LoaderBase:
         if kind == "count" and v < 1:
             self.err(node, place, f"expected an integer of at least 1, got {show_number(v)}")
             return False
-        if kind == "list" and key.item == "str":
+        if (kind == "list" and key.item == "str") or (kind == "events" and isinstance(v, list)):
             for i, item in enumerate(v):
                 if isinstance(item.value, dict | list) or item.value is None:
                     self.err(item, f"{place}[{i}]", f"expected a name, got {kind_of(item.value)}")

@@ -14,11 +14,13 @@ after every state (the loader parses it last). A flat chart is numbered exactly 
 
 from __future__ import annotations
 
+import ast
 from dataclasses import dataclass, field
 
 from ..errors import did_you_mean
 from .lang.ir import Block
-from .lang.parse import ChartScope, parse_block, parse_condition, parse_temporal_when
+from .lang.ir import BOOL, BoolOp, Expr
+from .lang.parse import ChartScope, parse_block, parse_condition, parse_on_when, parse_trigger
 from .loader_base import LoaderBase
 from .model import DefaultTransition, OnAction, StateDef, TransitionDef
 from .paths import PATH_RE, Resolved, StateTree, place_of
@@ -72,6 +74,11 @@ class StatesLoader(LoaderBase):
                 continue
             if snode.value is None:
                 snode = Node({}, snode.line, snode.line)
+            if isinstance(snode.value, dict) and "events" in snode.value:
+                self.err(snode.value["events"], f"{place}.events", "events owned by a state are "
+                         "not supported yet; declare them under the chart's 'events:'")
+                snode = Node({k: v for k, v in snode.value.items() if k != "events"},
+                             snode.line, snode.code_line)
             keys = self.keys(snode, "state", place)
             if keys is None:
                 self.bad.add(path)
@@ -212,11 +219,11 @@ class StatesLoader(LoaderBase):
             keys = self.keys(item, "on", p)
             if keys is None or "when" not in keys or "do" not in keys:
                 continue
-            when = parse_temporal_when(scope, keys["when"].value, place=f"{p}.when",
-                                       line=keys["when"].code_line, state=state)
+            got = parse_on_when(scope, keys["when"].value, place=f"{p}.when",
+                                line=keys["when"].code_line, state=state)
             body = self.code(scope, keys["do"], f"{p}.do", f"{state}.on[{i}]", state)
-            if when is not None and body is not None:
-                out.append(OnAction(when, body, keys["when"].value, item.line))
+            if got is not None and body is not None:
+                out.append(OnAction(got[0], body, keys["when"].value, item.line, event=got[1]))
         return out
 
     def resolve(self, node: Node, place: str, scope: str | None) -> str | None:
@@ -240,15 +247,27 @@ class StatesLoader(LoaderBase):
         return (f"'{a}' is a parallel region: it cannot be left and re-entered on its own; use "
                 f"an inner transition of '{a}'")
 
-    def event(self, keys: dict[str, Node], p: str, scope: ChartScope) -> tuple[bool, str | None]:
-        """(valid, event name or None) of a transition's ``event``."""
+    def event(self, keys: dict[str, Node], p: str, scope: ChartScope, source: str,
+              search: str | None) -> tuple[bool, str | None, Expr | None]:
+        """(valid, event name or None, trigger condition or None) of a transition's ``event``:
+        an event's name, or the trigger notation ``after(n, E)`` (design
+        events-junctions-messages.md, 7.3: ``event: E`` plus that condition)."""
         event = keys["event"].value if "event" in keys else None
+        if event is not None and "(" in event:
+            node = keys["event"]
+            trig = parse_trigger(scope, event, place=f"{p}.event", line=node.code_line,
+                                 state=source, search=search)
+            if trig is None:
+                return False, None, None
+            return True, trig.event, trig
+        if event in scope.refused_events:
+            return False, None, None  # its declaration's error says what is wrong
         if event is not None and event not in scope.events:
             self.err(keys["event"], f"{p}.event", f"unknown event '{event}'"
                      + (did_you_mean(event, list(scope.events)) if scope.events
                         else "; declare it under 'events:'"))
-            return False, None
-        return True, event
+            return False, None, None
+        return True, event, None
 
     def transitions(self, node: Node | None, scope: ChartScope,
                     raw: RawState) -> list[TransitionDef]:
@@ -266,26 +285,33 @@ class StatesLoader(LoaderBase):
             if problem is not None:
                 self.err(keys["to"], f"{p}.to", problem)
                 continue
-            ok, event = self.event(keys, p, scope)
+            ok, event, trig = self.event(keys, p, scope, source, raw.parent or "")
             if not ok:
                 continue
             out.append(self.transition(scope, keys, item, p, i, source, target, event,
-                                       raw.parent or "", inner=False))
+                                       raw.parent or "", inner=False, trigger=trig))
         return out
 
     def transition(self, scope: ChartScope, keys: dict[str, Node], item: Node, p: str, i: int,
                    source: str, target: str, event: str | None, search: str | None, *,
-                   inner: bool, to_history: bool = False) -> TransitionDef:
-        """Parse a transition's condition and actions (in this order: the random sites)."""
+                   inner: bool, to_history: bool = False,
+                   trigger: Expr | None = None) -> TransitionDef:
+        """Parse a transition's condition and actions (in this order: the random sites); a
+        trigger ``event: after(n, E)`` comes first in the condition."""
         cond_node = keys.get("condition")
         cond = None
         if cond_node is not None:
             cond = parse_condition(scope, str(cond_node.value), place=f"{p}.condition",
                                    line=cond_node.code_line, state=source, search=search)
+        text = str(cond_node.value).strip() if cond_node else ""
+        if trigger is not None:
+            trig_text = str(keys["event"].value).strip()
+            cond = trigger if cond_node is None else \
+                BoolOp("and", (trigger, cond), BOOL) if cond is not None else None
+            text = trig_text if not text else f"{trig_text} and {_operand_text(text)}"
         head = f"{source}{'=>' if inner else '->'}{'(history)' if to_history else target}"
         return TransitionDef(
-            i, source, target, event, cond,
-            str(cond_node.value).strip() if cond_node else "",
+            i, source, target, event, cond, text,
             self.code(scope, keys.get("condition_action"), f"{p}.condition_action",
                       f"{head}.condition_action", source, search),
             self.code(scope, keys.get("action"), f"{p}.action", f"{head}.action", source,
@@ -326,11 +352,12 @@ class StatesLoader(LoaderBase):
                 if problem is not None:
                     self.err(keys["to"], f"{p}.to", problem)
                     continue
-            ok, event = self.event(keys, p, scope)
+            ok, event, trig = self.event(keys, p, scope, source, source)
             if not ok or target is None:
                 continue
             out.append(self.transition(scope, keys, item, p, i, source, target, event, source,
-                                       inner=True, to_history="to_history" in keys))
+                                       inner=True, to_history="to_history" in keys,
+                                       trigger=trig))
         return out
 
     def inner_problem(self, raw: RawState, target: str) -> str | None:
@@ -417,6 +444,18 @@ class StatesLoader(LoaderBase):
 def _given(node: Node, good: dict[str, Node]) -> set[str]:
     """The keys written in a mapping but refused (already reported)."""
     return set(node.value) - set(good) if isinstance(node.value, dict) else set()
+
+
+def _operand_text(text: str) -> str:
+    """A condition's text as the right operand of ``and`` (in parentheses when it needs them)."""
+    try:
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError:
+        return f"({text})"
+    body = tree.body
+    loose = isinstance(body, ast.IfExp | ast.Lambda | ast.NamedExpr) or (
+        isinstance(body, ast.BoolOp) and isinstance(body.op, ast.Or))
+    return f"({text})" if loose or "\n" in text else text
 
 
 def _hint(word: str, choices: list[str]) -> str:

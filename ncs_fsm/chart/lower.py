@@ -30,6 +30,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from .lang import ir
+from .lower_events import (
+    EV_KEY,
+    both,
+    ecount_key,
+    event_temporal,
+    guard,
+    has_send,
+    in_main,
+    main_only,
+    rewrite_sends,
+)
 from .model import ChartModel, FunctionDef, StateDef, TransitionDef
 
 ROOT = ""  # the chart itself, as a region owner
@@ -161,6 +172,14 @@ class _Lowering:
         self.subs: dict[str, tuple[ir.Stmt, ...]] = {}
         self.lowered: dict[int, tuple[Any, Any]] = {}  # id(node) -> (node, node lowered)
         self.hist_owners: set[str] = set()
+        # events (design events-junctions-messages.md): local event -> k (1-based), the
+        # event counters of each state, the dispatch subs still to be filled
+        self.local = {e: k + 1 for k, e in enumerate(model.events_of("local"))}
+        self.counters: dict[str, list[str]] = {}
+        for state, event in model.event_counters:
+            self.counters.setdefault(state, []).append(event)
+        self.pending: list[tuple[str, str | None]] = []
+        self.sent: dict[int, tuple[ir.Block, ir.Block]] = {}
         for s in model.states:  # every exclusive superstate with, or inside, a history memory
             if s.decomposition == "exclusive" and (s.history is not None or self._in_deep(s)):
                 self.hist_owners.add(s.name)
@@ -221,15 +240,63 @@ class _Lowering:
         if done is not None:  # one object per block, so engines compile each block once
             return done[1]
         out = node
-        if any(isinstance(n, ir.Active) for n in ir.nodes(node)):
+        if any(isinstance(n, ir.Active | ir.TEvent | ir.TECount) for n in ir.nodes(node)):
             def fn(x: Any) -> Any:
-                return self.active_expr(x.path) if isinstance(x, ir.Active) else None
+                if isinstance(x, ir.Active):
+                    return self.active_expr(x.path)
+                if isinstance(x, ir.TEvent):
+                    return event_temporal(x, self.low(x.n))
+                if isinstance(x, ir.TECount):
+                    return event_temporal(x, None)
+                return None
             out = _rewrite(node, fn)
         self.lowered[id(node)] = (node, out)  # the key object is held, so its id stays unique
         return out
 
-    def do(self, block: ir.Block | None) -> list[ir.Stmt]:
-        return [] if block is None else [ir.Do(self.low(block), block.line)]
+    def do(self, block: ir.Block | None, check: ir.Expr | None = None) -> list[ir.Stmt]:
+        """Run ``block``; its sends (if any) broadcast, then return early where ``check`` (the
+        early-return check of the block's kind, design 7.2) fails."""
+        if block is None:
+            return []
+        if not has_send(block):
+            return [ir.Do(self.low(block), block.line)]
+        done = self.sent.get(id(block))
+        if done is None:
+            stmts = rewrite_sends(block.stmts, check, block.label, self.dispatch)
+            done = self.sent[id(block)] = (block, self.low(dataclasses.replace(block,
+                                                                            stmts=stmts)))
+        return [ir.Do(done[1], block.line)]
+
+    # ------------------------------------------------------------------ events
+    def dispatch(self, x: ir.Send) -> ir.Dispatch:
+        """The broadcast of ``send(E)`` / ``send(E, S)``; its sub is filled in ``program``."""
+        sub = f"dispatch:{x.event}" + (f"@{x.target}" if x.target is not None else "")
+        if sub not in self.subs:
+            self.subs[sub] = ()
+            self.pending.append((sub, x.target))
+        return ir.Dispatch(self.local[x.event], x.event, x.target, sub, x.label, x.line)
+
+    def counting(self, name: str, line: int) -> list[ir.Stmt]:
+        """The counter increments of ``exec(name)``: the tick counter (main dispatch only when
+        the chart has local events), then each event counter when its event is present."""
+        out: list[ir.Stmt] = [main_only(_incr(count_key(name), line), line) if self.local
+                              else _incr(count_key(name), line)]
+        for e in self.counters.get(name, ()):
+            out.append(ir.Select((ir.Arm(e, None, f"{name}: {e} counter", line,
+                                         (_incr(ecount_key(name, e), line),)),), (), line))
+        return out
+
+    def trans_check(self, t: TransitionDef) -> ir.Expr | None:
+        """The early-return check of a transition action: its LCA L active, L's region empty."""
+        lca = self.lca(t)
+        check = None if lca == ROOT else self.active_expr(lca)
+        if self.kind(lca) == "exclusive":
+            check = both(check, ir.Cmp("==", ir.Load(region_key(lca), INT), ir.Const(0, INT),
+                                       ir.BOOL))
+        return check
+
+    def state_check(self, x: str) -> ir.Expr | None:
+        return None if x == ROOT else self.active_expr(x)
 
     # ---------------------------------------------------------------- program
     def program(self) -> TickProgram:
@@ -242,6 +309,13 @@ class _Lowering:
                               0)]
         else:
             step = [s for c in m.top for s in self.execute(c)]
+        while self.pending:  # broadcasts: the top level again, or If(in(S), exec(S))
+            sub, target = self.pending.pop()
+            if target is None:
+                self.subs[sub] = tuple(step)
+            else:
+                self.subs[sub] = (ir.If(self.active_expr(target), tuple(self.execute(target)),
+                                        (), self.st[target].line),)
         regions = []
         if m.decomposition == "exclusive":
             regions.append(Region(ROOT, region_key(ROOT), m.top))
@@ -251,6 +325,9 @@ class _Lowering:
             [s.name for s in m.states if s.decomposition == "parallel"]
         int_keys = [STARTED] + [r.key for r in regions] + [active_key(p) for p in parallel] + \
             [history_key(s.name) for s in m.states if s.name in self.hist_owners]
+        if self.local:
+            int_keys.append(EV_KEY)
+        int_keys += [ecount_key(st, e) for st, e in m.event_counters]
         # every sub the program runs exists already (created on demand)
         funcs = tuple(f if self.low(f.body) is f.body else
                       dataclasses.replace(f, body=self.low(f.body)) for f in m.functions)
@@ -263,10 +340,25 @@ class _Lowering:
     # ------------------------------------------------------------ execution
     def execute(self, name: str) -> list[ir.Stmt]:
         s = self.st[name]
-        pre: list[ir.Stmt] = [_incr(count_key(name), s.line)]
-        rest: list[ir.Stmt] = self.do(s.during)
+        pre: list[ir.Stmt] = self.counting(name, s.line)
+        here = self.active_expr(name)
+        # (statements, sends): after a part that sends, the rest runs where the state is active
+        parts: list[tuple[list[ir.Stmt], bool]] = [(self.do(s.during, here),
+                                                    has_send(s.during))]
         for on in s.on:
-            rest.append(ir.If(self.low(on.when), tuple(self.do(on.body)), (), on.line))
+            body = tuple(self.do(on.body, here))
+            item: ir.Stmt
+            if on.event is not None:  # on E / on every(n, E): E present in this dispatch
+                cond = None if isinstance(on.when, ir.Const) and on.when.value is True \
+                    else self.low(on.when)
+                item = ir.Select((ir.Arm(on.event, cond, on.body.label, on.line, body),), (),
+                                 on.line)
+            else:  # tick/sec temporal logic: the main dispatch only (7.1)
+                when = self.low(on.when)
+                item = ir.If(ir.BoolOp("and", (in_main(), when), ir.BOOL) if self.local
+                             else when, body, (), on.line)
+            parts.append(([item], has_send(on.body)))
+        rest: list[ir.Stmt] = []
         if s.decomposition == "exclusive":
             kids: list[ir.Stmt] = [ir.Switch(
                 region_key(name),
@@ -283,6 +375,8 @@ class _Lowering:
                 rest += self.exec_parallel(s)
         elif s.inner:  # a leaf's inner transitions: self-loops (action only)
             rest.append(ir.Select(tuple(self.arm(t) for t in s.inner), (), s.line))
+        for stmts, sends in reversed(parts):
+            rest = stmts + (guard(here, rest, s.line) if sends else rest)
         body = pre + ([ir.Select(tuple(self.arm(t) for t in s.transitions), tuple(rest), s.line)]
                       if s.transitions else rest)
         return [ir.Exec(name, tuple(body), s.line)]
@@ -312,8 +406,18 @@ class _Lowering:
 
     # ------------------------------------------------------------ transitions
     def arm(self, t: TransitionDef) -> ir.Arm:
-        body = self.do(t.condition_action) + self.exit_part(t) + self.do(t.action) + \
-            self.enter_part(t) + [ir.Fired(t.label, t.line)]
+        tail = self.enter_part(t) + [ir.Fired(t.label, t.line)]
+        if has_send(t.action):  # design 7.2: the LCA still active and its region empty
+            check = self.trans_check(t)
+            tail = self.do(t.action, check) + guard(check, tail, t.line)
+        else:
+            tail = self.do(t.action) + tail
+        tail = self.exit_part(t) + tail
+        if has_send(t.condition_action):  # the source still active
+            here = self.active_expr(t.source)
+            body = self.do(t.condition_action, here) + guard(here, tail, t.line)
+        else:
+            body = self.do(t.condition_action) + tail
         return ir.Arm(t.event, self.low(t.condition), t.label, t.line, tuple(body))
 
     def lca(self, t: TransitionDef) -> str:
@@ -363,13 +467,16 @@ class _Lowering:
                                     for i, c in enumerate(children)), line)
 
     def exit_sub(self, x: str) -> list[ir.Stmt]:
-        out = self.exit_active_child(x) + self.do(self.st[x].exit)
+        exit_ = self.st[x].exit
+        here = self.active_expr(x)
+        out = self.exit_active_child(x) + self.do(exit_, here)
         par = self.parent(x)
         if self.kind(par) == "exclusive":
-            out.append(_set(region_key(par), 0, self.st[x].line))
+            mark = _set(region_key(par), 0, self.st[x].line)
         else:  # parallel: the siblings before x stay active until their own exit
-            out.append(_set(active_key(par), self.idx(x) - 1, self.st[x].line))
-        return out
+            mark = _set(active_key(par), self.idx(x) - 1, self.st[x].line)
+        # after a send, x stays as the broadcast left it (design 7.2)
+        return out + (guard(here, [mark], self.st[x].line) if has_send(exit_) else [mark])
 
     def enter_path(self, path: list[str], restore: bool) -> list[ir.Stmt]:
         x, rest = path[0], path[1:]
@@ -382,14 +489,21 @@ class _Lowering:
                 out.append(_set(history_key(par), self.idx(x), s.line))
         else:  # parallel: x and the siblings before it are active
             out.append(_set(active_key(par), self.idx(x), s.line))
-        out += [_set(count_key(x), 0, s.line), *self.do(s.entry)]
+        out += [_set(count_key(x), 0, s.line)]
+        out += [_set(ecount_key(x, e), 0, s.line) for e in self.counters.get(x, ())]
+        here = self.active_expr(x)
+        out += self.do(s.entry, here)
+        below: list[ir.Stmt] = []
         if not rest:
-            return out + self.enter_children(x, restore)
-        if s.decomposition == "exclusive":
-            return out + self.enter_path(rest, False)
-        for c in s.children:  # parallel: siblings in order, the one on the path continuing it
-            out += self.enter_path(rest, False) if c == rest[0] else [self.run("enter:", c)]
-        return out
+            below = self.enter_children(x, restore)
+        elif s.decomposition == "exclusive":
+            below = self.enter_path(rest, False)
+        else:
+            for c in s.children:  # parallel: siblings in order, the one on the path continuing
+                below += self.enter_path(rest, False) if c == rest[0] else \
+                    [self.run("enter:", c)]
+        # after a send in x's entry, the entries below x only while x is still active (7.2)
+        return out + (guard(here, below, s.line) if has_send(s.entry) else below)
 
     def enter_children(self, x: str, restore: bool) -> list[ir.Stmt]:
         kind, kids = self.kind(x), self.kids(x)
@@ -400,11 +514,13 @@ class _Lowering:
             if hist is None:
                 raise ValueError(f"exclusive {'chart' if x == ROOT else x!r} has no default")
             line = hist.line
-            default = [*self.do(hist.action)]
+            check = self.state_check(x)
+            default = self.do(hist.action, check)
             if self.parent(hist.target) == x:
-                default.append(self.run(sub, hist.target))
+                target: list[ir.Stmt] = [self.run(sub, hist.target)]
             else:  # a default target below a child: its path
-                default += self.enter_path(self.path_down(x, hist.target), restore)
+                target = self.enter_path(self.path_down(x, hist.target), restore)
+            default += guard(check, target, line) if has_send(hist.action) else target
             if own is None and not restore:
                 return default
             return [ir.Switch(history_key(x), ((0, tuple(default)),) + tuple(
@@ -415,76 +531,7 @@ class _Lowering:
         return []
 
 
-# ------------------------------------------------------------------ printing
-def _expr_text(e: Any) -> str:
-    """A short readable form of an IR expression (for ``chart show --lowered``)."""
-    if isinstance(e, ir.Const):
-        return repr(e.value)
-    if isinstance(e, ir.Load):
-        return e.key
-    if isinstance(e, ir.Cmp | ir.Bin):
-        return f"({_expr_text(e.a)} {e.op} {_expr_text(e.b)})"
-    if isinstance(e, ir.BoolOp):
-        return "(" + f" {e.op} ".join(_expr_text(x) for x in e.items) + ")"
-    if isinstance(e, ir.Unary):
-        return f"{e.op} {_expr_text(e.x)}"
-    if isinstance(e, ir.Temporal):
-        return f"{e.op}({_expr_text(e.n)}, {e.unit}) of {e.state}"
-    if isinstance(e, ir.Call | ir.Rand):
-        name = e.name if isinstance(e, ir.Call) else e.kind
-        return f"{name}(" + ", ".join(_expr_text(a) for a in e.args) + ")"
-    if isinstance(e, ir.Active):
-        return f"in({e.path})"
-    return type(e).__name__
-
-
-def _stmts_text(stmts: tuple[ir.Stmt, ...], depth: int, out: list[str]) -> None:
-    pad = "  " * depth
-    for x in stmts:
-        if isinstance(x, ir.Do):
-            out.append(f"{pad}do {x.block.label}")
-        elif isinstance(x, ir.Run):
-            out.append(f"{pad}run {x.sub}")
-        elif isinstance(x, ir.Fired):
-            out.append(f"{pad}fired {x.label}")
-        elif isinstance(x, ir.Exec):
-            out.append(f"{pad}exec {x.path}:")
-            _stmts_text(x.body, depth + 1, out)
-        elif isinstance(x, ir.Assign):
-            out.append(f"{pad}{x.key} = {_expr_text(x.value)}")
-        elif isinstance(x, ir.If):
-            out.append(f"{pad}if {_expr_text(x.test)}:")
-            _stmts_text(x.body, depth + 1, out)
-            if x.orelse:
-                out.append(f"{pad}else:")
-                _stmts_text(x.orelse, depth + 1, out)
-        elif isinstance(x, ir.Switch):
-            out.append(f"{pad}switch {x.key}:")
-            for k, body in x.cases:
-                out.append(f"{pad}  case {k}:")
-                _stmts_text(body, depth + 2, out)
-        elif isinstance(x, ir.Select):
-            out.append(f"{pad}select:")
-            for a in x.arms:
-                guard = " ".join(p for p in (a.event or "", f"[{_expr_text(a.cond)}]"
-                                             if a.cond is not None else "") if p)
-                out.append(f"{pad}  arm {a.label}" + (f" when {guard}" if guard else "") + ":")
-                _stmts_text(a.body, depth + 2, out)
-            if x.orelse:
-                out.append(f"{pad}  else:")
-                _stmts_text(x.orelse, depth + 2, out)
-        else:
-            out.append(f"{pad}{type(x).__name__}")
-
-
 def format_program(prog: TickProgram) -> str:
-    """The tick program in an indented readable form (``chart show --lowered``): the int keys,
-    ``first``, ``step`` and every subroutine."""
-    out = ["int keys: " + ", ".join(prog.int_keys), "first:"]
-    _stmts_text(prog.first, 1, out)
-    out.append("step:")
-    _stmts_text(prog.step, 1, out)
-    for name, body in prog.subs.items():
-        out.append(f"sub {name}:")
-        _stmts_text(body, 1, out)
-    return "\n".join(out) + "\n"
+    """The tick program in an indented readable form (``chart show --lowered``)."""
+    from .lower_text import format_program as fmt
+    return fmt(prog)

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from . import render_tree
 from .model import ChartModel, DataDecl
+from .render_common import dot_title, mermaid_title
 from .render_common import esc as _esc
+from .render_common import events as _events
 from .render_common import label as _label
 from .render_common import one_line as _one_line
 
@@ -29,8 +31,8 @@ def summary(m: ChartModel) -> str:
         if ds:
             lines.append(f"{scope}s:")
             lines.extend(f"  {_decl(d)}" for d in ds)
-    if m.events:
-        lines.append("events: " + ", ".join(m.events))
+    if _events(m):
+        lines.append("events: " + _events(m))
     if m.functions:
         lines.append("functions:")
         for f in m.functions:
@@ -66,8 +68,8 @@ def dot(m: ChartModel) -> str:
     if m.hierarchical:
         return render_tree.dot(m)
     assert m.default is not None
-    lines = [f'digraph "{_esc(m.name)}" {{', "  rankdir=LR;", "  node [shape=box, style=rounded];",
-             '  __start [shape=point, label=""];']
+    lines = [f'digraph "{_esc(m.name)}" {{', "  rankdir=LR;", *dot_title(m),
+             "  node [shape=box, style=rounded];", '  __start [shape=point, label=""];']
     for s in m.states:
         acts = []
         for kind in ("entry", "during", "exit"):
@@ -101,7 +103,7 @@ def mermaid(m: ChartModel) -> str:
     assert m.default is not None
     # In Mermaid a bare ';' ends a statement: every label writes it as the entity '#59;'.
     start = f" :{_mm(_default_label(m))}" if m.default.action else ""
-    lines = ["stateDiagram-v2", f"  [*] --> {m.default.target}{start}"]
+    lines = [*mermaid_title(m), "stateDiagram-v2", f"  [*] --> {m.default.target}{start}"]
     for s in m.states:
         for kind in ("entry", "during", "exit"):
             b = getattr(s, kind)

@@ -2,7 +2,28 @@
 
 from __future__ import annotations
 
-from .model import StateDef, TransitionDef
+from .model import ChartModel, StateDef, TransitionDef
+
+
+def events(m: ChartModel) -> str:
+    """The declared events with their scope, in declaration order: ``go (input), F (local)``;
+    empty when the chart declares none."""
+    defs = [(e.name, e.scope) for e in m.event_defs] or [(e, "input") for e in m.events]
+    return ", ".join(f"{name} ({scope})" for name, scope in defs)
+
+
+def dot_title(m: ChartModel) -> list[str]:
+    """Graphviz: the graph's label names the declared events, when there are any (every
+    cluster sets a label of its own, so it is not inherited)."""
+    ev = events(m)
+    return [f'  label="events: {esc(ev)}";', "  labelloc=t;"] if ev else []
+
+
+def mermaid_title(m: ChartModel) -> list[str]:
+    """Mermaid front matter whose title, drawn above the diagram, names the declared events,
+    when there are any."""
+    ev = events(m)
+    return ["---", f'title: "events: {esc(ev)}"', "---"] if ev else []
 
 
 def one_line(text: str) -> str:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import re
 
 from .model import ChartModel, StateDef, TransitionDef
-from .render_common import acts, esc, label, one_line
+from .render_common import acts, dot_title, esc, label, mermaid_title, one_line
 
 
 def _parallel_parent(m: ChartModel, s: StateDef) -> bool:
@@ -134,7 +134,7 @@ def mermaid(m: ChartModel) -> str:
             text = f"{tr.index + 1} {label(tr).strip()}".rstrip()
             text += f" ({', '.join(ends)})" if ends else ""
             edges.setdefault(scope, []).append(_mm(f"{ids[src]} --> {ids[dst]} : {text}"))
-    lines = ["stateDiagram-v2"]
+    lines = [*mermaid_title(m), "stateDiagram-v2"]
     if m.decomposition == "parallel":
         # Mermaid draws concurrency (--) only inside a composite state: the chart becomes one
         root = "chart"
@@ -199,7 +199,7 @@ def _cluster(path: str) -> str:
 
 def dot(m: ChartModel) -> str:
     lines = [f'digraph "{esc(m.name)}" {{', "  rankdir=LR;", "  compound=true;",
-             "  node [shape=box, style=rounded];"]
+             "  node [shape=box, style=rounded];", *dot_title(m)]
     if m.default is not None:
         lines.append('  __start [shape=point, label=""];')
     for name in m.top:

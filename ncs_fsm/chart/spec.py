@@ -11,13 +11,14 @@ from typing import Any
 from .model import DTYPES, SCOPES
 
 DECOMPOSITIONS = ("exclusive", "parallel")
+EVENT_SCOPES = ("input", "local")  # output events: not supported yet (the loader says so)
 
 
 @dataclass(frozen=True)
 class Key:
     name: str
     kind: str  # str | number | real | int_or_name | any | map | list | code | type_map | count
-    #            | true | default
+    #            | true | default | events
     required: bool = False
     doc: str = ""
     choices: tuple[str, ...] = ()
@@ -31,8 +32,8 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
         Key("chart", "str", True, "Name of the chart."),
         Key("description", "str", False, "What the chart models."),
         Key("sample_time", "number", True, "Seconds between two ticks of the chart."),
-        Key("events", "list", False, "Names of input events a transition may wait for.",
-            item="str"),
+        Key("events", "events", False, "The chart's events: a list of input event names, or "
+            "a mapping name: {scope, description} (scope input or local).", item="event"),
         Key("data", "map", False, "Inputs, outputs, locals and parameters, by name.", item="data"),
         Key("functions", "map", False, "The chart's functions, by name.", item="function"),
         Key("decomposition", "str", False, "How the top-level states combine: exclusive "
@@ -41,6 +42,11 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
             "(required unless the chart is parallel).",
             required_unless=("decomposition", "parallel")),
         Key("states", "map", True, "The states, by name.", item="state"),
+    ),
+    "event": (
+        Key("scope", "str", False, "input (given by the caller at a tick, the default) or local "
+            "(broadcast by the chart itself with send).", EVENT_SCOPES),
+        Key("description", "str", False, "Free text."),
     ),
     "data": (
         Key("scope", "str", True, "Who reads and writes the datum.", SCOPES),
@@ -147,6 +153,10 @@ def _json(key: Key) -> dict[str, Any]:
             {"type": "array", "items": {"type": "string"}},
             {"type": "object", "additionalProperties": {"enum": list(_TYPE_NAMES)}},
         ]}
+    elif key.kind == "events":  # a list of names, or a mapping of names to declarations
+        decl = {"anyOf": [{"$ref": f"#/$defs/{key.item}"}, {"type": "null"}]}
+        out = {"anyOf": [{"type": "array", "items": {"type": "string"}},
+                         {"type": "object", "additionalProperties": decl}]}
     elif key.kind == "default":
         out = {"anyOf": [{"type": "string"}, {"$ref": "#/$defs/default"}]}
     else:  # pragma: no cover - a typo in SECTIONS

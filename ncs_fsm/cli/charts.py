@@ -158,14 +158,20 @@ def add_commands(sub: Any) -> None:
                         epilog=examples(
         ("ncs-fsm chart run charts/packet_drop.yaml --ticks 50 --set p=0.5 --seed 1 --trace",
          ""),
-        ("ncs-fsm chart run my_chart.yaml --input inputs.csv --out outputs.csv", "")))
+        ("ncs-fsm chart run my_chart.yaml --input inputs.csv --out outputs.csv", ""),
+        ("ncs-fsm chart run my_chart.yaml --input events.csv --trace",
+         "a CSV column named after an input event gives it (1 = present)")))
     r.add_argument("file", metavar="FILE", type=chart_file,
                    help="chart file (a relative charts/NAME not found here is the shipped one)")
     r.add_argument("--ticks", type=_ticks, default=100,
                    help="ticks to run (at most max_horizon_steps, 1000000)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
     r.add_argument("--seed", type=int, default=0, help="seed of the chart's random stream")
-    r.add_argument("--input", metavar="CSV", help="inputs per tick (default: built-in source)")
+    r.add_argument("--input", metavar="CSV",
+                   help="inputs per tick, one row per tick: a column per scalar input, "
+                        "NAME.FIELD per packet field, and a column per input event (1 or true: "
+                        "present at that tick; 0, false or empty: absent); default: built-in "
+                        "source, no events")
     r.add_argument("--every", type=_positive_int, default=None,
                    help="built-in source: ticks between packets (default: 0.1 s of chart time)")
     r.add_argument("--trace", action="store_true",

@@ -74,8 +74,14 @@ class BatchCompiler(ExprCompiler):
             return ret
         return run_ret
 
+    # the tick-program compiler (batch_program.ProgramCompiler) compiling the blocks that
+    # broadcast: it compiles their Trace and Dispatch statements
+    program: Any = None
+
     def stmt(self, x: ir.Stmt) -> BStmt:
         self.line = x.line
+        if isinstance(x, ir.Trace | ir.Dispatch):
+            return self.program.event_stmt(x)  # type: ignore[no-any-return]
         if isinstance(x, ir.Assign):
             return self.assign(x)
         if isinstance(x, ir.If):

@@ -351,6 +351,8 @@ def loop_plan(x: ir.For, func_defs: dict[str, Any], sl: BatchSlots, data_arrays:
                 walk(getattr(n, name))
 
     walk(x)
+    if any(isinstance(n, ir.Dispatch | ir.Trace) for n in ir.nodes(x.body)):
+        return None  # a broadcast runs the chart: run such loops in full
     if writes & local_arrays:
         return None  # an array local may change size inside: run such loops in full
     slot = sl.index

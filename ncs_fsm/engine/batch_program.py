@@ -30,8 +30,10 @@ import numpy as np
 
 from ..chart.lang import ir
 from ..chart.lower import TickProgram
+from ..chart.lower_events import EV_KEY
 from .batch_compile import BatchCompiler
-from .batch_lanes import BStmt, labelled, truth_fn
+from .batch_lanes import BatchRuntimeError, BStmt, labelled, lanes_of, truth_fn
+from .failures import MAX_BROADCAST_DEPTH, broadcast_depth_message
 
 Prog = Callable[[list[Any], np.ndarray], None]
 
@@ -52,6 +54,9 @@ class ProgramCompiler:
         # id(Block) -> compiled, labelled block (shared by a traced and an untraced compilation)
         self.blocks: dict[int, BStmt] = {} if blocks is None else blocks
         self.subs: dict[str, Prog] = {}
+        # blocks that broadcast (their Trace/Dispatch depend on ``trace``): this compilation's
+        self.own: dict[int, BStmt] = {}
+        self.depth = [0]  # broadcasts running (nesting is the same in every lane of a mask)
 
     def seq(self, stmts: tuple[ir.Stmt, ...]) -> Prog:
         fs = [f for f in (self.stmt(x) for x in stmts) if f is not _nothing]
@@ -93,10 +98,54 @@ class ProgramCompiler:
 
     # ------------------------------------------------------------------ pieces
     def block(self, b: ir.Block) -> BStmt:
-        f = self.blocks.get(id(b))
+        f = self.blocks.get(id(b)) or self.own.get(id(b))
         if f is None:
-            f = self.blocks[id(b)] = labelled(self.comp.block(b.stmts), b.label, b.line)
+            if not any(isinstance(n, ir.Dispatch) for n in ir.nodes(b.stmts)):
+                f = self.blocks[id(b)] = labelled(self.comp.block(b.stmts), b.label, b.line)
+                return f
+            holder: list[BStmt] = []  # a broadcast may run this very block again
+            self.own[id(b)] = lambda S, m: holder[0](S, m)
+            self.comp.program = self
+            f = labelled(self.comp.block(b.stmts), b.label, b.line)
+            holder.append(f)
+            self.own[id(b)] = f
         return f
+
+    def event_stmt(self, x: ir.Trace | ir.Dispatch) -> BStmt:
+        """``Trace`` and ``Dispatch`` inside an action block (design events 9.4): a broadcast
+        runs its sub on the lanes executing the ``send``, with ``::__ev`` set on them and the
+        event present only there, then restores both (and the state named by errors)."""
+        sl = self.sl
+        if isinstance(x, ir.Trace):
+            if not self.trace:
+                return lambda S, m: None
+            tr, label = sl.tr, x.label
+
+            def trace(S: list[Any], m: np.ndarray) -> None:
+                S[tr].append((label, False, m))
+            return trace
+        line = self.comp.line
+        sub = self.run(x.sub)
+        self.comp.line = line
+        evk, ev, at, all_slot = sl[EV_KEY], sl.ev, sl.at, sl.all
+        k, kv, name, depth = x.event, np.int64(x.event), x.name, self.depth
+        reason = broadcast_depth_message(x.label)
+
+        def dispatch(S: list[Any], m: np.ndarray) -> None:
+            d = depth[0]
+            if d >= MAX_BROADCAST_DEPTH:
+                lane = int(S[sl.lid][lanes_of(S, m, sl)[0]])
+                raise BatchRuntimeError(f"{reason} in lane {lane}", line)
+            old_k, old_ev, old_at = S[evk], S[ev], S[at]
+            S[evk] = kv if m is S[all_slot] else np.where(m, k, old_k)
+            S[ev] = {name: m}
+            depth[0] = d + 1
+            try:
+                sub(S, m)
+            finally:
+                depth[0] = d
+                S[evk], S[ev], S[at] = old_k, old_ev, old_at
+        return dispatch
 
     def do(self, b: ir.Block) -> Prog:
         f = self.block(b)

@@ -15,7 +15,7 @@ from ..errors import ParameterError, did_you_mean
 from ..packets import Packet, PacketFrame
 from .failures import work_message
 from .interp import ChartRuntimeError, Compiler, Slots
-from .tree import Arc, Node, Tree
+from .tree import INACTIVE, Arc, Node, Tree
 
 _NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 _PY: dict[str, Callable[[Any], Any]] = {"double": float, "int": int, "bool": bool}
@@ -83,6 +83,8 @@ class CompiledChart:
         for st in model.states:
             counts[st.name] = len(keys)
             keys.append(f"{st.name}::__count")
+        for state, event in model.event_counters:  # design events-junctions-messages.md 7.3
+            keys.append(f"{state}::__ecount:{event}")
         n = len(keys)
         self.slots = Slots({k: i for i, k in enumerate(keys)}, tick=n, key=n + 1, occ=n + 2,
                            sample_time=model.sample_time, offset=n + 3, active=n + 4)
@@ -97,25 +99,42 @@ class CompiledChart:
         comp = Compiler(self.slots, counts, funcs)
         comp.array_keys = self.array_keys
         comp.active_steps = tree.in_steps
+        comp.send_target = lambda path: (tree.nodes[path], tree.in_steps(path))
+        ecounts: dict[str, list[tuple[str, int]]] = {}
+        for state, event in model.event_counters:
+            ecounts.setdefault(state, []).append((event,
+                                                  self.slots[f"{state}::__ecount:{event}"]))
+        self.ecount_slots = [i for v in ecounts.values() for _e, i in v]
         for f in model.functions:
             holders[f.name][0] = self._labelled(comp.block(f.body.stmts), f.body.label, f.body)
-        self.default_action = self._block(comp, model.default.action if model.default else None)
+        self.default_action = self._block(comp, model.default.action if model.default else None,
+                                          _always)
         tree.root.default_action = self.default_action
         tree.default_path(tree.root, None, model)
         for st in model.states:
             node = tree.nodes[st.name]
             node.count = counts[st.name]
+            node.ecounts = tuple(ecounts.get(st.name, ()))
             node.transitions = tuple(self._arc(comp, tr, node) for tr in st.transitions)
             node.inner = tuple(self._arc(comp, tr, node) for tr in st.inner)
+            here = _active_check(tree.in_steps(st.name))
             node.on = tuple((self._expr(comp, o.when, f"{o.body.label}.when", o.line),
-                             self._block(comp, o.body), o.body.label) for o in st.on)
-            node.entry = self._block(comp, st.entry)
-            node.during = self._block(comp, st.during)
-            node.exit = self._block(comp, st.exit)
-            node.default_action = self._block(comp, st.default.action if st.default else None)
+                             self._block(comp, o.body, here), o.body.label, o.event)
+                            for o in st.on)
+            node.entry = self._block(comp, st.entry, here)
+            node.during = self._block(comp, st.during, here)
+            node.exit = self._block(comp, st.exit, here)
+            node.default_action = self._block(comp, st.default.action if st.default else None,
+                                              here)
             if st.default is not None and st.default.action is not None:
                 node.default_label = st.default.action.label
             tree.default_path(node, st, model)
+        # the interpreted engine's dispatch rules are needed (design events-junctions-messages.md
+        # 7.1): local events, ``on E`` items or event counters; otherwise the plain workflow runs
+        self.events_used = bool(model.events_of("local") or model.event_counters
+                                or any(o.event is not None for st in model.states
+                                       for o in st.on))
+        self.input_events = frozenset(model.events)
         self.params = {d.name: d for d in model.parameters}
         self.inputs = {d.name: d for d in model.inputs}
         self.outputs = {d.name: d for d in model.outputs}
@@ -131,8 +150,13 @@ class CompiledChart:
         arc = self.tree.arc(tr, node)
         if tr.condition is not None:
             arc.cond = self._expr(comp, tr.condition, f"{tr.label}: condition", tr.line)
-        arc.cond_action = self._block(comp, tr.condition_action)
-        arc.action = self._block(comp, tr.action)
+        tree = self.tree
+        arc.cond_action = self._block(comp, tr.condition_action,
+                                      _active_check(tree.in_steps(node.name)))
+        lca = arc.exit_root.parent if arc.exit_root is not None else node
+        assert lca is not None
+        arc.action = self._block(comp, tr.action, _path_check(tree.in_steps(lca.name)
+                                                               if lca.name else (), lca.region))
         if tr.condition_action is not None:  # trace labels: the loader's ``A->B.action``
             arc.ca_label = tr.condition_action.label
         if tr.action is not None:
@@ -156,10 +180,16 @@ class CompiledChart:
         return CompiledChart._labelled_at(comp.expr(e), label, line)
 
     @classmethod
-    def _block(cls, comp: Compiler, block: Any) -> Any:
+    def _block(cls, comp: Compiler, block: Any, check: SendCheck = None) -> Any:
+        """A compiled action; ``check`` is the early-return check of its kind (design
+        events-junctions-messages.md 7.2), applied after each ``send`` in it."""
         if block is None:
             return None
-        return cls._labelled(comp.block(block.stmts), block.label, block)
+        comp.send_ctx = (check or _always, block.label)
+        try:
+            return cls._labelled(comp.block(block.stmts), block.label, block)
+        finally:
+            comp.send_ctx = None
 
     @staticmethod
     def _labelled(fn: Any, label: str, block: Any) -> Any:
@@ -215,6 +245,8 @@ class CompiledChart:
                 s[i] = _PY[kind](init)
         for st in self.states.values():
             s[st.count] = 0
+        for i in self.ecount_slots:
+            s[i] = 0
         s[self.slots.tick] = 0
         s[self.slots.key] = key
         s[self.slots.occ] = [-1, 0] * max(1, self.model.rand_sites)
@@ -270,6 +302,28 @@ class CompiledChart:
             vals = d.values
             return lambda s: vals[s[i]]
         return lambda s: s[i]
+
+
+Steps = tuple[tuple[bool, int, str], ...]
+SendCheck = Callable[[Any], bool] | None
+
+
+def _always(inst: Any) -> bool:
+    return True
+
+
+def _active_check(steps: Steps) -> Callable[[Any], bool]:
+    """The early-return check of a state's actions and of a condition action: the state (the
+    transition's source) is still active after the broadcast."""
+    return lambda inst: inst.is_active(steps)
+
+
+def _path_check(steps: Steps, region: int) -> Callable[[Any], bool]:
+    """The check of a transition action: the path's parent (lowest common ancestor) is active and,
+    when exclusive, has no active child yet."""
+    if region < 0:
+        return lambda inst: inst.is_active(steps)
+    return lambda inst: inst.is_active(steps) and inst.models[region].state == INACTIVE
 
 
 def _check_int(name: str, v: Any) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from ..chart.lang.limits import LIMITS, exceeded
 from ..errors import NcsError
 
 if TYPE_CHECKING:
@@ -63,6 +64,16 @@ class ChartRuntimeError(NcsError, RuntimeError):
 
 STACK_MESSAGE = ("Python's recursion limit was reached while the chart ran: the caller's stack "
                  "is too deep (charts nest at most max_nesting_depth levels)")
+
+
+MAX_BROADCAST_DEPTH: int = LIMITS.max_broadcast_depth  # nested ``send`` dispatches (13.1)
+
+
+def broadcast_depth_message(send_label: str) -> str:
+    """The reason of the error raised when a ``send`` would nest more than
+    ``max_broadcast_depth`` dispatches (both engines; the action and tick are added as usual)."""
+    return exceeded("max_broadcast_depth", f"event broadcasts nested more than "
+                    f"{MAX_BROADCAST_DEPTH} deep at {send_label}")
 
 
 def tick_context(chart: str, instance: str, state: str | None, tick: int) -> str:

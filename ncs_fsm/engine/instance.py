@@ -32,7 +32,7 @@ from .compiled import CompiledChart, coerce_param
 from .failures import STACK_MESSAGE, tick_context
 from .interp import ChartRuntimeError
 from .random import stream_key
-from .tree import TreeRunner
+from .tree_dispatch import Dispatcher
 
 __all__ = ["ChartInstance", "CompiledChart", "TickRecord", "coerce_param", "packet_fields"]
 
@@ -52,7 +52,7 @@ class TickRecord:
     fired_all: tuple[str, ...] = ()  # every fired label in firing order (("default",) first)
 
 
-class ChartInstance(TreeRunner):
+class ChartInstance(Dispatcher):
     """One running chart: its own data, parameters, random stream and state machines."""
 
     def __init__(self, chart: ChartModel | CompiledChart, params: Mapping[str, Any] | None = None,
@@ -70,6 +70,8 @@ class ChartInstance(TreeRunner):
         self._readers = {n: c.reader(n) for n in c.outputs}
         self._trace: list[str] | None = None
         self._build_machines()
+        if c.events_used:
+            self._use_dispatch()
         self._simple = self.tree.flat  # one exclusive level of leaves
         self._root_kids = self.tree.root.kids
         self._tick_slot = c.slots.tick
@@ -135,7 +137,7 @@ class ChartInstance(TreeRunner):
         """One tick; returns the outputs."""
         if inputs:
             self.set_inputs(inputs)
-        self._tick(frozenset(events) if events else frozenset())
+        self._tick(self._events(events) if events else frozenset())
         return self.outputs()
 
     def step_record(self, inputs: Mapping[str, Any] | None = None,
@@ -147,7 +149,7 @@ class ChartInstance(TreeRunner):
         before = self.state
         self._trace = []
         try:
-            first = self._tick(frozenset(events) if events else frozenset())
+            first = self._tick(self._events(events) if events else frozenset())
             actions = tuple(self._trace)
         finally:
             self._trace = None
@@ -158,6 +160,25 @@ class ChartInstance(TreeRunner):
                           "; ".join(fired_all) or None,
                           arcs[0].index if arcs and not first else None, actions,
                           self.outputs(), fired_all)
+
+    def _events(self, events: Iterable[str]) -> frozenset[str]:
+        """The tick's input events, checked: an undeclared event, or a local one (the chart
+        sends those itself), is an error."""
+        given = frozenset(events)
+        known = self.compiled.input_events
+        if given <= known:
+            return given
+        model = self.compiled.model
+        for name in sorted(given - known):
+            scope = next((e.scope for e in model.event_defs if e.name == name), None)
+            if scope is not None:
+                raise ParameterError(f"chart '{model.name}': event '{name}' is {scope} (sent by "
+                                     "the chart's actions); only input events can be given"
+                                     + (": " + ", ".join(model.events) if model.events else ""))
+            raise ParameterError(f"chart '{model.name}' has no input event '{name}'"
+                                 + (did_you_mean(name, list(model.events)) if model.events
+                                    else " (it declares no input events)"))
+        return given  # pragma: no cover - the loop raised
 
     def tick(self) -> None:
         """One tick on inputs already written (the scheduler's fast path)."""

@@ -32,7 +32,18 @@ from .interp_ops import (
 )
 
 StmtFn = Callable[[list[Any]], Any]
-__all__ = ["ChartRuntimeError", "Compiler", "Slots"]
+SendCheck = Callable[[Any], bool]  # the early-return check of an action's kind (instance -> ok)
+__all__ = ["ChartRuntimeError", "Compiler", "EarlyReturn", "Slots"]
+
+
+class EarlyReturn(Exception):
+    """Raised by a ``send`` whose early-return check failed (design events-junctions-messages.md
+    7.2): the action stops, and the workflow step that owns it (entry, exit, ``during``/``on``,
+    the transition) catches it, records ``{label}.return`` and skips what 7.2 says."""
+
+    def __init__(self, label: str):
+        super().__init__(label)
+        self.label = label
 
 
 @dataclass(frozen=True)
@@ -305,7 +316,36 @@ class Compiler(DrawsAndTime):
             def call(s: list[Any]) -> None:
                 f(s)
             return call
+        if isinstance(x, ir.Send):
+            return self.send(x)
         return lambda s: True  # Return
+
+    # the block being compiled: its early-return check and its label (set by the compiled chart
+    # before each state, transition or default action; functions cannot send)
+    send_ctx: tuple[SendCheck, str] | None = None
+    # a state's full path -> what ``send(E, S)`` needs of it (set by the compiled chart)
+    send_target: Callable[[str], Any] | None = None
+
+    def send(self, x: ir.Send) -> StmtFn:
+        """``send(E)`` / ``send(E, S)``: the instance (``s[slots.active]``) runs the dispatch
+        inside this action, then the action's early-return check applies."""
+        assert self.send_ctx is not None, f"line {x.line}: send outside a chart action"
+        check, label = self.send_ctx
+        target = None
+        if x.target is not None:
+            assert self.send_target is not None
+            target = self.send_target(x.target)
+        slot, event, send_label, line = self.slots.active, x.event, x.label, x.line
+
+        def send(s: list[Any]) -> None:
+            inst = s[slot]
+            try:
+                inst.broadcast(event, target, send_label)
+            except ChartRuntimeError as exc:
+                raise exc.at_line(line) from None
+            if not check(inst):
+                raise EarlyReturn(label)
+        return send
 
     def for_loop(self, x: ir.For) -> StmtFn:
         v = self.slots[x.var]

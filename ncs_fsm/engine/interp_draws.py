@@ -3,7 +3,7 @@
 
 A draw is a pure function of (key, tick, site, occurrence) (:mod:`.random`); its arguments are
 checked first (:func:`~ncs_fsm.chart.lang.builtins.random_problem`), as in the batch engine.
-Temporal operators read the owning state's tick counter.
+Temporal operators read the owning state's tick counter (or, on an event, its event counter).
 """
 
 from __future__ import annotations
@@ -140,6 +140,29 @@ class DrawsAndTime:
                 return bool(cnt == n)
             return bool(n > 0 and cnt > 0 and cnt % n == 0)
         return temporal
+
+    def _TEvent(self, e: ir.TEvent) -> Fn:
+        """after/before/at/every(n, E): the event counter of (state, E) (design
+        events-junctions-messages.md 7.3), kept by the tree runner."""
+        c = self.slots[f"{e.state}::__ecount:{e.event}"]
+        fn = self.expr(e.n)
+        op = e.op
+
+        def temporal(s: list[Any]) -> bool:
+            n = int(fn(s))
+            cnt = s[c]
+            if op == "after":
+                return bool(cnt >= n)
+            if op == "before":
+                return bool(cnt < n)
+            if op == "at":
+                return bool(cnt == n)
+            return bool(n > 0 and cnt > 0 and cnt % n == 0)
+        return temporal
+
+    def _TECount(self, e: ir.TECount) -> Fn:
+        c = self.slots[f"{e.state}::__ecount:{e.event}"]
+        return lambda s: s[c]
 
     def _TCount(self, e: ir.TCount) -> Fn:
         c = self.counts[e.state]

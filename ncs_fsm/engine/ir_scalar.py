@@ -18,10 +18,16 @@ import numpy as np
 
 from ..chart.lang import ir
 from ..chart.lower import ROOT, STARTED, TickProgram, lower
+from ..chart.lower_events import EV_KEY
 from ..chart.model import ChartModel, DataDecl
 from ..errors import ParameterError
 from ..packets import Packet, PacketFrame
-from .failures import ChartRuntimeError, tick_context
+from .failures import (
+    MAX_BROADCAST_DEPTH,
+    ChartRuntimeError,
+    broadcast_depth_message,
+    tick_context,
+)
 from .instance import TickRecord, coerce_param
 from .interp import Compiler, Slots
 from .random import stream_key
@@ -42,6 +48,19 @@ def _labelled(fn: Fn, label: str, line: int) -> Fn:
         except (ValueError, IndexError, TypeError, OverflowError) as exc:
             raise ChartRuntimeError(str(exc), line, place=label) from None
     return run
+
+
+class _Compiler(Compiler):
+    """The interpreted engine's closure compiler, plus the lowering's statements inside action
+    blocks that broadcast (``Trace``, ``Dispatch``), compiled by the owning chart."""
+
+    owner: IRScalarChart
+
+    def stmt(self, x: ir.Stmt) -> Callable[[list[Any]], Any]:
+        if isinstance(x, ir.Trace | ir.Dispatch):
+            self.line = x.line
+            return self.owner.event_stmt(x)
+        return super().stmt(x)
 
 
 class IRScalarChart:
@@ -87,7 +106,10 @@ class IRScalarChart:
         funcs = {f.name: ([self.slots[f"{f.name}::{a}"] for a in f.inputs],
                           self.slots[f"{f.name}::{f.outputs[0]}"] if f.outputs else None,
                           holders[f.name]) for f in prog.functions}
-        self.comp = comp = Compiler(self.slots, counts, funcs)
+        self.comp = comp = _Compiler(self.slots, counts, funcs)
+        comp.owner = self
+        self._depth = 0  # broadcasts running
+        self._blocks: dict[int, Fn] = {}
         comp.array_keys = frozenset(k for d in model.data if d.is_array for k in d.keys())
         for f in prog.functions:
             holders[f.name][0] = _labelled(comp.block(f.body.stmts), f.body.label, f.body.line)
@@ -149,7 +171,7 @@ class IRScalarChart:
     def stmt(self, x: ir.Stmt) -> Fn:
         comp = self.comp
         if isinstance(x, ir.Do):
-            f = _labelled(comp.block(x.block.stmts), x.block.label, x.block.line)
+            f = self.block(x.block)
             label, actions = x.block.label, self._actions
 
             def do(s: list[Any]) -> None:
@@ -190,11 +212,55 @@ class IRScalarChart:
             return comp.stmt(x)
         raise TypeError(f"not a tick-program statement: {type(x).__name__}")
 
+    def block(self, b: ir.Block) -> Fn:
+        """A labelled action block, compiled once (a broadcast may run it inside itself)."""
+        f = self._blocks.get(id(b))
+        if f is None:
+            holder: list[Fn] = []
+            self._blocks[id(b)] = lambda s: holder[0](s)
+            f = _labelled(self.comp.block(b.stmts), b.label, b.line)
+            holder.append(f)
+            self._blocks[id(b)] = f
+        return f
+
     def run(self, name: str) -> Fn:
         f = self._subs.get(name)
         if f is None:
-            f = self._subs[name] = self.seq(self.program.subs[name])
+            holder: list[Fn] = []
+            self._subs[name] = lambda s: holder[0](s)  # a broadcast may run its own sub
+            f = self.seq(self.program.subs[name])
+            holder.append(f)
+            self._subs[name] = f
         return f
+
+    def event_stmt(self, x: ir.Trace | ir.Dispatch) -> Fn:
+        """A trace label, or a broadcast: ``::__ev`` set and the event the only one present
+        while the dispatch's sub runs, both restored after (design events 9.6)."""
+        actions = self._actions
+        if isinstance(x, ir.Trace):
+            label = x.label
+
+            def trace(s: list[Any]) -> None:
+                actions.append(label)
+            return trace
+        line = self.comp.line
+        sub = self.run(x.sub)
+        self.comp.line = line
+        evk, at, k, present = self.slots[EV_KEY], self._at_slot, x.event, frozenset((x.name,))
+        reason = broadcast_depth_message(x.label)
+
+        def dispatch(s: list[Any]) -> None:
+            d = self._depth
+            if d >= MAX_BROADCAST_DEPTH:
+                raise ChartRuntimeError(reason, line)
+            old_k, old_ev, old_at = s[evk], self._events, s[at]
+            s[evk], self._events, self._depth = k, present, d + 1
+            try:
+                sub(s)
+            finally:
+                self._depth = d
+                s[evk], self._events, s[at] = old_k, old_ev, old_at
+        return dispatch
 
     def select(self, x: ir.Select) -> Fn:
         arms: list[tuple[str | None, Fn | None, Fn]] = []

@@ -1,9 +1,11 @@
 """Run one chart on its own (``ncs-fsm chart run``): input sources, and rows of results.
 
 Inputs come from a CSV file (one row per tick; a column per scalar input, ``name.field`` per packet
-field) or from a built-in source: a scalar packet input receives a packet every ``every`` ticks
-(value = its sequence number, stamp = chart time); a packet-array input receives that packet in
-slot 0; numeric inputs stay at their initial value.
+field, and a column per input event: ``1`` or ``true`` where the event is present at that tick,
+``0``, ``false`` or empty where it is not) or from a built-in source, which gives no events: a
+scalar packet input receives a packet every ``every`` ticks (value = its sequence number, stamp =
+chart time); a packet-array input receives that packet in slot 0; numeric inputs stay at their
+initial value.
 
 Each row holds the tick, the time, the configuration (``state``: the state of a flat chart, the
 active leaves' paths joined by `` | `` for a hierarchical one), then for a hierarchical chart one
@@ -14,20 +16,29 @@ empty while it is inactive: Stateflow's "child activity"), then the outputs.
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..chart.model import PACKET_FIELDS, ChartModel, DataDecl
-from ..errors import NcsError
+from ..errors import NcsError, did_you_mean
 from ..packets import Packet, PacketFrame
 from .instance import ChartInstance, TickRecord
 
 
 class InputError(NcsError, ValueError):
     """The input CSV does not fit the chart."""
+
+
+@dataclass(frozen=True)
+class TickInput:
+    """What one tick of ``chart run`` is given: input values (an input left out keeps its last
+    value) and the input events present at that tick."""
+
+    values: dict[str, Any]
+    events: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -64,7 +75,7 @@ def default_every(model: ChartModel, period: float = 0.1) -> int:
 
 
 def builtin_inputs(model: ChartModel, inst: ChartInstance, ticks: int,
-                   every: int) -> Iterator[dict[str, Any]]:
+                   every: int) -> Iterator[TickInput]:
     seq = 0
     for k in range(ticks):
         row: dict[str, Any] = {}
@@ -84,31 +95,66 @@ def builtin_inputs(model: ChartModel, inst: ChartInstance, ticks: int,
                 row[d.name] = pkt
         if new:
             seq += 1
-        yield row
+        yield TickInput(row)
 
 
-def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[dict[str, Any]]:
+_TRUE, _FALSE = ("1", "true"), ("", "0", "false")
+
+
+def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[TickInput]:
     try:
         fh = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - closed by the with below
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     with fh:
         reader = csv.DictReader(fh)
-        cols = set(reader.fieldnames or [])
-        for d in model.inputs:
-            if d.is_array:
-                raise InputError(f"{path}: input '{d.name}' is an array; CSV input supports "
-                                 "scalar inputs and scalar packets only")
-        known = {f"{d.name}.{f}" for d in model.inputs if d.dtype == "packet"
-                 for f in PACKET_FIELDS} | {d.name for d in model.inputs if d.dtype != "packet"}
-        unknown = sorted(cols - known)
-        if unknown:
-            raise InputError(f"{path}:1: unknown column '{unknown[0]}'; the chart's inputs are: "
-                             + ", ".join(sorted(known)))
+        _check_header(model, reader.fieldnames or [], path)
+        events = [e for e in model.events if e in (reader.fieldnames or [])]
         for lineno, line in enumerate(reader, start=2):
             if lineno - 2 >= ticks:
                 return
-            yield _parse_row(model, line, path, lineno)
+            yield TickInput(_parse_row(model, line, path, lineno),
+                            _parse_events(events, line, path, lineno))
+
+
+def _check_header(model: ChartModel, fieldnames: Sequence[str], path: str) -> None:
+    for d in model.inputs:
+        if d.is_array:
+            raise InputError(f"{path}: input '{d.name}' is an array; CSV input supports "
+                             "scalar inputs and scalar packets only")
+    known = {f"{d.name}.{f}" for d in model.inputs if d.dtype == "packet"
+             for f in PACKET_FIELDS} | {d.name for d in model.inputs if d.dtype != "packet"}
+    events = set(model.events)
+    unknown = sorted(set(fieldnames) - known - events)
+    if not unknown:
+        return
+    col = unknown[0]
+    local = {e.name: e.scope for e in model.event_defs if e.scope != "input"}
+    if col in local:  # a local event is sent by the chart itself
+        raise InputError(f"{path}:1: column '{col}': event '{col}' is {local[col]} (sent by "
+                         "the chart's actions); only input events can be given"
+                         + (": " + ", ".join(model.events) if model.events else ""))
+    names = events | {k for k in known if "." not in k}
+    hint = did_you_mean(col, sorted(names)) if events and "." not in col else ""
+    if hint.startswith("; did you mean"):
+        raise InputError(f"{path}:1: unknown column '{col}'{hint}")
+    text = f"{path}:1: unknown column '{col}'; the chart's inputs are: " + ", ".join(sorted(known))
+    if events:
+        text += "; its input events: " + ", ".join(model.events)
+    raise InputError(text)
+
+
+def _parse_events(events: list[str], line: dict[str, str], path: str,
+                  lineno: int) -> tuple[str, ...]:
+    present = []
+    for e in events:
+        text = (line.get(e) or "").strip().lower()
+        if text in _TRUE:
+            present.append(e)
+        elif text not in _FALSE:
+            raise InputError(f"{path}:{lineno}: event '{e}': {line[e]!r} is not 1, 0, true, "
+                             "false or empty")
+    return tuple(present)
 
 
 def _parse_row(model: ChartModel, line: dict[str, str], path: str, lineno: int) -> dict[str, Any]:
@@ -136,10 +182,10 @@ def region_columns(model: ChartModel) -> tuple[str, ...]:
     return tuple(s.name for s in model.states if s.decomposition == "exclusive")
 
 
-def run_chart(inst: ChartInstance, inputs: Iterator[dict[str, Any]]) -> Iterator[RunRow]:
+def run_chart(inst: ChartInstance, inputs: Iterator[TickInput]) -> Iterator[RunRow]:
     paths = region_columns(inst.compiled.model)
     for row in inputs:
-        rec = inst.step_record(row)
+        rec = inst.step_record(row.values, events=row.events)
         if not paths:
             yield RunRow(rec)
             continue

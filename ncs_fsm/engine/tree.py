@@ -33,6 +33,7 @@ from typing import Any
 from transitions import Machine
 
 from ..chart.model import ChartModel, StateDef
+from .interp import EarlyReturn
 
 INACTIVE = "__inactive__"
 OUTER, INNER, SELF, HISTORY = 0, 1, 2, 3  # Arc kinds: outer; inner to a descendant; inner
@@ -44,8 +45,8 @@ class Node:
     """One state (or the chart's top level, ``name == ""``) of a compiled chart."""
 
     __slots__ = ("name", "short", "id", "parent", "children", "kids", "exclusive", "parallel",
-                 "leaf", "region", "parent_region", "flag", "history", "count", "entry", "during",
-                 "exit", "on", "transitions", "inner", "default_action", "default_label",
+                 "leaf", "region", "parent_region", "flag", "history", "count", "ecounts", "entry",
+                 "during", "exit", "on", "transitions", "inner", "default_action", "default_label",
                  "default_path", "entry_label", "during_label", "exit_label")
 
     def __init__(self, name: str, ident: int, kind: str):
@@ -63,10 +64,11 @@ class Node:
         self.flag = -1  # index of this node's active flag (when the parent is parallel)
         self.history: str | None = None
         self.count = -1  # storage slot of the tick counter
+        self.ecounts: tuple[tuple[str, int], ...] = ()  # (event, slot) of its event counters
         self.entry: Code = None
         self.during: Code = None
         self.exit: Code = None
-        self.on: tuple[tuple[Code, Code, str], ...] = ()
+        self.on: tuple[tuple[Code, Code, str, str | None], ...] = ()  # test, body, label, event
         self.transitions: tuple[Arc, ...] = ()
         self.inner: tuple[Arc, ...] = ()
         self.default_action: Code = None
@@ -237,6 +239,8 @@ class TreeRunner:
         """``on_enter`` of a machine-held state (the machine already holds it)."""
         s = self.s
         s[node.count] = 0
+        for _e, i in node.ecounts:
+            s[i] = 0
         self.act[node.id] += 1
         self.memory[node.parent_region] = node.short
         self._conf = None
@@ -252,27 +256,40 @@ class TreeRunner:
                 self._trace.append(node.exit_label)
             node.exit(self.s)
 
-    def _enter_one(self, node: Node) -> None:
-        """Make ``node`` active and run its entry action (not its children's)."""
-        if node.parent_region >= 0:
-            self._enter_fns[node.id]()
-            return
-        self.flags[node.flag] = True
-        self.s[node.count] = 0
-        self.act[node.id] += 1
-        self._conf = None
-        if node.entry is not None:
-            self._note(node.entry_label)
-            node.entry(self.s)
+    def _enter_one(self, node: Node) -> bool:
+        """Make ``node`` active and run its entry action (not its children's); False when an
+        early return abandoned the entry (design events-junctions-messages.md 7.2)."""
+        try:
+            if node.parent_region >= 0:
+                self._enter_fns[node.id]()
+                return True
+            self.flags[node.flag] = True
+            s = self.s
+            s[node.count] = 0
+            for _e, i in node.ecounts:
+                s[i] = 0
+            self.act[node.id] += 1
+            self._conf = None
+            if node.entry is not None:
+                self._note(node.entry_label)
+                node.entry(s)
+        except EarlyReturn as er:
+            self._note(er.label + ".return")
+            return False
+        return True
 
     def _enter_full(self, node: Node, deep: bool) -> None:
         """Enter ``node`` and below it its history, default or every parallel child."""
-        self._enter_one(node)
-        self._enter_children(node, deep)
+        if self._enter_one(node):
+            self._enter_children(node, deep)
 
     def _enter_children(self, node: Node, deep: bool) -> None:
         if node.parallel:
+            act, i = self.act, node.id
+            activation = act[i]
             for c in node.children:
+                if act[i] != activation:  # left by a broadcast from an earlier child's entry
+                    return
                 self._enter_full(c, deep)
             return
         if not node.exclusive:
@@ -284,7 +301,11 @@ class TreeRunner:
                 return
         if node.default_action is not None:
             self._note(node.default_label)
-            node.default_action(self.s)
+            try:
+                node.default_action(self.s)
+            except EarlyReturn as er:
+                self._note(er.label + ".return")
+                return
         if node.default_path:
             self._enter_path(node.default_path, 0, deep)
 
@@ -292,12 +313,17 @@ class TreeRunner:
         """Enter ``path[i:]``: each state on the path, parallel siblings in order around it,
         and the last one with its children."""
         node = path[i]
-        self._enter_one(node)
+        if not self._enter_one(node):
+            return
         if i + 1 == len(path):
             self._enter_children(node, deep)
         elif node.parallel:
             nxt = path[i + 1]
+            act, j = self.act, node.id
+            activation = act[j]
             for c in node.children:
+                if act[j] != activation:
+                    return
                 if c is nxt:
                     self._enter_path(path, i + 1, deep)
                 else:
@@ -362,7 +388,7 @@ class TreeRunner:
             if trace is not None:
                 trace.append(node.during_label)
             node.during(s)
-        for test, body, label in node.on:
+        for test, body, label, _event in node.on:
             if test(s):
                 if trace is not None:
                     trace.append(label)
@@ -387,21 +413,32 @@ class TreeRunner:
                 self._execute(c, events)
 
     def _fire(self, arc: Arc) -> None:
+        """Fire ``arc``; an early return (design events-junctions-messages.md 7.2) in its
+        condition action, an exit or its action abandons it (not listed in ``_fired``); one in
+        an entry leaves it fired (it completed its action), with the rest of that entry skipped."""
         s = self.s
-        if arc.cond_action is not None:
-            self._note(arc.ca_label)
-            arc.cond_action(s)
-        kind = arc.kind
-        child: Node | None = None
-        if kind == OUTER:
-            assert arc.exit_root is not None
-            self._exit(arc.exit_root)
-        elif kind != SELF:
-            child = self._active_child(arc.source)
-            self._exit(child)
+        try:
+            if arc.cond_action is not None:
+                self._note(arc.ca_label)
+                arc.cond_action(s)
+            kind = arc.kind
+            child: Node | None = None
+            if kind == OUTER:
+                assert arc.exit_root is not None
+                self._exit(arc.exit_root)
+            elif kind != SELF:
+                child = self._active_child(arc.source)
+                self._exit(child)
+        except EarlyReturn as er:
+            self._note(er.label + ".return")
+            return
         if arc.action is not None:
             self._note(arc.a_label)
-            arc.action(s)
+            try:
+                arc.action(s)
+            except EarlyReturn as er:  # the transition did not complete: not listed as fired
+                self._note(er.label + ".return")
+                return
         if kind in (OUTER, INNER):
             self._enter_path(arc.path, 0, False)
         elif kind == HISTORY:

@@ -3,7 +3,8 @@
 Besides the functions and constants below, two read-only values come from the running chart:
 ``t``, the chart time in seconds, and ``sample_time``, the chart's sample time in seconds (that of
 the model the engine runs, so a diagram stage's ``sample_time:`` override applies). Both are
-reserved, like every name here.
+reserved, like every name here. ``send(E)`` / ``send(E, State)`` is the statement that
+broadcasts a local event (parse.py); ``send`` is reserved too.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ CONSTANTS: dict[str, tuple[float, VType]] = {
 }
 RESERVED: frozenset[str] = frozenset(
     set(PURE) | set(RANDOM) | set(TEMPORAL) | set(CONSTANTS)
-    | {"temporalCount", "tick", "sec", "t", "sample_time", "range", "True", "False"}
+    | {"temporalCount", "tick", "sec", "t", "sample_time", "range", "True", "False", "send"}
 )
 
 

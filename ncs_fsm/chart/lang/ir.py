@@ -148,6 +148,27 @@ class TCount:
 
 
 @dataclass(frozen=True)
+class TEvent:
+    """after/before/at/every(n, E) of the event E, relative to entry of ``state``: tests the
+    event counter ``{state}::__ecount:{E}`` (design events-junctions-messages.md, 7.3)."""
+
+    op: Literal["after", "before", "at", "every"]
+    n: Expr
+    event: str
+    state: str
+    type: VType
+
+
+@dataclass(frozen=True)
+class TECount:
+    """``temporalCount(E)``: the event counter ``{state}::__ecount:{E}`` (int)."""
+
+    event: str
+    state: str
+    type: VType
+
+
+@dataclass(frozen=True)
 class Now:
     """Chart time ``t`` in seconds, from the integer tick counter."""
 
@@ -187,7 +208,7 @@ class Event:
 
 Expr = (
     Const | Load | LoadIdx | Unary | Bin | Cmp | BoolOp | IfExp | Call | Rand | FCall
-    | Temporal | TCount | Now | SampleTime | Active | Event
+    | Temporal | TCount | TEvent | TECount | Now | SampleTime | Active | Event
 )
 
 
@@ -313,7 +334,37 @@ class Exec:
     line: int
 
 
-Stmt = Assign | If | For | ExprStmt | Return | Send | Do | Select | Switch | Run | Fired | Exec
+@dataclass(frozen=True)
+class Trace:
+    """A trace label with no action (``send(E)``, ``A.entry.return``): a no-op unless the
+    engine records a trace. Emitted by the lowering inside action blocks that send."""
+
+    label: str
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class Dispatch:
+    """A broadcast of local event ``name`` (``event``: its number k >= 1 among the local events,
+    in declaration order): set ``::__ev`` to k and make ``name`` the only event present, run the
+    program's subroutine ``sub`` (``dispatch:E``: the chart's top level; ``dispatch:E@S``:
+    ``If(in(S), exec(S))``), then restore both. Engines count the nesting and fail beyond
+    ``max_broadcast_depth``, naming ``label`` (the ``send`` label). The lowering replaces every
+    :class:`Send` of an action block by ``Trace(label)``, this statement and the early-return
+    check (design events-junctions-messages.md, 9.2 and 9.3)."""
+
+    event: int
+    name: str
+    target: str | None
+    sub: str
+    label: str
+    line: int
+
+
+Stmt = (
+    Assign | If | For | ExprStmt | Return | Send | Do | Select | Switch | Run | Fired | Exec
+    | Trace | Dispatch
+)
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,9 @@ class Limits:
     max_statement_tokens: int = 1_000  # tokens of one statement (a string: one per character)
     max_nesting_depth: int = 100  # statements + expressions, counted through function calls
     max_tick_operations: int = 10_000_000  # worst-case work of one tick (see work.py)
+    # nested event broadcasts (send) in one tick; checked at run time by both engines, and the
+    # static tick work of a chart with sends is bounded with it (work.py)
+    max_broadcast_depth: int = 16
 
 
 LIMITS = Limits()

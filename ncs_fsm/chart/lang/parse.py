@@ -23,6 +23,7 @@ from ..model import PACKET_FIELDS, DataDecl, FunctionDef
 from . import builtins as bi
 from . import limits
 from .ir import (
+    BOOL,
     INT,
     Active,
     Assign,
@@ -36,8 +37,10 @@ from .ir import (
     Load,
     LoadIdx,
     Return,
+    Send,
     Stmt,
     Temporal,
+    TEvent,
     Unary,
     VType,
     vtype_of,
@@ -45,6 +48,7 @@ from .ir import (
 from .parse_expr import (
     BINOPS,
     IN_STATE,
+    SEND_IN_FUNCTION,
     ChartScope,
     Ctx,
     ExprChecker,
@@ -54,7 +58,7 @@ from .parse_expr import (
 )
 
 __all__ = ["ChartScope", "FuncSig", "check_chart_calls", "parse_block", "parse_condition",
-           "parse_temporal_when"]
+           "parse_on_when", "parse_temporal_when", "parse_trigger"]
 
 _FORBIDDEN_STMT = {
     ast.While: "'while' loops are not allowed (use 'for i in range(n)' with a bounded n)",
@@ -106,6 +110,8 @@ class _Checker(ExprChecker):
             if not isinstance(node.value, ast.Call):
                 raise self.err(node, "an expression on its own does nothing; assign it or "
                                      "call a function")
+            if isinstance(node.value.func, ast.Name) and node.value.func.id == "send":
+                return [self.send(node.value, line)]
             self.enter(node.value)  # the call is one level below its statement, as in x = f()
             try:
                 called = self.call(node.value)
@@ -138,6 +144,50 @@ class _Checker(ExprChecker):
         if isinstance(node, ast.Return):
             return self.ret(node, line)
         raise self.err(node, f"{type(node).__name__} statements are not allowed in charts")
+
+    def send(self, node: ast.Call, line: int) -> Stmt:
+        """``send(E)`` / ``send(E, State)`` of a local event (design events-junctions-messages.md,
+        5.1 and 6.1): the state path is resolved like the argument of ``in()``."""
+        if self.c.func is not None:
+            raise self.err(node, SEND_IN_FUNCTION)
+        usage = "send() takes a local event and optionally a state: send(E) or send(E, State)"
+        if node.keywords or any(isinstance(a, ast.Starred) for a in node.args) \
+                or not 1 <= len(node.args) <= 2:
+            raise self.err(node, usage)
+        ev = node.args[0]
+        if isinstance(ev, ast.Attribute) and _dotted(ev) is not None:
+            raise self.err(ev, f"send({_dotted(ev)}): events owned by states are not supported "
+                               "yet; declare the event under the chart's 'events:' and write "
+                               f"send({ev.attr}) or send({ev.attr}, {_dotted(ev.value)})")
+        if not isinstance(ev, ast.Name):
+            raise self.err(ev, usage)
+        name = ev.id
+        self._check_name(ev, name)
+        scope = self.c.scope
+        kind = scope.event_scope(name)
+        if name in scope.refused_events:
+            raise Fail()  # its declaration's error says what is wrong
+        if kind is None:
+            local = [e for e in scope.events if scope.event_scope(e) == "local"]
+            hint = did_you_mean(name, list(scope.events)) if scope.events else ""
+            if not hint.startswith("; did you mean"):
+                hint = ("; declare it under 'events:' with 'scope: local'" if not local
+                        else "; local events: " + ", ".join(local))
+            raise self.err(ev, f"unknown event '{name}'" + hint)
+        if kind != "local":
+            raise self.err(ev, f"'{name}' is an {kind} event: only local events can be sent")
+        if len(node.args) == 1:
+            return Send(name, None, f"send({name})", line)
+        where = node.args[1]
+        text = _dotted(where)
+        tree = scope.tree
+        if text is None or tree is None:
+            raise self.err(where, f"send({name}, S): S must be a state path, e.g. "
+                                  f"send({name}, Connected.Idle)")
+        res = tree.resolve(text, self.c.search)
+        if res.path is None:
+            raise self.err(where, res.problem)
+        return Send(name, res.path, f"send({name}, {res.path})", line)
 
     def ret(self, node: ast.Return, line: int) -> list[Stmt]:
         if self.c.func is None:
@@ -311,6 +361,18 @@ def _static(e: Expr, data: dict[str, DataDecl]) -> bool:
     return False
 
 
+def _dotted(node: ast.expr) -> str | None:
+    """``A.B.C`` for names joined by attribute access, else None."""
+    parts: list[str] = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    if not isinstance(node, ast.Name):
+        return None
+    parts.append(node.id)
+    return ".".join(reversed(parts))
+
+
 def _as_load(node: ast.expr) -> ast.expr:
     """The same target expression in load context (for augmented assignment): the target's
     own names and subscripts, in load context, around its (shared) index expressions."""
@@ -468,12 +530,48 @@ def parse_condition(scope: ChartScope, text: str, *, place: str, line: int,
 def parse_temporal_when(scope: ChartScope, text: str, *, place: str, line: int,
                         state: str) -> Expr | None:
     """Parse the ``when`` of an ``on`` action: one temporal operator call."""
+    got = parse_on_when(scope, text, place=place, line=line, state=state)
+    return None if got is None else got[0]
+
+
+def parse_on_when(scope: ChartScope, text: str, *, place: str, line: int,
+                  state: str) -> tuple[Expr, str | None] | None:
+    """Parse the ``when`` of an ``on`` action: (condition, triggering event or None).
+
+    ``E`` (a declared event) is ``(True, E)``; ``every(n, E)`` (or after/at/before) is that
+    operator and E; ``every(n, tick|sec)`` is that operator and None (design
+    events-junctions-messages.md, 5.1 and 7.1)."""
+    name = text.strip()
+    if name.isidentifier() and scope.event_scope(name) is not None:
+        return Const(True, BOOL), name
+    if name in scope.refused_events:
+        return None  # its declaration's error says what is wrong
     e = parse_condition(scope, text, place=place, line=line, state=state)
-    if e is not None and not isinstance(e, Temporal):
-        scope.diags.append(Diagnostic(scope.file, line, place,
-                                      "'when' must be one of every/after/at/before(n, tick|sec)"))
-        return None
-    return e
+    if isinstance(e, Temporal):
+        return e, None
+    if isinstance(e, TEvent):
+        return e, e.event
+    if e is not None:
+        what = "an event or one of every/after/at/before(n, tick|sec|E)" if scope.events \
+            else "one of every/after/at/before(n, tick|sec)"
+        scope.diags.append(Diagnostic(scope.file, line, place, f"'when' must be {what}"))
+    return None
+
+
+def parse_trigger(scope: ChartScope, text: str, *, place: str, line: int,
+                  state: str, search: str | None = None) -> TEvent | None:
+    """Parse the trigger notation of a transition's ``event:``, ``after(n, E)`` (or
+    before/at/every): Stateflow's event-based temporal logic tested only when E is dispatched
+    (design events-junctions-messages.md, 7.3)."""
+    e = parse_condition(scope, text, place=place, line=line, state=state, search=search)
+    if isinstance(e, TEvent):
+        return e
+    if e is not None:
+        msg = "the trigger notation is after/before/at/every(n, E) of an event E"
+        if isinstance(e, Temporal):
+            msg += f"; a count of {e.unit} goes under 'condition:' ({text.strip()})"
+        scope.diags.append(Diagnostic(scope.file, line, place, msg))
+    return None
 
 
 def check_chart_calls(scope: ChartScope, functions: list[FunctionDef]) -> None:

@@ -37,7 +37,9 @@ from .ir import (
     Rand,
     SampleTime,
     TCount,
+    TECount,
     Temporal,
+    TEvent,
     Unary,
     VType,
     vtype_of,
@@ -54,6 +56,8 @@ _TEMPORAL_OPS: dict[str, Literal["after", "before", "at", "every"]] = {
 }
 _UNITS: dict[str, Literal["tick", "sec"]] = {"tick": "tick", "sec": "sec"}
 IN_STATE = "__in_state__"  # what the parser makes of in(Path) (parse.rewrite_in); internal only
+SEND_IN_FUNCTION = ("send() is not allowed inside functions (the early return needs the action "
+                    "it is in); call it in the state or transition action")
 
 
 @dataclass(frozen=True)
@@ -72,7 +76,7 @@ class ChartScope:
     file: str
     data: dict[str, DataDecl]
     funcs: dict[str, FuncSig]
-    events: tuple[str, ...]
+    events: tuple[str, ...]  # every declared event (input and local)
     diags: list[Diagnostic] = field(default_factory=list)
     next_site: int = 0
     next_temp: int = 0
@@ -84,6 +88,20 @@ class ChartScope:
     actions: dict[str, int] = field(default_factory=dict)
     sites: list[CallSite] = field(default_factory=list)
     tree: StateTree | None = None  # the chart's states, for in() (None: no in() possible)
+    # the scope of every declared event (name -> "input" | "local"); None: every event of
+    # ``events`` is an input event (as a chart written before events had scopes)
+    event_scopes: dict[str, str] | None = None
+    # (state, event) pairs of the event temporal logic, in order of first use (the model's
+    # event_counters)
+    counters: dict[tuple[str, str], None] = field(default_factory=dict)
+    # events whose declaration was refused (already reported): no follow-on error names them
+    refused_events: set[str] = field(default_factory=set)
+
+    def event_scope(self, name: str) -> str | None:
+        """The scope of the declared event ``name``, or None if no such event is declared."""
+        if self.event_scopes is not None:
+            return self.event_scopes.get(name)
+        return "input" if name in self.events else None
 
 
 @dataclass
@@ -273,6 +291,11 @@ class ExprChecker:
             return SampleTime(DOUBLE)
         if n in ("tick", "sec"):
             raise self.err(node, f"'{n}' is a unit for temporal logic, e.g. after(3, {n})")
+        if n in self.c.scope.refused_events:
+            raise Fail()  # its declaration's error says what is wrong
+        if self.c.scope.event_scope(n) is not None:
+            raise self.err(node, f"'{n}' is an event, not a value: a transition waits for it "
+                                 f"with 'event: {n}', and temporalCount({n}) counts it")
         if n in self.c.scope.funcs or n in bi.PURE or n in bi.RANDOM:
             raise self.err(node, f"'{n}' is a function; call it as {n}(...)")
         raise self.err(node, f"undefined name '{n}'" + did_you_mean(n, self._name_choices()))
@@ -444,6 +467,11 @@ class ExprChecker:
             return Call(name, args, t)
         if name == "range":
             raise self.err(node, "range() is only allowed in 'for i in range(...)'")
+        if name == "send":
+            if self.c.func is not None:
+                raise self.err(node, SEND_IN_FUNCTION)
+            raise self.err(node, "send() is a statement and has no value: write it on a line "
+                                 "of its own in an action")
         raise self.err(node, f"unknown function '{name}'" + did_you_mean(
             name, set(self.c.scope.funcs) | set(bi.PURE) | set(bi.RANDOM) | set(bi.TEMPORAL)))
 
@@ -475,8 +503,17 @@ class ExprChecker:
             form = "temporalCount(tick)" if want == 1 else f"{name}(n, tick)"
             raise self.err(node, f"{name}() takes {want} argument(s): {form}")
         unit_node = node.args[-1]
+        if isinstance(unit_node, ast.Name) and self.c.scope.event_scope(unit_node.id) is not None:
+            return self.event_temporal(node, name, unit_node.id, state)
         if not (isinstance(unit_node, ast.Name) and unit_node.id in ("tick", "sec")):
-            raise self.err(unit_node, f"{name}(): the unit must be 'tick' or 'sec'")
+            if isinstance(unit_node, ast.Name) and unit_node.id in self.c.scope.refused_events:
+                raise Fail()  # its declaration's error says what is wrong
+            if not self.c.scope.events:
+                raise self.err(unit_node, f"{name}(): the unit must be 'tick' or 'sec'")
+            hint = did_you_mean(unit_node.id, list(self.c.scope.events)) \
+                if isinstance(unit_node, ast.Name) else ""
+            raise self.err(unit_node, f"{name}(): the unit must be 'tick', 'sec' or an event"
+                           + (hint if hint.startswith("; did you mean") else ""))
         unit = _UNITS[unit_node.id]
         if name == "temporalCount":
             return TCount(unit, state, INT if unit == "tick" else DOUBLE)
@@ -492,6 +529,19 @@ class ExprChecker:
                 raise self.err(node.args[0], f"{name}({n.value}, sec): {n.value} s is not a "
                                              f"whole number of chart steps ({ts} s)")
         return Temporal(_TEMPORAL_OPS[name], n, unit, state, BOOL)
+
+    def event_temporal(self, node: ast.Call, name: str, event: str, state: str) -> Expr:
+        """after/before/at/every(n, E) and temporalCount(E): the event counter of (state, E)
+        (design events-junctions-messages.md, 7.3)."""
+        if name == "temporalCount":
+            self.c.scope.counters.setdefault((state, event), None)
+            return TECount(event, state, INT)
+        n = self.expr(node.args[0])
+        if n.type.array or n.type.kind != "int":
+            raise self.err(node.args[0], f"{name}(n, {event}): n must be an int (it counts "
+                                         f"dispatches of event {event})")
+        self.c.scope.counters.setdefault((state, event), None)
+        return TEvent(_TEMPORAL_OPS[name], n, event, state, BOOL)
 
     def check_assignable(self, node: ast.AST, what: str | Callable[[], str], target: VType,
                          value: VType) -> None:

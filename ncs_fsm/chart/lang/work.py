@@ -28,12 +28,18 @@ runs.
 
 A loop bound that cannot be evaluated (division by zero, 64-bit overflow) counts no iterations:
 the loop stops the tick with that error before its first iteration.
+
+A chart with ``send`` runs nested dispatches inside its actions (design
+events-junctions-messages.md, 7.1 and 13.1): the work above is then the work of one dispatch, and
+the tick's work is that times the most dispatches one tick can make (:func:`dispatches`, from the
+sends each dispatch can make and the limit max_broadcast_depth). A chart without sends is counted
+exactly as before.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from ..model import ChartModel
@@ -78,6 +84,7 @@ class TickWork:
     line: int
     label: str
     loop: tuple[int, int, int] | None
+    dispatches: int = 1  # the most dispatches of the chart in one tick (sends: see dispatches())
 
     def problem(self) -> str | None:
         """The limit's message if this work exceeds it, else None."""
@@ -87,6 +94,10 @@ class TickWork:
         detail = f"a tick {where} may run {self.ops} operations ({self.label}"
         if self.loop is not None:
             detail += f"; the loop at line {self.loop[1]} runs {self.loop[2]} times"
+        if self.dispatches > 1:
+            detail += (f"; up to {self.dispatches} dispatches of the chart, as its sends nest "
+                       f"up to max_broadcast_depth ({LIMITS.max_broadcast_depth}) deep: send "
+                       "fewer events from one dispatch")
         return exceeded("max_tick_operations", detail + ")")
 
 
@@ -235,7 +246,91 @@ def tick_work(model: ChartModel, params: Mapping[str, Any]) -> TickWork:
     else:
         place, label = _places(model).get(id(heavy), ("states", "an action"))
         line = parts[id(heavy)][1]
-    return TickWork(total.ops, state, place, line, label, total.loop)
+    n = dispatches(model)
+    return TickWork(total.ops * n, state, place, line, label, total.loop, n)
+
+
+def _sends(stmts: tuple[ir.Stmt, ...]) -> dict[str, int]:
+    """The most sends of each event one run of the statements makes (an ``if``: the larger
+    count of its branches, event by event)."""
+    out: dict[str, int] = {}
+    for x in stmts:
+        got: dict[str, int] = {}
+        if isinstance(x, ir.Send):
+            got = {x.event: 1}
+        elif isinstance(x, ir.If):
+            a, b = _sends(x.body), _sends(x.orelse)
+            got = {e: max(a.get(e, 0), b.get(e, 0)) for e in {*a, *b}}
+        for e, k in got.items():
+            out[e] = out.get(e, 0) + k
+    return out
+
+
+def dispatches(model: ChartModel) -> int:
+    """An upper bound of the dispatches of the chart in one tick: the main dispatch and the
+    broadcasts its sends start, nested at most ``max_broadcast_depth`` deep (design
+    events-junctions-messages.md, 13.1); 1 for a chart without sends.
+
+    For each context (the main dispatch, and the dispatch of each local event E) the most sends
+    one dispatch can make is counted like the work above, over the actions valid in it (a
+    dispatch of E runs no ``on`` item but ``on E``, and no transition on another event; the main
+    dispatch runs those of input events and of tick/sec), together with the events it can send.
+    A dispatch with r levels of nesting left then makes at most 1 + k * (the most dispatches of
+    one of its events with r - 1 levels left)."""
+    inputs = set(model.events)
+    contexts: list[str | None] = [None, *model.events_of("local")]
+    sent: dict[str | None, set[str]] = {}
+    fan: dict[str | None, int] = {}
+    for ctx in contexts:
+        m = _valid_in(model, ctx, inputs)
+        sent[ctx] = {x.event for x in ir.nodes(_blocks(m)) if isinstance(x, ir.Send)}
+        fan[ctx] = _most_sends(m) if sent[ctx] else 0
+    if not any(fan.values()):
+        return 1
+    count: dict[str | None, int] = {c: 1 for c in contexts}  # no broadcast left to nest
+    for _ in range(LIMITS.max_broadcast_depth):
+        count = {c: 1 + fan[c] * max((count[e] for e in sent[c]), default=0)
+                 for c in contexts}
+    return count[None]
+
+
+def _valid_in(model: ChartModel, ctx: str | None, inputs: set[str]) -> ChartModel:
+    """The chart less the ``on`` items and transitions that cannot run in a dispatch of the
+    local event ``ctx`` (None: the main dispatch)."""
+    def ok(event: str | None) -> bool:
+        return event is None or event == ctx or (ctx is None and event in inputs)
+
+    states = tuple(replace(st, on=tuple(o for o in st.on if (o.event is None and ctx is None)
+                                        or (o.event is not None and ok(o.event))),
+                           transitions=tuple(t for t in st.transitions if ok(t.event)),
+                           inner=tuple(t for t in st.inner if ok(t.event)))
+                   for st in model.states)
+    return replace(model, states=states)
+
+
+def _blocks(model: ChartModel) -> tuple[ir.Block, ...]:
+    """Every action block of the chart (conditions hold no sends)."""
+    out: list[ir.Block | None] = [model.default.action if model.default is not None else None]
+    for st in model.states:
+        out += [st.entry, st.during, st.exit, st.default.action if st.default else None]
+        out += [o.body for o in st.on]
+        for tr in (*st.transitions, *st.inner):
+            out += [tr.condition_action, tr.action]
+    return tuple(b for b in out if b is not None)
+
+
+def _most_sends(model: ChartModel) -> int:
+    """The most sends one dispatch of ``model`` can make, counted as the work is."""
+    parts: dict[int, tuple[Cost, int]] = {}
+
+    def part(x: Any, line: int) -> Cost:
+        c = Cost(sum(_sends(x.stmts).values())) if isinstance(x, ir.Block) else Cost(0)
+        parts[id(x)] = (c, line)
+        return c
+
+    if model.hierarchical:
+        return _Tree(model, part, parts).worst()[0].ops
+    return _flat_worst(model, part)[0].ops
 
 
 Part = Callable[[Any, int], Cost]

@@ -1,0 +1,154 @@
+"""Random hierarchical charts with local events, ``send`` and event temporal logic (test helper).
+
+:func:`trees` draws an :class:`EvTree`: a tree of tests/chartgen_tree.py (same data, same
+structure and guards) to which it adds, per docs/design/events-junctions-messages.md 13.2:
+
+- 1-3 local events ``L1..Lk`` declared in the mapping form next to the input event ``e0``;
+- ``on`` items triggered by events (``when: Li``, ``every(2, Li)``, ``after(2, Li)``,
+  ``at(2, Li)``, ``before(3, Li)``, ``e0``, ``every(2, e0)``) whose bodies digest into ``acc``,
+  sometimes a random draw (``if rand() < 0.5: ...``) and ``temporalCount``;
+- transitions triggered by local events, also in trigger notation (``event: after(2, Li)``),
+  and guards with event temporal logic (``after(2, L1)``, ``before(2, e0)``,
+  ``temporalCount(Li) >= 1``, ``at(1, Li)``);
+- ``send(Lj)`` and ``send(Lj, S)`` (S a random state, full path) in actions.
+
+Recursion is bounded by construction: an action that can only run in the dispatch of event Li
+(an ``on Li`` body, the condition or transition action of a transition triggered by Li) sends
+only events Lj with j > i; one that runs in the main dispatch only (``on e0``, a transition on
+``e0``) may send any local event; other actions (entry, during, exit, default actions, actions of
+transitions without a trigger, which run in every dispatch) send nothing, so nesting is at most k
+deep. In *free* charts (about one in four) those actions also send any local event, under
+``if rand() < 0.5:`` (nesting usually stops soon) or ``if u1:`` (it may recurse to the limit
+``max_broadcast_depth``): the engines must then fail with the same error at the same tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import chartgen_tree
+from chartgen_tree import Node
+from hypothesis import strategies as st
+
+Draw = Callable[[st.SearchStrategy[Any]], Any]
+
+_SEND_KEYS = ("condition_action", "action")
+
+
+@dataclass(eq=False)
+class EvTree:
+    tree: chartgen_tree.Tree
+    local: int  # local events L1..L{local}
+    free: bool  # sends also in actions that run in every dispatch
+
+    @property
+    def states(self) -> list[Node]:
+        return self.tree.states
+
+    def text(self) -> str:
+        decl = "events:\n  e0: {scope: input}\n" + "".join(
+            f"  L{i}: {{scope: local}}\n" for i in range(1, self.local + 1))
+        text = self.tree.text()
+        assert "events: [e0]\n" in text
+        return text.replace("events: [e0]\n", decl, 1)
+
+
+class _EvGen(chartgen_tree._Gen):
+    def __init__(self, draw: Draw, local: int, free: bool):
+        super().__init__(draw)
+        self.local = local
+        self.free = free
+
+    def event(self, level_max: int | None = None) -> int:
+        return int(self.draw(st.integers(1, level_max or self.local)))
+
+    def send(self, above: int, states: list[Node]) -> str | None:
+        """A send of a local event of index > ``above`` (None if there is none), undirected or
+        directed to a random state."""
+        if above >= self.local:
+            return None
+        e = f"L{self.draw(st.integers(above + 1, self.local))}"
+        if self.chance(0.4):
+            return f"send({e}, {self.pick(states).path})"
+        return f"send({e})"
+
+    def body(self, level: int, states: list[Node]) -> str:
+        parts = [self.act()]
+        s = self.send(level, states) if self.chance(0.7) else None
+        if s:  # before the digest (an early return then skips it) or after it
+            parts.insert(self.draw(st.integers(0, 1)), s)
+        if self.chance(0.25):
+            parts.append("if rand() < 0.5:\n    " + self.act())
+        if self.chance(0.25):
+            parts.append(f"acc = (acc * 31 + temporalCount(L{self.event()})) % 1000003")
+        return "\n".join(parts)
+
+    def free_send(self, states: list[Node]) -> str:
+        s = self.send(0, states)
+        assert s is not None
+        guard = self.pick(["rand() < 0.5", "u1", "rand() < 0.5"])
+        return f"if {guard}:\n    {s}"
+
+    def ev_atom(self) -> str:
+        i = self.event()
+        return self.pick([f"after(2, L{i})", "before(2, e0)", f"temporalCount(L{i}) >= 1",
+                          f"at(1, L{i})", "after(3, e0)"])
+
+    def events(self, root: Node) -> None:
+        states = root.descendants()
+        for s in states:
+            for _ in range(self.pick([0, 1, 1, 2])):
+                i = self.event()
+                when, level = self.pick([
+                    (f"L{i}", i), (f"L{i}", i), (f"every(2, L{i})", i), (f"after(2, L{i})", i),
+                    (f"at(2, L{i})", i), (f"before(3, L{i})", i), ("e0", 0),
+                    ("every(2, e0)", 0)])
+                s.on.append((when, self.body(level, states)))
+            for tr in [*s.transitions, *s.inner]:
+                if self.chance(0.35):
+                    i = self.event()
+                    tr["event"] = (f"{self.pick(['after', 'before'])}(2, L{i})"
+                                   if self.chance(0.2) else f"L{i}")
+                    level: int | None = i
+                elif tr.get("event") == "e0":
+                    level = 0
+                else:
+                    level = None
+                if self.chance(0.25):
+                    atom = self.ev_atom()
+                    old = tr.get("condition")
+                    tr["condition"] = f"({old}) {self.pick(['and', 'or'])} {atom}" if old else atom
+                key = self.pick(list(_SEND_KEYS))
+                if level is not None and self.chance(0.5):
+                    sent = self.send(level, states)
+                elif level is None and self.free and self.chance(0.3):
+                    sent = self.free_send(states)
+                else:
+                    sent = None
+                if sent:
+                    tr[key] = "\n".join(filter(None, [tr.get(key), sent]))
+            if self.free:
+                for key in ("entry", "during", "exit"):
+                    if self.chance(0.25):
+                        s.actions[key] = "\n".join(filter(None, [s.actions.get(key),
+                                                                 self.free_send(states)]))
+                if s.default is not None and self.chance(0.2):
+                    s.default_action = "\n".join(filter(None, [s.default_action,
+                                                               self.free_send(states)]))
+            elif self.chance(0.15):  # counters read in a during action
+                s.actions["during"] = "\n".join(filter(None, [
+                    s.actions.get("during"),
+                    f"acc = (acc * 31 + temporalCount(L{self.event()})) % 1000003"]))
+
+
+@st.composite
+def trees(draw: Draw) -> EvTree:
+    local = draw(st.integers(1, 3))
+    free = draw(st.integers(0, 3)) == 0
+    g = _EvGen(draw, local, free)
+    root = g.tree()
+    g.behaviour(root)
+    g.events(root)
+    return EvTree(chartgen_tree.Tree(root), local, free)
