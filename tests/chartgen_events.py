@@ -10,14 +10,16 @@ structure and guards) to which it adds, per docs/design/events-junctions-message
 - transitions triggered by local events, also in trigger notation (``event: after(2, Li)``),
   and guards with event temporal logic (``after(2, L1)``, ``before(2, e0)``,
   ``temporalCount(Li) >= 1``, ``at(1, Li)``);
-- ``send(Lj)`` and ``send(Lj, S)`` (S a random state, full path) in actions.
+- ``send(Lj)`` and ``send(Lj, S)`` (S a random state, full path) in actions, at most
+  ``MAX_SENDS`` per chart (the loader bounds a tick's work by the sends per dispatch to the power
+  ``max_broadcast_depth``, design 13.1, and rejects charts above ``max_tick_operations``).
 
 Recursion is bounded by construction: an action that can only run in the dispatch of event Li
 (an ``on Li`` body, the condition or transition action of a transition triggered by Li) sends
 only events Lj with j > i; one that runs in the main dispatch only (``on e0``, a transition on
 ``e0``) may send any local event; other actions (entry, during, exit, default actions, actions of
 transitions without a trigger, which run in every dispatch) send nothing, so nesting is at most k
-deep. In *free* charts (about one in four) those actions also send any local event, under
+deep. A *free* chart (about one in four) has one send only, in one of those actions, under
 ``if rand() < 0.5:`` (nesting usually stops soon) or ``if u1:`` (it may recurse to the limit
 ``max_broadcast_depth``): the engines must then fail with the same error at the same tick.
 """
@@ -35,6 +37,7 @@ from hypothesis import strategies as st
 Draw = Callable[[st.SearchStrategy[Any]], Any]
 
 _SEND_KEYS = ("condition_action", "action")
+MAX_SENDS = 2
 
 
 @dataclass(eq=False)
@@ -60,6 +63,9 @@ class _EvGen(chartgen_tree._Gen):
         super().__init__(draw)
         self.local = local
         self.free = free
+        # the loader bounds a tick's work by (sends per dispatch) ** max_broadcast_depth
+        # (design 13.1): a few sends per chart keep that under max_tick_operations
+        self.budget = MAX_SENDS
 
     def event(self, level_max: int | None = None) -> int:
         return int(self.draw(st.integers(1, level_max or self.local)))
@@ -67,8 +73,9 @@ class _EvGen(chartgen_tree._Gen):
     def send(self, above: int, states: list[Node]) -> str | None:
         """A send of a local event of index > ``above`` (None if there is none), undirected or
         directed to a random state."""
-        if above >= self.local:
+        if above >= self.local or self.budget <= 0:
             return None
+        self.budget -= 1
         e = f"L{self.draw(st.integers(above + 1, self.local))}"
         if self.chance(0.4):
             return f"send({e}, {self.pick(states).path})"
@@ -76,7 +83,7 @@ class _EvGen(chartgen_tree._Gen):
 
     def body(self, level: int, states: list[Node]) -> str:
         parts = [self.act()]
-        s = self.send(level, states) if self.chance(0.7) else None
+        s = self.send(level, states) if not self.free and self.chance(0.7) else None
         if s:  # before the digest (an early return then skips it) or after it
             parts.insert(self.draw(st.integers(0, 1)), s)
         if self.chance(0.25):
@@ -98,6 +105,7 @@ class _EvGen(chartgen_tree._Gen):
 
     def events(self, root: Node) -> None:
         states = root.descendants()
+        slots: list[tuple[dict[str, str], str]] = []  # actions run in every dispatch
         for s in states:
             for _ in range(self.pick([0, 1, 1, 2])):
                 i = self.event()
@@ -121,26 +129,20 @@ class _EvGen(chartgen_tree._Gen):
                     old = tr.get("condition")
                     tr["condition"] = f"({old}) {self.pick(['and', 'or'])} {atom}" if old else atom
                 key = self.pick(list(_SEND_KEYS))
-                if level is not None and self.chance(0.5):
-                    sent = self.send(level, states)
-                elif level is None and self.free and self.chance(0.3):
-                    sent = self.free_send(states)
-                else:
-                    sent = None
+                sent = (self.send(level, states)
+                        if level is not None and not self.free and self.chance(0.5) else None)
                 if sent:
                     tr[key] = "\n".join(filter(None, [tr.get(key), sent]))
-            if self.free:
-                for key in ("entry", "during", "exit"):
-                    if self.chance(0.25):
-                        s.actions[key] = "\n".join(filter(None, [s.actions.get(key),
-                                                                 self.free_send(states)]))
-                if s.default is not None and self.chance(0.2):
-                    s.default_action = "\n".join(filter(None, [s.default_action,
-                                                               self.free_send(states)]))
-            elif self.chance(0.15):  # counters read in a during action
+                elif level is None:
+                    slots.append((tr, key))
+            slots += [(s.actions, key) for key in ("entry", "during", "exit")]
+            if self.chance(0.15):  # counters read in a during action
                 s.actions["during"] = "\n".join(filter(None, [
                     s.actions.get("during"),
                     f"acc = (acc * 31 + temporalCount(L{self.event()})) % 1000003"]))
+        if self.free:  # one send only: the loader bounds a tick's work by (sends)^depth
+            where, key = self.pick(slots)
+            where[key] = "\n".join(filter(None, [where.get(key), self.free_send(states)]))
 
 
 @st.composite

@@ -12,7 +12,8 @@ Conventions in the Markdown (an HTML comment right before a fenced block, blank 
 - a ```text block right after an error example is the complete error output, line by line;
 - ``<!-- trace: ARGS -->``: the next ```text block is exactly what
   ``ncs-fsm chart run example.yaml --trace ARGS`` prints on stderr, and a ```csv block right after
-  it exactly the outputs it writes;
+  it exactly the outputs it writes; a traced chart with ``send`` is replayed in the batch engine
+  too, which must give the same labels, fired transitions and outputs (or the same error);
 - a ```yaml block with a top-level ``diagram:`` key is a whole diagram; it is built next to copies
   of the shipped charts (``<!-- error: FRAGMENT -->`` works for diagrams too);
 - every ```python block is run from the repository root.
@@ -158,6 +159,35 @@ def test_trace_example(snip: Snippet, tmp_path: Path, capsys: pytest.CaptureFixt
     if snip.csv is not None:
         rows = (tmp_path / "out.csv").read_text(encoding="utf-8").splitlines()
         assert rows == snip.csv.splitlines()
+
+
+_SEND = [s for s in TRACES if "send(" in s.text]
+
+
+@pytest.mark.parametrize("snip", _SEND, ids=_ids(_SEND))
+def test_traced_broadcasts_are_the_same_in_the_batch_engine(snip: Snippet) -> None:
+    """The traced examples with ``send`` (docs: events and broadcasts) give the batch engine's
+    lane the same labels, fired transitions and outputs at every tick, or the same error."""
+    from ncs_fsm.engine.batch import BatchChart
+    from ncs_fsm.engine.instance import ChartInstance
+
+    args = shlex.split(snip.arg)
+    assert args[0] == "--ticks" and len(args) == 2, "only --ticks is replayed here"
+    model = load_chart_text(snip.text, "example.yaml")
+    inst, batch = ChartInstance(model), BatchChart(model, 1, trace=True)
+    for _ in range(int(args[1])):
+        try:
+            rec = inst.step_record({})
+        except NcsError as exc:
+            with pytest.raises(NcsError) as info:
+                batch.step({})
+            assert str(info.value).replace(" in lane 0", "") == str(exc)
+            return
+        batch.step({})
+        assert batch.last_actions()[0] == rec.actions
+        assert batch.last_fired()[0] == rec.fired_all
+        out = batch.outputs()
+        assert all(out[k][0] == v for k, v in rec.outputs.items())
 
 
 @pytest.mark.parametrize("snip", DIAGRAMS, ids=_ids(DIAGRAMS))

@@ -17,6 +17,7 @@ from conftest import load_text
 
 from ncs_fsm.engine.instance import ChartInstance
 from ncs_fsm.engine.interp import ChartRuntimeError
+from ncs_fsm.engine.random import stream_key, u01
 from ncs_fsm.errors import ParameterError
 
 
@@ -421,3 +422,60 @@ def test_undeclared_and_local_events_are_refused() -> None:
     with pytest.raises(ParameterError, match="no input event 'go'"):
         plain.step(events=["go"])
     assert inst.state == "A"  # nothing ran
+
+
+DEFAULT_RETURN = """\
+chart: dret
+sample_time: 1
+events: {go: {scope: input}, F: {scope: local}}
+default: A
+states:
+  A: {transitions: [{to: P, event: go}]}
+  P:
+    default: {to: P1, action: "send(F)"}
+    transitions: [{to: Q, event: F}]
+    states:
+      P1: {entry: pass}
+  Q: {entry: pass}
+"""
+
+
+def test_early_return_default_action() -> None:
+    """Design 7.2, entry row: X's default action counts as part of X's entry; P left inside the
+    broadcast, P.P1 is never entered."""
+    inst = _inst(DEFAULT_RETURN)
+    inst.step_record()
+    rec = inst.step_record(events=["go"])
+    assert rec.actions == ("P.default.action", "send(F)", "Q.entry", "P.default.action.return")
+    assert rec.state_after == "Q" and rec.fired_all == ("P -> Q F", "A -> P go")
+
+
+DRAWS = """\
+chart: draws
+sample_time: 1
+decomposition: parallel
+events: {go: {scope: input}, F: {scope: local}}
+data: {a: {scope: output, type: double}, b: {scope: output, type: double}}
+states:
+  R1:
+    default: A
+    states:
+      A: {on: [{when: go, do: "send(F, R2)"}]}
+  R2:
+    default: B
+    states:
+      B: {during: "a = b\\nb = rand()"}
+"""
+
+
+def test_random_occurrences_continue_across_dispatches() -> None:
+    """Design 13.2: one call site drawn inside a broadcast and then in the main dispatch takes
+    occurrences 0 and 1 of that tick."""
+    inst = ChartInstance(load_text(DRAWS), seed=3)
+    inst.step_record()
+    inst.step_record(events=["go"])
+    key = stream_key(3, "draws")
+    assert inst.get("a") == u01(key, 1, 0, 0, 0)
+    assert inst.get("b") == u01(key, 1, 0, 1, 0)
+    inst.step_record()  # no broadcast: occurrence 0 of tick 2
+    assert inst.get("b") == u01(key, 2, 0, 0, 0)

@@ -14,6 +14,8 @@ import pytest
 from conftest import load_errors, load_text
 
 from ncs_fsm.chart.lang import ir
+from ncs_fsm.chart.lang.limits import LIMITS
+from ncs_fsm.chart.lang.work import dispatches, tick_work
 from ncs_fsm.chart.model import EventDef
 
 BASE = """\
@@ -63,8 +65,8 @@ def _stmts(m: object, path: str, kind: str) -> tuple[ir.Stmt, ...]:
 # ------------------------------------------------------------------- declarations
 def test_the_mapping_form_declares_input_and_local_events() -> None:
     m = load_text(BASE)
-    assert m.event_defs == (EventDef("go", "input", "starts it", 4), EventDef("ping", "local", "", 5),
-                            EventDef("ack", "local", "", 6))
+    assert m.event_defs == (EventDef("go", "input", "starts it", 4),
+                            EventDef("ping", "local", "", 5), EventDef("ack", "local", "", 6))
     assert m.events == ("go",)  # what a caller may give to step()
     assert m.events_of("local") == ("ping", "ack")
     assert m.state("R2.P").transitions[0].event == "ping"  # a local event triggers a transition
@@ -141,6 +143,13 @@ def test_an_event_with_the_name_of_a_function() -> None:
                                  "rename one"]
 
 
+def test_an_event_with_the_name_of_a_top_level_state() -> None:
+    """Events, data and states of one scope share a namespace (design 6.1)."""
+    text = BASE.replace("  ack: {scope: local}\n", "  R2: {scope: local}\n")
+    assert load_errors(text) == ["x.yaml:6: events.R2: 'R2' is both an event and a state; "
+                                 "rename one"]
+
+
 def test_state_events_are_not_supported_yet() -> None:
     text = BASE.replace("      B: {}\n", "      B:\n        events: {E_one: {scope: local}}\n")
     assert load_errors(text) == [
@@ -158,6 +167,7 @@ def test_send_in_every_kind_of_action() -> None:
         "        on: [{when: go, do: 'send(ping, R2.P)'}]\n"
         "        transitions:\n"
         "          - to: A\n"
+        "            event: go\n"
         "            condition_action: send(ack)\n"
         "            action: |\n"
         "              if x > 0:\n"
@@ -171,12 +181,12 @@ def test_send_in_every_kind_of_action() -> None:
     assert m.state("R1.B").on[0].body.stmts == (ir.Send("ping", "R2.P", "send(ping, R2.P)", 24),)
     tr = m.state("R1.B").transitions[0]
     assert tr.condition_action is not None and tr.action is not None
-    assert tr.condition_action.stmts == (ir.Send("ack", None, "send(ack)", 27),)
+    assert tr.condition_action.stmts == (ir.Send("ack", None, "send(ack)", 28),)
     (if_,) = tr.action.stmts
-    assert isinstance(if_, ir.If) and if_.body == (ir.Send("ping", "R1", "send(ping, R1)", 30),)
+    assert isinstance(if_, ir.If) and if_.body == (ir.Send("ping", "R1", "send(ping, R1)", 31),)
     default = m.state("R2").default
     assert default is not None and default.action is not None
-    assert default.action.stmts == (ir.Send("ack", "R2", "send(ack, R2)", 32),)
+    assert default.action.stmts == (ir.Send("ack", "R2", "send(ack, R2)", 33),)
 
 
 def test_send_in_the_chart_default_action() -> None:
@@ -260,7 +270,8 @@ def test_on_items_triggered_by_events() -> None:
 
 
 @pytest.mark.parametrize(("when", "message"), [
-    ("pnig", "undefined name 'pnig'"),
+    ("pnig", "unknown event 'pnig'; did you mean 'ping'?"),
+    ("x", "'when' must be an event or one of every/after/at/before(n, tick|sec|E)"),
     ("x > 1", "'when' must be an event or one of every/after/at/before(n, tick|sec|E)"),
     ("temporalCount(ping)", "'when' must be an event or one of every/after/at/before(n, "
      "tick|sec|E)"),
@@ -314,7 +325,8 @@ def test_bad_event_temporal_logic(code: str, message: str) -> None:
 
 
 def test_event_temporal_logic_is_not_allowed_in_default_actions() -> None:
-    text = BASE.replace("    default: P\n", "    default: {to: P, action: y = temporalCount(ping)}\n")
+    text = BASE.replace("    default: P\n",
+                        "    default: {to: P, action: y = temporalCount(ping)}\n")
     assert load_errors(text) == [
         "x.yaml:23: states.R2.default.action: temporal logic (temporalCount) is not allowed here; "
         "use it in state actions or transition conditions"]
@@ -374,3 +386,52 @@ def test_an_unknown_event_on_a_transition() -> None:
     assert load_errors(text) == [
         "x.yaml:28: states.R2.states.P.transitions[0].event: unknown event 'pnig'; did you mean "
         "'ping'?"]
+
+
+# ------------------------------------------------------------------ work per tick
+REC = """\
+chart: rec
+sample_time: 1
+events: {E: {scope: local}, F: {scope: local}, go: {}}
+data: {y: {scope: output, type: int}}
+default: A
+states:
+  A:
+    during: |
+      y += 1
+      send(E)
+"""
+
+
+def test_a_chart_without_sends_makes_one_dispatch() -> None:
+    m = load_text(BASE)
+    assert dispatches(m) == 1
+    assert tick_work(m, {}).dispatches == 1
+
+
+def test_a_send_that_resends_itself_is_bounded_by_the_depth() -> None:
+    """`during: send(E)` runs again in the dispatch of E: 1 + 16 nested dispatches (design 13.1,
+    V42); the work of one dispatch (2 statements) times 17."""
+    m = load_text(REC)
+    assert dispatches(m) == 1 + LIMITS.max_broadcast_depth == 17
+    assert tick_work(m, {}).ops == 2 * 17
+
+
+def test_sends_that_nothing_resends_are_counted_once() -> None:
+    text = REC.replace("    during: |\n      y += 1\n      send(E)\n",
+                       "    on: [{when: go, do: \"send(E)\\nsend(F)\\nsend(E)\"}]\n"
+                       "    transitions: [{to: B, event: E}]\n  B: {entry: send(F)}\n")
+    m = load_text(text)
+    # the dispatch of F sends nothing (1); a dispatch of E may enter B, whose entry sends F
+    # once (1 + 1); the main dispatch sends 3 times, each counted as the costlier of E and F
+    assert dispatches(m) == 1 + 3 * (1 + 1) == 7
+
+
+def test_too_many_nested_dispatches_are_refused_by_the_work_limit() -> None:
+    """Three sends of E from each dispatch of E: 1 + 3 + ... + 3**16 dispatches."""
+    text = REC.replace("      send(E)\n", "      send(E)\n      send(E)\n      send(E)\n")
+    assert load_errors(text) == [
+        "x.yaml:9: states.A.during: limit max_tick_operations (10000000) exceeded: a tick in "
+        "state A may run 258280324 operations (A.during; up to 64570081 dispatches of the chart, "
+        "as its sends nest up to max_broadcast_depth (16) deep: send fewer events from one "
+        "dispatch)"]

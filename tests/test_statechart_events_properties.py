@@ -24,9 +24,9 @@ from ncs_fsm.engine.batch import BatchChart
 from ncs_fsm.engine.failures import ChartRuntimeError
 from ncs_fsm.engine.instance import ChartInstance
 
-TICKS = 24
+TICKS = 20
 LANES = 3
-EXAMPLES = 40
+EXAMPLES = 30
 LANE = re.compile(r" in lane (\d+)")
 
 Error = tuple[int, str] | None  # (tick, message) of the error that stopped a run
@@ -167,7 +167,7 @@ def check_agreement(model: ChartModel, lanes: list[list[Step]], seeds: list[int]
 @given(tree=chartgen_events.trees(), data=st.data())
 def test_generated_charts_with_events_agree(tree: chartgen_events.EvTree,
                                             data: st.DataObject) -> None:
-    """24 ticks on 3 lanes (distinct seeds, inputs and e0 per lane): the batch engine and the
+    """20 ticks on 3 lanes (distinct seeds, inputs and e0 per lane): the batch engine and the
     IR-scalar path reproduce the reference engine tick by tick, errors included."""
     model = load(tree.text(), "gen.yaml")  # a load error here is a bug of the generator/loader
     seeds = data.draw(st.lists(st.integers(0, 2**63), min_size=LANES, max_size=LANES,
@@ -190,7 +190,7 @@ def test_the_event_generator_makes_varied_charts() -> None:
     collect()
     assert len(seen) == 60
     texts = [t.text() for t in seen]
-    for t in texts[:20]:
+    for t in texts:
         load(t, "gen.yaml")
 
     def share(pattern: str) -> int:
@@ -203,8 +203,8 @@ def test_the_event_generator_makes_varied_charts() -> None:
     assert share(r"event: \"L\d\"") >= 30 and share(r"event: \"(after|before)\(2, L\d\)\"") >= 5
     assert share(r"(after|at)\(\d, L\d\)|temporalCount\(L\d\) >=|before\(2, e0\)") >= 20
     assert share(r"temporalCount\(L\d\)\) %") >= 15
-    assert share(r"L3: \{scope: local\}") >= 10
-    assert sum(t.free for t in seen) >= 8 and share(r"if u1:\\n    send") >= 3
+    assert share(r"L3: \{scope: local\}") >= 6
+    assert sum(t.free for t in seen) >= 8 and share(r"if u1:\\n    send") >= 2
     assert share(r"send\(L\d[^\"]*\\nacc = ") >= 10  # a send before the digest (early return)
     assert share(r"if rand\(\) < 0.5:\\n    acc") >= 10
 

@@ -168,8 +168,8 @@ class _Loader(StatesLoader):
         return float(v)
 
     # ------------------------------------------------------------------- events
-    def events(self, node: Node | None, data: dict[str, DataDecl],
-               funcs: Node | None) -> list[EventDef]:
+    def events(self, node: Node | None, data: dict[str, DataDecl], funcs: Node | None,
+               states: Node | None) -> list[EventDef]:
         """The chart's ``events:``: a list of input event names, or a mapping ``name: {scope,
         description}`` (design events-junctions-messages.md, 5.1)."""
         self.refused_events: set[str] = set()
@@ -178,6 +178,8 @@ class _Loader(StatesLoader):
         out: dict[str, EventDef] = {}
         functions = set(funcs.value) if funcs is not None and isinstance(funcs.value, dict) \
             else set()
+        tops = set(states.value) if states is not None and isinstance(states.value, dict) \
+            else set()  # the chart's own scope: its data, functions and top-level states
         items: list[tuple[str, Node, str, Node | None]] = []  # name, node, place, declaration
         if isinstance(node.value, list):
             items = [(str(n.value), n, f"events[{i}]", None) for i, n in enumerate(node.value)]
@@ -195,7 +197,8 @@ class _Loader(StatesLoader):
             if name in out:
                 self.err(enode, place, f"event '{name}' is declared twice")
                 continue
-            clash = "datum" if name in data else "function" if name in functions else None
+            clash = "datum" if name in data else "function" if name in functions else \
+                "state" if name in tops else None
             if clash is not None:
                 self.err(enode, place, f"'{name}' is both an event and a {clash}; rename one")
                 continue
@@ -314,7 +317,8 @@ class _Loader(StatesLoader):
         if st is not None and not st.value > 0:
             self.err(st, "sample_time", "sample_time must be a positive number of seconds")
         data = self.data(keys.get("data"))
-        event_defs = self.events(keys.get("events"), data, keys.get("functions"))
+        event_defs = self.events(keys.get("events"), data, keys.get("functions"),
+                                 keys.get("states"))
         events = tuple(e.name for e in event_defs if e.scope == "input")
         scope = ChartScope(self.file, data, {}, tuple(e.name for e in event_defs),
                            event_scopes={e.name: e.scope for e in event_defs},

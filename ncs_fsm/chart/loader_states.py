@@ -18,8 +18,7 @@ import ast
 from dataclasses import dataclass, field
 
 from ..errors import did_you_mean
-from .lang.ir import Block
-from .lang.ir import BOOL, BoolOp, Expr
+from .lang.ir import BOOL, Block, BoolOp, Expr
 from .lang.parse import ChartScope, parse_block, parse_condition, parse_on_when, parse_trigger
 from .loader_base import LoaderBase
 from .model import DefaultTransition, OnAction, StateDef, TransitionDef

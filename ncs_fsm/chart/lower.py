@@ -44,6 +44,7 @@ from .lower_events import (
 from .model import ChartModel, FunctionDef, StateDef, TransitionDef
 
 ROOT = ""  # the chart itself, as a region owner
+ABANDON = "::__abandon"  # 1: an exit action's send abandoned the running transition (7.2)
 STARTED = "::__started"
 INT = ir.INT
 
@@ -326,7 +327,7 @@ class _Lowering:
         int_keys = [STARTED] + [r.key for r in regions] + [active_key(p) for p in parallel] + \
             [history_key(s.name) for s in m.states if s.name in self.hist_owners]
         if self.local:
-            int_keys.append(EV_KEY)
+            int_keys += [EV_KEY, ABANDON]
         int_keys += [ecount_key(st, e) for st, e in m.event_counters]
         # every sub the program runs exists already (created on demand)
         funcs = tuple(f if self.low(f.body) is f.body else
@@ -346,17 +347,17 @@ class _Lowering:
         parts: list[tuple[list[ir.Stmt], bool]] = [(self.do(s.during, here),
                                                     has_send(s.during))]
         for on in s.on:
-            body = tuple(self.do(on.body, here))
+            on_body = tuple(self.do(on.body, here))
             item: ir.Stmt
             if on.event is not None:  # on E / on every(n, E): E present in this dispatch
                 cond = None if isinstance(on.when, ir.Const) and on.when.value is True \
                     else self.low(on.when)
-                item = ir.Select((ir.Arm(on.event, cond, on.body.label, on.line, body),), (),
+                item = ir.Select((ir.Arm(on.event, cond, on.body.label, on.line, on_body),), (),
                                  on.line)
             else:  # tick/sec temporal logic: the main dispatch only (7.1)
                 when = self.low(on.when)
                 item = ir.If(ir.BoolOp("and", (in_main(), when), ir.BOOL) if self.local
-                             else when, body, (), on.line)
+                             else when, on_body, (), on.line)
             parts.append(([item], has_send(on.body)))
         rest: list[ir.Stmt] = []
         if s.decomposition == "exclusive":
@@ -412,7 +413,13 @@ class _Lowering:
             tail = self.do(t.action, check) + guard(check, tail, t.line)
         else:
             tail = self.do(t.action) + tail
-        tail = self.exit_part(t) + tail
+        exits = self.exit_part(t)
+        if self.local and self.may_abandon(exits):  # an exit that sent may abandon it (7.2)
+            tail = [_set(ABANDON, 0, t.line), *exits,
+                    ir.If(ir.Cmp("==", ir.Load(ABANDON, INT), ir.Const(0, INT), ir.BOOL),
+                          tuple(tail), (_set(ABANDON, 0, t.line),), t.line)]
+        else:
+            tail = exits + tail
         if has_send(t.condition_action):  # the source still active
             here = self.active_expr(t.source)
             body = self.do(t.condition_action, here) + guard(here, tail, t.line)
@@ -475,8 +482,24 @@ class _Lowering:
             mark = _set(region_key(par), 0, self.st[x].line)
         else:  # parallel: the siblings before x stay active until their own exit
             mark = _set(active_key(par), self.idx(x) - 1, self.st[x].line)
-        # after a send, x stays as the broadcast left it (design 7.2)
-        return out + (guard(here, [mark], self.st[x].line) if has_send(exit_) else [mark])
+        if not has_send(exit_):
+            return out + [mark]
+        # after a send, x stays as the broadcast left it and the transition is abandoned (7.2)
+        return out + [ir.If(here, (mark,), (_set(ABANDON, 1, self.st[x].line),),
+                            self.st[x].line)]
+
+    def may_abandon(self, stmts: list[ir.Stmt]) -> bool:
+        """Whether running ``stmts`` (an exit part) may abandon its transition."""
+        seen: set[str] = set()
+        todo: list[object] = [tuple(stmts)]
+        while todo:
+            for n in ir.nodes(todo.pop()):
+                if isinstance(n, ir.Assign) and n.key == ABANDON:
+                    return True
+                if isinstance(n, ir.Run) and n.sub not in seen:
+                    seen.add(n.sub)
+                    todo.append(self.subs[n.sub])
+        return False
 
     def enter_path(self, path: list[str], restore: bool) -> list[ir.Stmt]:
         x, rest = path[0], path[1:]

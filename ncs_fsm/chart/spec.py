@@ -71,8 +71,8 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
         Key("entry", "code", False, "Runs when the state is entered."),
         Key("during", "code", False, "Runs at each tick the state stays active."),
         Key("exit", "code", False, "Runs when the state is left."),
-        Key("on", "list", False, "Temporal actions: 'when: every(n, tick)' and 'do: ...'.",
-            item="on"),
+        Key("on", "list", False, "Actions on a condition: 'when: every(n, tick)' (or an event "
+            "E, every(n, E), ...) and 'do: ...'.", item="on"),
         Key("transitions", "list", False, "Outgoing transitions, tested in this order.",
             item="transition"),
         Key("states", "map", False, "Substates, by name: the state becomes a superstate.",
@@ -89,12 +89,15 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
             "the substates.", item="inner_transition"),
     ),
     "on": (
-        Key("when", "str", True, "every/after/at/before(n, tick|sec)."),
+        Key("when", "str", True, "every/after/at/before(n, tick|sec|E), or an event E (the "
+            "item then runs in the dispatches of E)."),
         Key("do", "code", True, "Statements to run when it holds."),
     ),
     "transition": (
         Key("to", "str", True, "Target state."),
-        Key("event", "str", False, "Fire only at a tick where this input event is present."),
+        Key("event", "str", False, "Fire only in a dispatch where this event is present (an "
+            "input event at a tick, a local event when it is sent), or after/before/at/every(n, "
+            "E): that event and that condition."),
         Key("condition", "str", False, "Fire only when this expression holds."),
         Key("condition_action", "code", False, "Runs as soon as the condition holds."),
         Key("action", "code", False, "Runs between the source's exit and the target's entry."),
@@ -103,7 +106,8 @@ SECTIONS: dict[str, tuple[Key, ...]] = {
         Key("to", "str", False, "Target: a substate path (a leaf: the state itself)."),
         Key("to_history", "true", False, "Instead of 'to': exit the active substate and "
             "re-enter it through the history."),
-        Key("event", "str", False, "Fire only at a tick where this input event is present."),
+        Key("event", "str", False, "Fire only in a dispatch where this event is present, or "
+            "after/before/at/every(n, E) (as for an outer transition)."),
         Key("condition", "str", False, "Fire only when this expression holds."),
         Key("condition_action", "code", False, "Runs as soon as the condition holds."),
         Key("action", "code", False, "Runs between the exits and the entries."),

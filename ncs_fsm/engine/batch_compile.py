@@ -81,7 +81,7 @@ class BatchCompiler(ExprCompiler):
     def stmt(self, x: ir.Stmt) -> BStmt:
         self.line = x.line
         if isinstance(x, ir.Trace | ir.Dispatch):
-            return self.program.event_stmt(x)  # type: ignore[no-any-return]
+            return self.program.event_stmt(x)
         if isinstance(x, ir.Assign):
             return self.assign(x)
         if isinstance(x, ir.If):

@@ -125,23 +125,27 @@ class ProgramCompiler:
                 S[tr].append((label, False, m))
             return trace
         line = self.comp.line
-        sub = self.run(x.sub)
-        self.comp.line = line
         evk, ev, at, all_slot = sl[EV_KEY], sl.ev, sl.at, sl.all
         k, kv, name, depth = x.event, np.int64(x.event), x.name, self.depth
         reason = broadcast_depth_message(x.label)
+        # the sub is compiled when first run: compiling it here would nest the compilation
+        # of every sub a chain of broadcasts reaches (one Python frame stack per link)
+        sub: list[Prog] = []
+        sub_name = x.sub
 
         def dispatch(S: list[Any], m: np.ndarray) -> None:
             d = depth[0]
             if d >= MAX_BROADCAST_DEPTH:
                 lane = int(S[sl.lid][lanes_of(S, m, sl)[0]])
                 raise BatchRuntimeError(f"{reason} in lane {lane}", line)
+            if not sub:
+                sub.append(self.run(sub_name))
             old_k, old_ev, old_at = S[evk], S[ev], S[at]
             S[evk] = kv if m is S[all_slot] else np.where(m, k, old_k)
             S[ev] = {name: m}
             depth[0] = d + 1
             try:
-                sub(S, m)
+                sub[0](S, m)
             finally:
                 depth[0] = d
                 S[evk], S[ev], S[at] = old_k, old_ev, old_at

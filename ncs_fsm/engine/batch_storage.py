@@ -198,10 +198,22 @@ def lane_events(model: ChartModel, events: Mapping[str, Any] | Iterable[str],
     out = {}
     for name, v in pairs:
         if name not in known:
-            raise ParameterError(f"chart '{model.name}' has no event '{name}'"
-                                 + did_you_mean(name, list(known)))
+            raise event_refusal(model, name)
         out[name] = lane_array(v, np.bool_, lanes, name)
     return out
+
+
+def event_refusal(model: ChartModel, name: str) -> ParameterError:
+    """The error for an event a caller may not give: a local one (the chart sends it), or an
+    undeclared one (with did-you-mean among the input events); the interpreted engine's words."""
+    scope = next((e.scope for e in model.event_defs if e.name == name), None)
+    if scope is not None:
+        return ParameterError(f"chart '{model.name}': event '{name}' is {scope} (sent by the "
+                              "chart's actions); only input events can be given"
+                              + (": " + ", ".join(model.events) if model.events else ""))
+    return ParameterError(f"chart '{model.name}' has no input event '{name}'"
+                          + (did_you_mean(name, list(model.events)) if model.events
+                             else " (it declares no input events)"))
 
 
 def _slot(S: list[Any], i: int, lanes: int, copy: bool) -> np.ndarray:

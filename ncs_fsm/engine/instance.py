@@ -9,6 +9,9 @@ workflow of docs/engine-semantics.md ("The tick") is walked over the state tree 
 :class:`~.tree.TreeRunner`: which transition fires, what it exits (children first, parallel
 children in reverse), its action, what it enters (parents first, parallel siblings in order,
 defaults and history).
+With local events, ``on E`` items or event counters the walk follows the dispatch rules of
+:mod:`.tree_dispatch` (``send`` runs a nested dispatch inside the sending action, with Stateflow's
+early return); the events a caller gives must be declared input events.
 
 One tick of a flat chart (Stateflow semantics, see docs/chart-format.md):
 1. First tick: the default transition (its action, then the target's entry action).

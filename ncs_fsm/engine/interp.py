@@ -340,7 +340,7 @@ class Compiler(DrawsAndTime):
         def send(s: list[Any]) -> None:
             inst = s[slot]
             try:
-                inst.broadcast(event, target, send_label)
+                inst._broadcast(event, target, send_label)
             except ChartRuntimeError as exc:
                 raise exc.at_line(line) from None
             if not check(inst):

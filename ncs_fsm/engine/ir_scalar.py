@@ -22,6 +22,7 @@ from ..chart.lower_events import EV_KEY
 from ..chart.model import ChartModel, DataDecl
 from ..errors import ParameterError
 from ..packets import Packet, PacketFrame
+from .batch_storage import event_refusal
 from .failures import (
     MAX_BROADCAST_DEPTH,
     ChartRuntimeError,
@@ -244,19 +245,21 @@ class IRScalarChart:
                 actions.append(label)
             return trace
         line = self.comp.line
-        sub = self.run(x.sub)
-        self.comp.line = line
         evk, at, k, present = self.slots[EV_KEY], self._at_slot, x.event, frozenset((x.name,))
         reason = broadcast_depth_message(x.label)
+        sub: list[Fn] = []  # compiled when first run (see batch_program.event_stmt)
+        sub_name = x.sub
 
         def dispatch(s: list[Any]) -> None:
             d = self._depth
             if d >= MAX_BROADCAST_DEPTH:
                 raise ChartRuntimeError(reason, line)
+            if not sub:
+                sub.append(self.run(sub_name))
             old_k, old_ev, old_at = s[evk], self._events, s[at]
             s[evk], self._events, self._depth = k, present, d + 1
             try:
-                sub(s)
+                sub[0](s)
             finally:
                 self._depth = d
                 s[evk], self._events, s[at] = old_k, old_ev, old_at
@@ -365,6 +368,8 @@ class IRScalarChart:
 
     def tick(self, events: Iterable[str] = ()) -> None:
         self._events = frozenset(events)
+        for name in sorted(self._events - set(self.model.events)):
+            raise event_refusal(self.model, name)
         self._actions.clear()
         self._fired.clear()
         s = self.s

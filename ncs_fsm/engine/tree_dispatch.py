@@ -36,7 +36,7 @@ class Dispatcher(TreeRunner):
     _main = True  # in the main dispatch (not inside a ``send``)
     _depth = 0  # nested dispatches running
 
-    def broadcast(self, event: str, target: Target | None, label: str) -> None:
+    def _broadcast(self, event: str, target: Target | None, label: str) -> None:
         """``send(event)`` (``target`` None) or ``send(event, S)``: the nested dispatch, run
         inside the sender's action (called by the compiled ``send``)."""
         self._note(label)

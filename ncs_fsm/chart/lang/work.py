@@ -278,7 +278,10 @@ def dispatches(model: ChartModel) -> int:
     A dispatch with r levels of nesting left then makes at most 1 + k * (the most dispatches of
     one of its events with r - 1 levels left)."""
     inputs = set(model.events)
-    contexts: list[str | None] = [None, *model.events_of("local")]
+    every = {x.event for x in ir.nodes(_blocks(model)) if isinstance(x, ir.Send)}
+    if not every:
+        return 1
+    contexts: list[str | None] = [None, *sorted(every)]  # the dispatches a send can start
     sent: dict[str | None, set[str]] = {}
     fan: dict[str | None, int] = {}
     for ctx in contexts:
