@@ -109,11 +109,11 @@ class _EvGen(chartgen_tree._Gen):
         for s in states:
             for _ in range(self.pick([0, 1, 1, 2])):
                 i = self.event()
-                when, level = self.pick([
+                when, at = self.pick([
                     (f"L{i}", i), (f"L{i}", i), (f"every(2, L{i})", i), (f"after(2, L{i})", i),
                     (f"at(2, L{i})", i), (f"before(3, L{i})", i), ("e0", 0),
                     ("every(2, e0)", 0)])
-                s.on.append((when, self.body(level, states)))
+                s.on.append((when, self.body(at, states)))
             for tr in [*s.transitions, *s.inner]:
                 if self.chance(0.35):
                     i = self.event()

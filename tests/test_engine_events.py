@@ -479,3 +479,24 @@ def test_random_occurrences_continue_across_dispatches() -> None:
     assert inst.get("b") == u01(key, 1, 0, 1, 0)
     inst.step_record()  # no broadcast: occurrence 0 of tick 2
     assert inst.get("b") == u01(key, 2, 0, 0, 0)
+
+
+ORDERED = """\
+chart: ordered
+sample_time: 1
+decomposition: parallel
+states:
+  R1:
+    order: 2
+    entry: pass
+  R2:
+    order: 1
+    entry: pass
+"""
+
+
+def test_parallel_top_level_entry_in_order() -> None:
+    """A parallel chart's top level is entered in execution order (``order:``), every child:
+    the entry loop's guard against a broadcast leaving the parent does not apply to it."""
+    rec = _inst(ORDERED).step_record()
+    assert rec.actions == ("R2.entry", "R1.entry") and rec.state_after == "R2 | R1"

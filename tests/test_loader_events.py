@@ -15,7 +15,7 @@ from conftest import load_errors, load_text
 
 from ncs_fsm.chart.lang import ir
 from ncs_fsm.chart.lang.limits import LIMITS
-from ncs_fsm.chart.lang.work import dispatches, tick_work
+from ncs_fsm.chart.lang.work import MAX_SEND_CONTEXTS, dispatches, tick_work
 from ncs_fsm.chart.model import EventDef
 
 BASE = """\
@@ -435,3 +435,24 @@ def test_too_many_nested_dispatches_are_refused_by_the_work_limit() -> None:
         "state A may run 258280324 operations (A.during; up to 64570081 dispatches of the chart, "
         "as its sends nest up to max_broadcast_depth (16) deep: send fewer events from one "
         "dispatch)"]
+
+
+def _many(n: int) -> str:
+    """A chart whose `on go` sends n local events once each; nothing else sends."""
+    names = [f"e{i}" for i in range(n)]
+    return ("chart: many\nsample_time: 1\nevents: {go: {}, "
+            + ", ".join(f"{e}: {{scope: local}}" for e in names) + "}\ndefault: A\nstates:\n"
+            "  A:\n    on: [{when: go, do: \"" + "\\n".join(f"send({e})" for e in names)
+            + "\"}]\n")
+
+
+def test_many_events_sent_fall_back_to_one_count_of_sends() -> None:
+    """Up to MAX_SEND_CONTEXTS events sent, each one's dispatch is counted on its own (here they
+    send nothing: 1 + n dispatches); beyond, one count of sends over the whole chart bounds
+    every dispatch (n sends each, nested 16 deep), a coarser bound that is quick to compute."""
+    assert MAX_SEND_CONTEXTS == 16
+    assert dispatches(load_text(_many(16))) == 17
+    n = 17
+    coarse = sum(n**d for d in range(LIMITS.max_broadcast_depth + 1))
+    (error,) = load_errors(_many(n))
+    assert f"(A.on[0]; up to {coarse} dispatches of the chart" in error

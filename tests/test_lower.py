@@ -515,7 +515,8 @@ def test_early_return_checks_only_where_a_send_is() -> None:
     (exec_y,) = [n for n in ir.nodes(prog.step) if isinstance(n, ir.Exec) and n.path == "R2.Y"]
     count_f = exec_y.body[1]
     assert isinstance(count_f, ir.Select) and count_f.arms[0].event == "F"
-    assert count_f.arms[0].body[0].key == "R2.Y::__ecount:F"  # type: ignore[attr-defined]
+    incr = count_f.arms[0].body[0]
+    assert isinstance(incr, ir.Assign) and incr.key == "R2.Y::__ecount:F"
     # after(2, F) is a comparison of that counter
     assert ir.Cmp(">=", ir.Load("R2.Y::__ecount:F", ir.INT), ir.Const(2, ir.INT), ir.BOOL) in \
         list(ir.nodes(exec_y.body))
@@ -546,3 +547,41 @@ def test_sends_run_the_same_in_the_three_engines(events: list[str]) -> None:
         assert q.state_after == batch.state_names()[1]
         assert r.outputs["n"] == s.outputs["n"] == batch.get("n")[0]
         assert q.outputs["n"] == batch.get("n")[1]
+
+
+EXIT_SENDS = """\
+chart: exit_sends
+sample_time: 1
+events: {go: {scope: input}, F: {scope: local}}
+data: {x: {scope: output, type: int}, n: {scope: local, type: int}}
+default: A
+states:
+  A:
+    exit: "if n == 0:\\n    n = 1\\n    send(F)\\nx = x + 1"
+    transitions: [{to: B, event: go, action: x = x + 10}, {to: C, event: F}]
+  B: {entry: pass}
+  C: {entry: pass}
+"""
+
+
+def test_an_exit_that_sends_may_abandon_its_transition() -> None:
+    """Design 7.2 (ERL row "exit"): the broadcast in A's exit takes A -> C; back in the exit, A
+    is no longer active: the rest of the exit and the transition A -> B (action, entry) are
+    abandoned."""
+    model = load_chart_text(EXIT_SENDS)
+    prog = lower(model)
+    assert "::__abandon" in prog.int_keys
+    (exit_guard,) = [x for x in prog.subs["exit:A"] if isinstance(x, ir.If)]
+    assert exit_guard.orelse == (ir.Assign("::__abandon", None, ir.Const(1, ir.INT),
+                                           exit_guard.line, "int"),)
+    for chart in (ChartInstance(model), IRScalarChart(model)):
+        chart.step_record({})
+        r = chart.step_record({}, events=["go"])
+        assert r.actions == ("A.exit", "send(F)", "A.exit", "C.entry", "A.exit.return")
+        assert r.state_after == "C" and r.outputs["x"] == 1
+    batch = BatchChart(model, 2, trace=True)
+    batch.step({})
+    batch.step({}, {"go": np.array([False, True])})
+    assert batch.last_actions() == [(), ("A.exit", "send(F)", "A.exit", "C.entry",
+                                         "A.exit.return")]
+    assert batch.state_names() == ["A", "C"] and batch.get("x").tolist() == [0, 1]

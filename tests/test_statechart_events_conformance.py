@@ -1,10 +1,12 @@
 """Conformance with Stateflow's documented semantics of events (issue #13, events part).
 
 One test per worked example of docs/design/events-junctions-messages.md sections 4.1-4.3 that is
-within this session's scope, plus the limit example V42 of section 4.9. Each docstring names the
-MathWorks page(s) it reproduces (URLs from the design's section 2) and whether the example is
-*complete* (the page walks through every step), *adapted* (part of the page was not retrieved or
-is written differently here) or *rule* (a chart made for the test from a rule the page states).
+within this session's scope (V42 of section 4.9, events given to ``step()`` and the rule tests
+found by the property test are in test_statechart_events_conformance_more.py). Each docstring
+names the MathWorks page(s) it reproduces (URLs from the design's section 2) and whether the
+example is *complete* (the page walks through every step), *adapted* (part of the page was not
+retrieved or is written differently here) or *rule* (a chart made for the test from a rule the
+page states).
 
 Left out, with the reason:
 
@@ -25,24 +27,8 @@ chart sends them; input events are passed as today.
 
 from __future__ import annotations
 
-import re
-
-import numpy as np
 import pytest
-from statechart_helpers import ENGINES, D, N, Step, check, load, run_lanes, step
-
-from ncs_fsm.chart.lang import ir
-from ncs_fsm.engine import ir_scalar
-from ncs_fsm.engine.batch import BatchChart
-from ncs_fsm.engine.failures import ChartRuntimeError
-from ncs_fsm.engine.instance import ChartInstance
-from ncs_fsm.errors import NcsError
-
-DBE = "https://mathworks.com/help/stateflow/ug/directly-broadcast-events.html"
-LOC = "https://mathworks.com/help/stateflow/ug/broadcasting-events-to-synchronize-states.html"
-PAR = "https://uk.mathworks.com/help/stateflow/ug/parallel-and-state-examples.html"
-SEND = "https://uk.mathworks.com/help/stateflow/ref/send.html"
-ERL = "https://blog.csdn.net/ptw1992/article/details/140770071"
+from statechart_helpers import ENGINES, D, N, Tick, check, step
 
 
 @pytest.fixture(params=ENGINES)
@@ -51,7 +37,7 @@ def engine(request: pytest.FixtureRequest) -> str:
     return name
 
 
-def outputs(result: list[list], name: str, lane: int = 0) -> list:
+def outputs(result: list[list[Tick]], name: str, lane: int = 0) -> list[object]:
     """The output ``name`` after each tick of one lane."""
     return [t.outputs[name] for t in result[lane]]
 
@@ -587,140 +573,3 @@ def test_v15_a_local_event_counts_each_broadcast(engine: str) -> None:
                     (cfg, sends, N, cfg)])
     assert outputs(result, "y") == [0, 2, 2, 4]
     assert outputs(result, "z") == [0, 1, 1, 2]
-
-
-# ---------------------------------------------------------------------------------- 4.9 limits
-def chain(depth: int) -> str:
-    """A chart whose entry sends E1, and ``on Ek`` sends E(k+1), up to E``depth``: broadcasts
-    nested ``depth`` deep."""
-    names = [f"E{k}" for k in range(1, depth + 1)]
-    events = ", ".join(f"{e}: {{scope: local}}" for e in names)
-    items = "".join(f"      - {{when: {e}, do: \"send({names[k + 1]})\"}}\n"
-                    for k, e in enumerate(names[:-1]))
-    items += f"      - {{when: {names[-1]}, do: \"n += 1\"}}\n"
-    return f"""\
-chart: chain
-sample_time: 1
-events: {{{events}}}
-data: {{n: {{scope: output, type: int}}}}
-default: A
-states:
-  A:
-    entry: "send(E1)"
-    on:
-{items}"""
-
-
-V42 = """\
-chart: rec
-sample_time: 1
-events: {E: {scope: local}}
-default: A
-states:
-  A:
-    entry: "send(E)"
-    on: [{when: E, do: "send(E)"}]
-"""
-
-
-def first_error(engine: str, text: str, steps: list[Step], lanes: int = 3) -> tuple[int, str]:
-    """Run until a ChartRuntimeError; (tick, message without `` in lane N``)."""
-    model = load(text)
-    if engine == "interp":
-        chart_i = ChartInstance(model)
-        runner = lambda s: chart_i.step_record(s.inputs, s.events)  # noqa: E731
-    elif engine == "batch":
-        chart_b = BatchChart(model, lanes, trace=True)
-        runner = lambda s: chart_b.step(s.inputs, s.events)  # noqa: E731
-    else:
-        chart_s = ir_scalar.IRScalarChart(model)
-        runner = lambda s: chart_s.step(s.inputs, s.events)  # noqa: E731
-    for k, s in enumerate(steps):
-        try:
-            runner(s)
-        except ChartRuntimeError as exc:
-            return k, re.sub(r" in lane \d+", "", str(exc))
-    raise AssertionError(f"{engine}: no error in {len(steps)} ticks")
-
-
-def test_v42_recursive_broadcast_hits_max_broadcast_depth(engine: str) -> None:
-    """V42, rule. SEND "Tips" (undirected local broadcasts can recurse) and JM12:
-    https://uk.mathworks.com/help/stateflow/ref/send.html,
-    https://uk.mathworks.com/help/simulink/mdl_gd/maab/jm_0012usagerestrictionsofeventsandbroadcastingevents.html
-    ``on E: send(E)`` with E first sent by the entry: the chart fails at tick 0 with the limit
-    named (design 13.1), in the runtime error format (chart, tick)."""
-    tick, message = first_error(engine, V42, [step(), step()])
-    assert tick == 0
-    assert "max_broadcast_depth" in message and "16" in message, message
-    assert "chart 'rec'" in message and "tick 0" in message, message
-    assert "send(E)" in message, message
-
-
-def test_v42_the_limit_message_is_the_same_in_every_engine() -> None:
-    """V42: the same message at the same tick in the three paths (the batch engine may add the
-    lane, which is removed before comparing)."""
-    got = {e: first_error(e, V42, [step(), step()]) for e in ENGINES}
-    assert len(set(got.values())) == 1, got
-
-
-def test_v42_sixteen_nested_broadcasts_run_and_seventeen_fail(engine: str) -> None:
-    """V42, rule (design 13.1: broadcasts nested *more than* 16 deep fail). A chain of 16 nested
-    sends runs: the trace shows every broadcast in order and the innermost on action; 17 fail
-    at tick 0."""
-    labels = ["A.entry", "send(E1)"]
-    for k in range(1, 16):
-        labels += [f"A.on[{k - 1}]", f"send(E{k + 1})"]
-    labels.append("A.on[15]")
-    result = check(engine, chain(16), [step(), step()],
-                   [(None, tuple(labels), D, "A"), ("A", N, N, "A")])
-    assert outputs(result, "n") == [1, 1]
-    tick, message = first_error(engine, chain(17), [step()])
-    assert tick == 0 and "max_broadcast_depth" in message, message
-
-
-# ------------------------------------------------------------------- events given to step()
-STEP_EVENTS = """\
-chart: c
-sample_time: 1
-events: {reset: {scope: input}, go: {scope: input}, E_one: {scope: local}}
-default: A
-states:
-  A:
-    on: [{when: go, do: "send(E_one)"}]
-"""
-
-
-def test_the_model_lists_input_and_local_events() -> None:
-    """The contract: ``events`` holds the input events only (what a caller may give),
-    ``events_of("local")`` the local ones, ``event_defs`` every declaration in order."""
-    model = load(STEP_EVENTS)
-    assert model.events == ("reset", "go")
-    assert model.events_of("local") == ("E_one",)
-    assert [(e.name, e.scope) for e in model.event_defs] == [
-        ("reset", "input"), ("go", "input"), ("E_one", "local")]
-    on = model.state("A").on[0]
-    assert on.event == "go"
-    sends = [n for n in ir.nodes(on.body.stmts) if isinstance(n, ir.Send)]
-    assert [(n.event, n.target, n.label) for n in sends] == [("E_one", None, "send(E_one)")]
-
-
-@pytest.mark.parametrize("who", ["interp", "interp_record", "batch", "batch_mask"])
-def test_an_undeclared_or_local_event_given_to_step_is_an_error(who: str) -> None:
-    """Design 6.4 (run time): an unknown event given to ``step()`` is an error with did-you-mean,
-    and so is a local event (only input events come from outside), in both engines."""
-    model = load(STEP_EVENTS)
-
-    def give(events: list[str]) -> None:
-        if who == "interp":
-            ChartInstance(model).step({}, events)
-        elif who == "interp_record":
-            ChartInstance(model).step_record({}, events)
-        elif who == "batch":
-            BatchChart(model, 2).step({}, events)
-        else:
-            BatchChart(model, 2).step({}, {e: np.array([True, False]) for e in events})
-    with pytest.raises(NcsError, match=r"'rset'.*did you mean 'reset'\?"):
-        give(["rset"])
-    with pytest.raises(NcsError, match=r"'E_one' is (a )?local.*only input events"):
-        give(["E_one"])
-    give(["reset", "go"])  # input events are accepted

@@ -9,7 +9,8 @@ parses the actions in pre-order, resolving every path (``to:``, ``default:``, ``
 whole tree. Random call sites are numbered in that second pass, in the order of the design's
 section 8: per state its ``on`` actions, transitions, inner transitions, entry, during and exit,
 then its own default transition's action, then its children; the chart's default action comes
-after every state (the loader parses it last). A flat chart is numbered exactly as before.
+after every state (the loader parses it last). A flat chart is numbered exactly as before. In a
+transition, a trigger ``event: after(n, E)`` is parsed before its condition (issue #13).
 """
 
 from __future__ import annotations

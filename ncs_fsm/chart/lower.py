@@ -309,7 +309,9 @@ class _Lowering:
                               tuple((i + 1, tuple(self.execute(c))) for i, c in enumerate(m.top)),
                               0)]
         else:
-            step = [s for c in m.top for s in self.execute(c)]
+            step = [s for c in m.top for s in (
+                [ir.If(self.active_expr(c), tuple(self.execute(c)), (), self.st[c].line)]
+                if self.local else self.execute(c))]
         while self.pending:  # broadcasts: the top level again, or If(in(S), exec(S))
             sub, target = self.pending.pop()
             if target is None:
@@ -388,11 +390,13 @@ class _Lowering:
         while True:  # the nearest exclusive ancestor E and its child B on the way to P
             e = self.parent(b)
             if self.kind(e) == "exclusive":
+                same: ir.Expr = ir.Cmp(">", ir.Load(count_key(p.name), INT), ir.Const(0, INT),
+                                       ir.BOOL)
+                if self.local:  # counters grow in the main dispatch only
+                    same = ir.BoolOp("or", (same, ir.Unary("not", in_main(), ir.BOOL)), ir.BOOL)
                 guard = ir.BoolOp("and", (
                     ir.Cmp("==", ir.Load(region_key(e), INT), ir.Const(self.idx(b), INT),
-                           ir.BOOL),
-                    ir.Cmp(">", ir.Load(count_key(p.name), INT), ir.Const(0, INT), ir.BOOL)),
-                    ir.BOOL)
+                           ir.BOOL), same), ir.BOOL)
                 break
             if e == ROOT:
                 break
@@ -400,6 +404,8 @@ class _Lowering:
         out: list[ir.Stmt] = []
         for k, c in enumerate(p.children):
             body = self.execute(c)
+            if self.local:  # a broadcast may run P while it enters or exits its children
+                body = [ir.If(self.active_expr(c), tuple(body), (), p.line)]
             if k > 0 and guard is not None:  # section 7.6: P still the same activation
                 body = [ir.If(guard, tuple(body), (), p.line)]
             out += body

@@ -17,6 +17,13 @@ the same numpy operations as before:
 - ``Do``: the block compiled once (shared by every place it runs) with its label for errors;
 - ``Run``: the subroutine's own closure, compiled once and shared.
 
+- ``Dispatch`` (inside an action block that sends; design events-junctions-messages.md 9.4):
+  the broadcast's sub on the lanes executing the ``send``, with ``::__ev`` set on them and the
+  event the only one present; the early return after it is the block's ``return`` (lanes leave
+  the block's live mask). Such blocks are compiled per compilation (their ``Trace`` labels
+  depend on it); every other block is shared, and a chart without ``send`` runs exactly the
+  closures it ran before.
+
 With ``trace=True`` (a second compilation) ``Do`` and ``Fired`` append ``(label, fired, mask)``
 to the tick's trace list in ``S``; otherwise they cost nothing.
 """
@@ -264,7 +271,8 @@ class ProgramCompiler:
 
     def switch(self, x: ir.Switch) -> Prog:
         cases = [(k, self.seq(body)) for k, body in x.cases]
-        if len(cases) == 1:
+        if len(cases) == 1 and EV_KEY not in self.program.int_keys:
+            # (with broadcasts, a state may run while its region is still or again 0)
             return cases[0][1]
         table = dict(cases)
         i, all_slot, nl = self.sl[x.key], self.sl.all, self.sl.nl

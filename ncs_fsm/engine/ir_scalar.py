@@ -5,7 +5,10 @@ Not an engine users see. The property tests run it beside the interpreted refere
 from the reference when the lowering (:mod:`ncs_fsm.chart.lower`) is wrong, and agrees with it
 when the batch compiler is. Expressions and action blocks compile with the interpreted engine's
 closure compiler (:class:`~.interp.Compiler`); the program's own statements (``Select``,
-``Switch``, ``Run``, ``Do``, ``Fired``, ``Exec``) are a few lines each here.
+``Switch``, ``Run``, ``Do``, ``Fired``, ``Exec``) are a few lines each here, and so are the two
+the lowering puts inside action blocks that send (design events-junctions-messages.md 9.6):
+``Trace`` appends a label, ``Dispatch`` is a call of the broadcast's sub with ``::__ev`` and the
+set of present events swapped for its duration (the early return is the blocks' ``return``).
 """
 
 from __future__ import annotations

@@ -285,6 +285,10 @@ class TreeRunner:
 
     def _enter_children(self, node: Node, deep: bool) -> None:
         if node.parallel:
+            if node.id < 0:  # a parallel chart's top level: never left
+                for c in node.children:
+                    self._enter_full(c, deep)
+                return
             act, i = self.act, node.id
             activation = act[i]
             for c in node.children:

@@ -42,7 +42,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ..model import ChartModel
+from ..model import ChartModel, StateDef
 from . import ir
 from .int64 import fold
 from .limits import LIMITS, exceeded
@@ -266,52 +266,77 @@ def _sends(stmts: tuple[ir.Stmt, ...]) -> dict[str, int]:
     return out
 
 
+# More events sent than this: the dispatches are bounded with one count of sends over the whole
+# chart (every dispatch as if every event were present), not one count per event (each a walk of
+# the whole chart), so that a chart of many events and states is still checked in a moment.
+MAX_SEND_CONTEXTS = 16
+
+
 def dispatches(model: ChartModel) -> int:
     """An upper bound of the dispatches of the chart in one tick: the main dispatch and the
     broadcasts its sends start, nested at most ``max_broadcast_depth`` deep (design
     events-junctions-messages.md, 13.1); 1 for a chart without sends.
 
-    For each context (the main dispatch, and the dispatch of each local event E) the most sends
-    one dispatch can make is counted like the work above, over the actions valid in it (a
-    dispatch of E runs no ``on`` item but ``on E``, and no transition on another event; the main
-    dispatch runs those of input events and of tick/sec), together with the events it can send.
-    A dispatch with r levels of nesting left then makes at most 1 + k * (the most dispatches of
-    one of its events with r - 1 levels left)."""
-    inputs = set(model.events)
-    every = {x.event for x in ir.nodes(_blocks(model)) if isinstance(x, ir.Send)}
+    For each context (the main dispatch, and the dispatch of each local event E that is sent)
+    the most sends one dispatch can make is counted like the work above, over the actions valid
+    in it (a dispatch of E runs no ``on`` item but ``on E``, and no transition on another event;
+    the main dispatch runs those of input events and of tick/sec), together with the events it
+    can send. A dispatch with r levels of nesting left then makes at most 1 + k * (the most
+    dispatches of one of its events with r - 1 levels left). With more than
+    :data:`MAX_SEND_CONTEXTS` events sent, one context holds every action (a coarser bound)."""
+    memo: dict[int, dict[str, int]] = {}
+
+    def sends(block: ir.Block | None) -> dict[str, int]:
+        if block is None:
+            return {}
+        got = memo.get(id(block))
+        if got is None:
+            got = memo[id(block)] = _sends(block.stmts)
+        return got
+
+    every = {e for b in _blocks(model) for e in sends(b)}
     if not every:
         return 1
     contexts: list[str | None] = [None, *sorted(every)]  # the dispatches a send can start
+    if len(every) > MAX_SEND_CONTEXTS:
+        k = _most_sends(model, sends)
+        count = 1
+        for _ in range(LIMITS.max_broadcast_depth):
+            count = 1 + k * count
+        return count
     sent: dict[str | None, set[str]] = {}
     fan: dict[str | None, int] = {}
+    inputs = set(model.events)
     for ctx in contexts:
         m = _valid_in(model, ctx, inputs)
-        sent[ctx] = {x.event for x in ir.nodes(_blocks(m)) if isinstance(x, ir.Send)}
-        fan[ctx] = _most_sends(m) if sent[ctx] else 0
-    if not any(fan.values()):
-        return 1
-    count: dict[str | None, int] = {c: 1 for c in contexts}  # no broadcast left to nest
+        sent[ctx] = {e for b in _blocks(m) for e in sends(b)}
+        fan[ctx] = _most_sends(m, sends) if sent[ctx] else 0
+    count_of: dict[str | None, int] = {c: 1 for c in contexts}  # no broadcast left to nest
     for _ in range(LIMITS.max_broadcast_depth):
-        count = {c: 1 + fan[c] * max((count[e] for e in sent[c]), default=0)
-                 for c in contexts}
-    return count[None]
+        count_of = {c: 1 + fan[c] * max((count_of[e] for e in sent[c]), default=0)
+                    for c in contexts}
+    return count_of[None]
 
 
 def _valid_in(model: ChartModel, ctx: str | None, inputs: set[str]) -> ChartModel:
     """The chart less the ``on`` items and transitions that cannot run in a dispatch of the
-    local event ``ctx`` (None: the main dispatch)."""
+    local event ``ctx`` (None: the main dispatch); the states that lose nothing are kept."""
     def ok(event: str | None) -> bool:
         return event is None or event == ctx or (ctx is None and event in inputs)
 
-    states = tuple(replace(st, on=tuple(o for o in st.on if (o.event is None and ctx is None)
-                                        or (o.event is not None and ok(o.event))),
-                           transitions=tuple(t for t in st.transitions if ok(t.event)),
-                           inner=tuple(t for t in st.inner if ok(t.event)))
-                   for st in model.states)
-    return replace(model, states=states)
+    def keep(st: StateDef) -> StateDef:
+        on = tuple(o for o in st.on if (o.event is None and ctx is None)
+                   or (o.event is not None and ok(o.event)))
+        trs = tuple(t for t in st.transitions if ok(t.event))
+        inner = tuple(t for t in st.inner if ok(t.event))
+        if (len(on), len(trs), len(inner)) == (len(st.on), len(st.transitions), len(st.inner)):
+            return st
+        return replace(st, on=on, transitions=trs, inner=inner)
+
+    return replace(model, states=tuple(keep(st) for st in model.states))
 
 
-def _blocks(model: ChartModel) -> tuple[ir.Block, ...]:
+def _blocks(model: ChartModel) -> list[ir.Block]:
     """Every action block of the chart (conditions hold no sends)."""
     out: list[ir.Block | None] = [model.default.action if model.default is not None else None]
     for st in model.states:
@@ -319,15 +344,15 @@ def _blocks(model: ChartModel) -> tuple[ir.Block, ...]:
         out += [o.body for o in st.on]
         for tr in (*st.transitions, *st.inner):
             out += [tr.condition_action, tr.action]
-    return tuple(b for b in out if b is not None)
+    return [b for b in out if b is not None]
 
 
-def _most_sends(model: ChartModel) -> int:
+def _most_sends(model: ChartModel, sends: Callable[[ir.Block | None], dict[str, int]]) -> int:
     """The most sends one dispatch of ``model`` can make, counted as the work is."""
     parts: dict[int, tuple[Cost, int]] = {}
 
     def part(x: Any, line: int) -> Cost:
-        c = Cost(sum(_sends(x.stmts).values())) if isinstance(x, ir.Block) else Cost(0)
+        c = Cost(sum(sends(x).values())) if isinstance(x, ir.Block) else Cost(0)
         parts[id(x)] = (c, line)
         return c
 
