@@ -158,7 +158,8 @@ class ChartInstance(Dispatcher):
             self._trace = None
         time = k * self.compiled.model.sample_time + self._offset
         arcs = self._fired
-        fired_all = ("default",) if first else tuple(a.label for a in arcs)
+        # the first tick: transitions fired by broadcasts during the entry, then "default"
+        fired_all = tuple(a.label for a in arcs) + (("default",) if first else ())
         return TickRecord(k, time, before, self.state or "",
                           "; ".join(fired_all) or None,
                           arcs[0].index if arcs and not first else None, actions,

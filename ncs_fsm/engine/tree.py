@@ -430,7 +430,9 @@ class TreeRunner:
             if kind == OUTER:
                 assert arc.exit_root is not None
                 self._exit(arc.exit_root)
-            elif kind != SELF:
+            elif kind != SELF and self.models[arc.source.region].state != INACTIVE:
+                # (a broadcast can fire an inner transition while the region is empty: between
+                # the exit and the entry of another inner transition; nothing to exit then)
                 child = self._active_child(arc.source)
                 self._exit(child)
         except EarlyReturn as er:
@@ -446,8 +448,12 @@ class TreeRunner:
         if kind in (OUTER, INNER):
             self._enter_path(arc.path, 0, False)
         elif kind == HISTORY:
-            assert child is not None
-            self._enter_full(child, arc.deep)
+            if child is None:  # the region was empty: its history memory says what to enter
+                remembered = self.memory[arc.source.region]
+                if remembered is not None:
+                    child = arc.source.kids[remembered]
+            if child is not None:
+                self._enter_full(child, arc.deep)
         self._fired.append(arc)
 
     # ------------------------------------------------------- configuration
