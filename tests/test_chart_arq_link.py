@@ -222,3 +222,21 @@ def test_the_arq_loop_runs_from_the_command_line(capsys: pytest.CaptureFixture[s
     assert main(["simulate", LOOP, "--horizon", "3", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["diagram"] == "arq_loop" and summary["links"]["ca"]["sent"] > 0
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_outages_never_break_the_retransmission_limit(compiled: CompiledChart, seed: int) -> None:
+    """An outage in the one tick Sending is active used to make history re-enter Sending with a
+    new try (5 tries with max_tries = 2, found in review): a history re-entry makes no try, so
+    every packet gets at most max_tries tries, and sent = first tries + retransmissions."""
+    inst, recs = run(compiled, 2000, seed=seed, p_loss=1.0, p_fail=0.3, p_repair=0.5,
+                     max_tries=2)
+    tries = [r.outputs["tries"] for r in recs]
+    assert max(tries) == 2
+    resumed_in_sending = sum(r.fired == BACK and r.state_after == "Connected.Sending"
+                             for r in recs)
+    assert resumed_in_sending >= 5  # the case that used to add a try happens here
+    out = recs[-1].outputs
+    assert out["sent"] <= 2 * (out["gave_up"] + 1)
+    assert out["retransmissions"] == sum(1 for r in recs if r.fired is not None
+                                         and r.fired.startswith(RETRY))

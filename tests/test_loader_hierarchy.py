@@ -429,16 +429,19 @@ ERRORS = [
     ("transition between parallel regions", "              - to: Down",
      "              - to: Loss.Pass", 0, f"{UP}.transitions[0].to",
      "a transition cannot go from 'Link.Outage.Up' to 'Link.Loss.Pass': they are in parallel "
-     "regions of 'Link'"),
+     "regions of 'Link'; let 'Link.Loss' react instead, with a transition inside it whose "
+     "condition tests in(Link.Outage.Up) or data the two regions share"),
     ("self-transition of a parallel child", "        default: Up\n",
      "        default: Up\n        transitions: [{to: Outage}]\n", 1,
      "states.Link.states.Outage.transitions[0].to",
-     "'Link.Outage' is a parallel region: it cannot be left and re-entered on its own; use an "
-     "inner transition of 'Link.Outage'"),
+     "'Link.Outage' is a parallel region: it cannot be left and re-entered on its own; to "
+     "restart its substates, use an inner transition of 'Link.Outage' to one of them; to "
+     "restart every region, leave and re-enter 'Link'"),
     ("from inside a region to the region", "              - to: Down",
      "              - to: /Link.Outage", 0, f"{UP}.transitions[0].to",
-     "'Link.Outage' is a parallel region: it cannot be left and re-entered on its own; use an "
-     "inner transition of 'Link.Outage'"),
+     "'Link.Outage' is a parallel region: it cannot be left and re-entered on its own; to "
+     "restart its substates, use an inner transition of 'Link.Outage' to one of them; to "
+     "restart every region, leave and re-enter 'Link'"),
     ("inner transition target not a descendant", "    history: shallow\n",
      "    history: shallow\n    inner: [{to: Link}]\n", 1, "states.Connected.inner[0].to",
      "an inner transition of 'Connected' must go to one of its substates (or to itself if it "
@@ -550,7 +553,21 @@ def test_transition_between_parallel_top_level_states() -> None:
     text = PARALLEL.replace("  B:\n", "    transitions: [{to: B}]\n  B:\n")
     assert load_errors(text) == [
         "x.yaml:7: states.A.transitions[0].to: a transition cannot go from 'A' to 'B': they are "
-        "in parallel regions of the chart"]
+        "in parallel regions of the chart; let 'B' react instead, with a transition inside it "
+        "whose condition tests in(A) or data the two regions share"]
+
+
+def test_a_parallel_region_that_is_parallel_gets_advice_it_can_follow() -> None:
+    """Review finding: the advice "use an inner transition of 'Top'" cannot be followed when
+    'Top' is parallel (inner transitions are for exclusive states)."""
+    text = ("chart: s\nsample_time: 1\ndecomposition: parallel\nstates:\n  Top:\n"
+            "    decomposition: parallel\n    states:\n      L:\n        default: X\n"
+            "        states:\n          X:\n            transitions: [{to: /Top}]\n"
+            "      R: {}\n  Side: {}\n")
+    assert load_errors(text) == [
+        "x.yaml:12: states.Top.states.L.states.X.transitions[0].to: 'Top' is a parallel region: "
+        "it cannot be left and re-entered on its own; to restart one of its regions, use a "
+        "transition inside that region"]
 
 
 def test_the_ambiguity_message_lists_every_match() -> None:

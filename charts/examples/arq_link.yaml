@@ -8,8 +8,12 @@ description: >
   sequence number once) and its ack comes back after rtt ticks unless it is lost (p_ack_loss).
   The link fails with probability p_fail per tick: one supertransition leaves Connected from
   whichever phase is active, the ack in flight is lost, and when the link is repaired (p_repair
-  per tick) Connected's shallow history resumes the interrupted phase. Packets offered while the
-  sender is busy or the link is down are superseded by newer ones (counted in skipped).
+  per tick) Connected's shallow history resumes the interrupted phase. A try is made by the
+  transition into Sending (it sets pending_try, and Sending's entry makes the try), so when the
+  outage interrupted Sending, history re-enters Sending without a new try: the frame went out
+  before the outage, and its ack is lost, so WaitAck times out and retransmits within max_tries.
+  Packets offered while the sender is busy or the link is down are superseded by newer ones
+  (counted in skipped).
 sample_time: 0.01
 data:
   inp:        {scope: input, type: packet, description: the packet offered (held; a new seq is a new packet)}
@@ -25,6 +29,7 @@ data:
   last_seq:   {scope: local, type: int, initial: -1, description: newest sequence number taken}
   rx_seq:     {scope: local, type: int, initial: -1, description: newest sequence number delivered}
   acked:      {scope: local, type: bool, initial: false, description: the ack of the last try is on its way}
+  pending_try: {scope: local, type: bool, initial: false, description: "Sending's next entry makes a try (not a history re-entry)"}
   tries:      {scope: output, type: int, initial: 0, description: tries of the current packet}
   sent:       {scope: output, type: int, initial: 0, description: tries made (first tries and retransmissions)}
   retransmissions: {scope: output, type: int, initial: 0}
@@ -54,21 +59,24 @@ states:
               frame = inp
               last_seq = inp.seq
               tries = 0
+              pending_try = True
       Sending:
         entry: |
-          tries += 1
-          sent += 1
-          if tries > 1:
-              retransmissions += 1
-          acked = False
-          if rand() >= p_loss:
-              if frame.seq > rx_seq:
-                  out = frame
-                  rx_seq = frame.seq
-                  delivered += 1
-              else:
-                  duplicates += 1
-              acked = rand() >= p_ack_loss
+          if pending_try:
+              pending_try = False
+              tries += 1
+              sent += 1
+              if tries > 1:
+                  retransmissions += 1
+              acked = False
+              if rand() >= p_loss:
+                  if frame.seq > rx_seq:
+                      out = frame
+                      rx_seq = frame.seq
+                      delivered += 1
+                  else:
+                      duplicates += 1
+                  acked = rand() >= p_ack_loss
         transitions:
           - to: WaitAck
       WaitAck:
@@ -77,6 +85,7 @@ states:
             condition: acked and after(rtt, tick)
           - to: Sending         # retransmission
             condition: after(timeout, tick) and tries < max_tries
+            action: pending_try = True
           - to: Idle
             condition: after(timeout, tick)
             action: gave_up += 1

@@ -236,9 +236,20 @@ class StatesLoader(LoaderBase):
         if a != b:
             owner = f"'{lca}'" if lca else "the chart"
             return (f"a transition cannot go from '{src}' to '{dst}': they are in parallel "
-                    f"regions of {owner}")
-        return (f"'{a}' is a parallel region: it cannot be left and re-entered on its own; use "
-                f"an inner transition of '{a}'")
+                    f"regions of {owner}; let '{b}' react instead, with a transition inside it "
+                    f"whose condition tests in({src}) or data the two regions share")
+        kind = self.raw[a].decomposition
+        if kind == "exclusive":
+            hint = f"to restart its substates, use an inner transition of '{a}' to one of them"
+        elif kind == "leaf":
+            hint = (f"for the transition's action alone, use an inner self-loop of '{a}' (it runs "
+                    "no exit or entry)")
+        else:
+            hint = "to restart one of its regions, use a transition inside that region"
+        if lca:
+            hint += f"; to restart every region, leave and re-enter '{lca}'"
+        return (f"'{a}' is a parallel region: it cannot be left and re-entered on its own; "
+                + hint)
 
     def event(self, keys: dict[str, Node], p: str, scope: ChartScope) -> tuple[bool, str | None]:
         """(valid, event name or None) of a transition's ``event``."""
