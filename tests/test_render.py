@@ -339,8 +339,8 @@ def test_the_examples_render(name: str) -> None:
     # ";" ends a Mermaid statement: multi-statement actions are written with the entity #59;
     assert all(";" not in ln.replace("#59;", "") for ln in mer.splitlines())
     if name == "arq_link":
-        assert "    Connected_Sending : entry: tries += 1#59; sent += 1#59; if tries > 1:#59; ..." \
-            in mer.splitlines()
+        assert ("    Connected_Sending : entry: if pending_try:#59; pending_try = False#59; "
+                "tries += 1#59; ...") in mer.splitlines()
 
 
 def test_a_leaf_inner_self_loop_in_a_flat_chart() -> None:
