@@ -404,7 +404,8 @@ ERRORS = [
      "'Link.Outage.Down' has no substates; remove 'default'"),
     ("history on a leaf", "          Down: {}", "          Down: {history: deep}", 0,
      "states.Link.states.Outage.states.Down.history",
-     "history needs substates: 'Link.Outage.Down' has none"),
+     "history needs substates: 'Link.Outage.Down' has none; remove 'history', or put it on the "
+     "superstate whose substate to remember"),
     ("history on a parallel state", "    decomposition: parallel\n",
      "    decomposition: parallel\n    history: shallow\n", 1, "states.Link.history",
      "history is not allowed in a parallel state (Stateflow has no history junction inside "

@@ -109,7 +109,8 @@ class StatesLoader(LoaderBase):
                          f"'{path}' has no substates; remove 'decomposition'")
             if "history" in k:
                 self.err(k["history"], f"{place}.history",
-                         f"history needs substates: '{path}' has none")
+                         f"history needs substates: '{path}' has none; remove 'history', "
+                         f"or put it on the superstate whose substate to remember")
             if "default" in k:
                 self.err(k["default"], f"{place}.default",
                          f"'{path}' has no substates; remove 'default'")
