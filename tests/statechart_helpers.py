@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from hypothesis import strategies as st
 
 from ncs_fsm.chart.loader import load_chart_text
 from ncs_fsm.chart.model import ChartModel
@@ -190,3 +191,19 @@ def check(engine: str, text: str, steps: Sequence[Step], want: Sequence[Expect],
     for i, (got, w) in enumerate(zip(result, wants, strict=True)):
         assert_ticks(got, w, f"{engine} lane {i}")
     return result
+
+
+def random_lane_steps(data: st.DataObject, lanes: int, ticks: int) -> list[list[Step]]:
+    """Random inputs u0..u2 and input event e0 per lane and tick, for the property tests; sometimes
+    a reset of every lane at a random tick (history memories are cleared, hierarchy design 7.5)."""
+    out: list[list[Step]] = [[] for _ in range(lanes)]
+    reset_at = data.draw(st.sampled_from([None, None, *range(5, ticks)]), label="reset_at")
+    for k in range(ticks):
+        if k == reset_at:
+            for lane in out:
+                lane.append(RESET)
+        for lane in out:
+            bits = data.draw(st.integers(0, 15))
+            lane.append(Step({f"u{i}": bool(bits >> i & 1) for i in range(3)},
+                             ("e0",) if bits & 8 else ()))
+    return out

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import chartgen_events
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from statechart_helpers import RESET, Step, Tick, _item, _lane_inputs, load
+from statechart_helpers import Step, Tick, _item, _lane_inputs, load, random_lane_steps
 
 from ncs_fsm.chart.model import ChartModel
 from ncs_fsm.engine import ir_scalar
@@ -107,19 +107,7 @@ def run_batch(model: ChartModel, lanes: Sequence[Sequence[Step]],
 
 
 def _lane_steps(data: st.DataObject) -> list[list[Step]]:
-    """Random inputs u0..u2 and input event e0 per lane and tick; sometimes a reset of every
-    lane."""
-    lanes: list[list[Step]] = [[] for _ in range(LANES)]
-    reset_at = data.draw(st.sampled_from([None, None, *range(5, TICKS)]), label="reset_at")
-    for k in range(TICKS):
-        if k == reset_at:
-            for lane in lanes:
-                lane.append(RESET)
-        for lane in lanes:
-            bits = data.draw(st.integers(0, 15))
-            lane.append(Step({f"u{i}": bool(bits >> i & 1) for i in range(3)},
-                             ("e0",) if bits & 8 else ()))
-    return lanes
+    return random_lane_steps(data, LANES, TICKS)
 
 
 def _compare(want: Sequence[Tick], got: Sequence[Tick], where: str) -> None:

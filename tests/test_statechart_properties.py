@@ -17,7 +17,15 @@ import chartgen_tree
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from statechart_helpers import RESET, Step, Tick, load, run_batch, run_interp, run_lanes
+from statechart_helpers import (
+    Step,
+    Tick,
+    load,
+    random_lane_steps,
+    run_batch,
+    run_interp,
+    run_lanes,
+)
 
 from ncs_fsm.engine.batch import BatchChart
 from ncs_fsm.engine.instance import ChartInstance
@@ -29,19 +37,7 @@ EXAMPLES = 50
 
 
 def _lane_steps(data: st.DataObject) -> list[list[Step]]:
-    """Random inputs and events per lane and tick; sometimes a reset of every lane (history
-    memories are cleared, design 7.5) at a random tick."""
-    lanes: list[list[Step]] = [[] for _ in range(LANES)]
-    reset_at = data.draw(st.sampled_from([None, None, *range(5, TICKS)]), label="reset_at")
-    for k in range(TICKS):
-        if k == reset_at:
-            for lane in lanes:
-                lane.append(RESET)
-        for lane in lanes:
-            bits = data.draw(st.integers(0, 15))
-            lane.append(Step({f"u{i}": bool(bits >> i & 1) for i in range(3)},
-                             ("e0",) if bits & 8 else ()))
-    return lanes
+    return random_lane_steps(data, LANES, TICKS)
 
 
 def _compare(want: list[list[Tick]], got: list[list[Tick]], who: str) -> None:

@@ -380,13 +380,11 @@ class TreeRunner:
         ``on``, inner transitions, then its active child or every child in order."""
         s = self.s
         s[node.count] += 1
-        for arc in node.transitions:
-            if arc.event is not None and arc.event not in events:
-                continue
-            if arc.cond is not None and not arc.cond(s):
-                continue
-            self._fire(arc)
-            return
+        if node.transitions:
+            arc = self._first_valid(node.transitions, events)
+            if arc is not None:
+                self._fire(arc)
+                return
         trace = self._trace
         if node.during is not None:
             if trace is not None:
@@ -399,13 +397,11 @@ class TreeRunner:
                 body(s)
         if node.leaf and not node.inner:
             return
-        for arc in node.inner:
-            if arc.event is not None and arc.event not in events:
-                continue
-            if arc.cond is not None and not arc.cond(s):
-                continue
-            self._fire(arc)
-            return
+        if node.inner:
+            arc = self._first_valid(node.inner, events)
+            if arc is not None:
+                self._fire(arc)
+                return
         if node.exclusive:
             self._execute(node.kids[self.models[node.region].state], events)
         elif node.parallel:
@@ -415,6 +411,17 @@ class TreeRunner:
                 if act[i] != activation:  # left (and maybe re-entered) by an earlier child
                     break
                 self._execute(c, events)
+
+    def _first_valid(self, arcs: tuple[Arc, ...], events: frozenset[str]) -> Arc | None:
+        """The first of ``arcs`` whose event (if any) is present and whose condition (if any)
+        holds (R3); conditions are evaluated in order, only for arcs whose event is present."""
+        s = self.s
+        for arc in arcs:
+            if arc.event is not None and arc.event not in events:
+                continue
+            if arc.cond is None or arc.cond(s):
+                return arc
+        return None
 
     def _fire(self, arc: Arc) -> None:
         """Fire ``arc``; an early return (design events-junctions-messages.md 7.2) in its

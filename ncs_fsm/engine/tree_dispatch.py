@@ -80,13 +80,11 @@ class Dispatcher(TreeRunner):
         for counted, i in node.ecounts:
             if counted in events:
                 s[i] += 1
-        for arc in node.transitions:
-            if arc.event is not None and arc.event not in events:
-                continue
-            if arc.cond is not None and not arc.cond(s):
-                continue
-            self._fire(arc)
-            return
+        if node.transitions:
+            arc = self._first_valid(node.transitions, events)
+            if arc is not None:
+                self._fire(arc)
+                return
         trace = self._trace
         try:
             if node.during is not None:
@@ -103,13 +101,11 @@ class Dispatcher(TreeRunner):
             return
         if node.leaf and not node.inner:
             return
-        for arc in node.inner:
-            if arc.event is not None and arc.event not in events:
-                continue
-            if arc.cond is not None and not arc.cond(s):
-                continue
-            self._fire(arc)
-            return
+        if node.inner:
+            arc = self._first_valid(node.inner, events)
+            if arc is not None:
+                self._fire(arc)
+                return
         if node.exclusive:
             state = self.models[node.region].state
             if state != INACTIVE:  # inactive only while a broadcast runs during its entry
