@@ -23,6 +23,7 @@ from ...blocks.probe import RING, LinkProbe
 from ...chart.lower import lower
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
+from .blocks_messages import declare_hits, extra_arrays, message_inputs, stamp_outputs
 from .codegen import ChartSource, JitUnsupported
 from .kernel import KernelSource, _hit
 from .layout import Layout, Names, layout_of
@@ -50,6 +51,8 @@ def declare_outputs(ks: KernelSource, b: Block) -> None:
                            np.zeros((lanes, w), dtype=np.int64), np.zeros((lanes, w), dtype=bool)))
         else:
             ks.dense(sid, port.width)
+    if isinstance(b, ChartBlock):
+        declare_hits(ks, b)
 
 
 def emit_block(ks: KernelSource, b: Block, ctx: RunContext) -> Finish | None:
@@ -301,8 +304,11 @@ def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]
             i_row[i] = int(s[slots[key]])
     i_row[lay.occ_at::2] = -1
     out = [d_row, i_row]
+    extra = extra_arrays(one, lay)  # queues, array locals
     for key, i in lay.arrays.items():
-        out.append(np.asarray(s[slots[key]], dtype=_NP[lay.array_kinds[i]]).copy())
+        got = extra.get(key)
+        out.append(got if got is not None else
+                   np.asarray(s[slots[key]], dtype=_NP[lay.array_kinds[i]]).copy())
     return out
 
 
@@ -338,6 +344,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
 
     out: list[str] = []
     for port, sid in zip(b.inputs, b.in_ids, strict=True):
+        if port.kind == "message":  # enqueued below
+            continue
         d = b.model.datum(port.name)
         src = ks.get(sid)
         if port.kind == "value":
@@ -351,6 +359,7 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         else:
             for k, x in zip(d.keys(), src, strict=True):
                 out.append(f"{slot(k)}[:] = {x}")
+    out.extend(message_inputs(ks, b, lay, names))
     out.extend(cs.lines)
     init: list[str] = []
     for port, sid in zip(b.outputs, b.out_ids, strict=True):
@@ -370,4 +379,4 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
                 init.append(f"{name}[:] = {slot(k)}")
                 out.append(f"{name}[:] = {slot(k)}")
     ks.init.extend(init)
-    return out, None
+    return out + stamp_outputs(ks, b), None

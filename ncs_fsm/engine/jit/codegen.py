@@ -12,8 +12,9 @@ short-circuit ``and``/``or``/``&``/``|`` of scalars, ints converted to doubles w
 one, the integer checks of :mod:`.runtime`. Tracing statements (``Fired``, ``Trace``, the labels
 of ``Do``/``Exec``) are no-ops: the compiled engine runs diagrams, which record no chart trace.
 
-IR this generator does not know (events, broadcasts, array locals, statements added to the IR
-later) raises :class:`JitUnsupported` naming the construct when the diagram is built.
+IR this generator does not know (events, broadcasts, statements added to the IR later) raises
+:class:`JitUnsupported` naming the construct when the diagram is built. Messages are
+:mod:`.codegen_messages`, array expressions :mod:`.codegen_arrays`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from ...chart.lower import STARTED, lower
 from ...chart.model import ChartModel
 from ...errors import ParameterError
 from .codegen_arrays import ArrayCode
+from .codegen_messages import MessageCode
 from .layout import Names, generic_names, layout_of
 from .names import DBL_OPS as _DBL_OPS
 from .names import INT_OPS as _INT_OPS
@@ -44,12 +46,12 @@ class JitUnsupported(ParameterError):
 _KNOWN = (ir.Const, ir.Load, ir.LoadIdx, ir.Unary, ir.Bin, ir.Cmp, ir.BoolOp, ir.IfExp, ir.Call,
           ir.Rand, ir.FCall, ir.Temporal, ir.TCount, ir.Now, ir.SampleTime, ir.Assign, ir.If,
           ir.For, ir.ExprStmt, ir.Return, ir.Do, ir.Arm, ir.Select, ir.Switch, ir.Run, ir.Fired,
-          ir.Exec, ir.Trace, ir.Block, ir.VType)
+          ir.Exec, ir.Trace, ir.Block, ir.VType, ir.Receive, ir.MsgQuery, ir.MsgData, ir.Enqueue,
+          ir.Emit, ir.Discard, ir.Forward)
+_MSG_STMTS = (ir.Enqueue, ir.Emit, ir.Discard, ir.Forward)
 _REFUSED = {"Send": "send() of local events", "Dispatch": "event broadcasts (send)",
             "Event": "events", "TEvent": "temporal logic on events",
-            "TECount": "temporalCount of an event", "Active": "in() (not lowered)",
-            **dict.fromkeys(("Receive", "MsgQuery", "MsgData", "Enqueue", "Emit", "Discard",
-                             "Forward"), "messages")}
+            "TECount": "temporalCount of an event", "Active": "in() (not lowered)"}
 
 
 class _Buf:
@@ -82,7 +84,7 @@ def _has_return(stmts: tuple[ir.Stmt, ...]) -> bool:
     return any(isinstance(n, ir.Return) for n in ir.nodes(stmts))
 
 
-class ChartSource(ArrayCode):
+class ChartSource(ArrayCode, MessageCode):
     """The generated code of one chart instance: ``lines`` are its tick, to be placed in the
     lane function where the chart block outputs (storage named by ``names``; temporaries and
     helper functions prefixed ``p``); ``funcs`` the module-level helper functions it calls
@@ -109,10 +111,15 @@ class ChartSource(ArrayCode):
         self.cond = 0  # inside a conditional operator
         self.called = False  # a helper function was called by this statement
         started = self.lay.ints[STARTED]
+        msgs = self.msg_lines()
+        for line in msgs.begin():
+            self.buf.emit(line)
         self.buf.emit(f"if {self.nm.I}[{started}] == 0:")
         self._body(prog.first)
         self.buf.emit("else:")
         self._body(prog.step)
+        for line in msgs.end():
+            self.buf.emit(line)
         self.buf.emit(f"{self.nm.I}[0] += 1")
         self.lines = self.buf.lines
 
@@ -127,10 +134,6 @@ class ChartSource(ArrayCode):
                     raise self._unsupported(_REFUSED[name])
                 if not isinstance(node, _KNOWN):
                     raise self._unsupported(f"the IR construct {name}")
-        for f in self.prog.functions:
-            for _key, _kind, arr in f.local_kinds:
-                if arr:
-                    raise self._unsupported(f"an array local in function {f.name}")
 
     def _unsupported(self, what: str) -> JitUnsupported:
         return JitUnsupported(f"the compiled engine does not support {what} (chart "
@@ -292,6 +295,8 @@ class ChartSource(ArrayCode):
             self.select(x)
         elif isinstance(x, ir.Fired | ir.Trace):
             pass
+        elif isinstance(x, _MSG_STMTS):
+            self.msg_stmt(x)
         else:
             raise self._unsupported(f"the statement {type(x).__name__}")
 
@@ -467,7 +472,7 @@ class ChartSource(ArrayCode):
             lo, hi = (_conv(x, a.type.kind, "int") for x, a in zip(xs, e.args, strict=True))
             return f"r_randint({head}, {lo}, {hi})"
         if e.kind == "normal":
-            raise self._unsupported("normal() (its arguments are evaluated after its draws)")
+            return f"r_normal({head}, float({xs[0]}), float({xs[1]}))"
         raise self._unsupported(f"the random built-in {e.kind}()")
 
     def _FCall(self, e: ir.FCall) -> str:

@@ -47,7 +47,7 @@ class ArrayCode:
         raise NotImplementedError
 
     _RED_OUT = {"first": "int", "count": "int", "any": "bool", "all": "bool", "argmax": "int",
-                "argmin": "int", "sum": "int"}
+                "argmin": "int"}
 
     def _red_body(self, name: str, src: str, x: str, j: str, r: str,
                   n: str = "n") -> list[str]:
@@ -75,6 +75,9 @@ class ArrayCode:
             return body
         if name == "sum" and src in ("int", "bool"):
             return [f"{r} = 0", f"for {j} in range({n}):", f"    {r} = iadd({r}, int({x}))"]
+        if name == "sum":  # numpy's pairwise summation, over the elements written out first
+            return [f"{r}e = np.empty({n})", f"for {j} in range({n}):", f"    {r}e[{j}] = {x}",
+                    f"{r} = pairwise_sum({r}e)"]
         raise self._unsupported(f"{name}() of a {src} array")
 
     def reduce(self, e: ir.Call) -> str:
@@ -90,6 +93,8 @@ class ArrayCode:
             return f"len({arrs[0]})" if arrs else "1"
         src = arg.type.kind
         out = self._RED_OUT.get(name, src)
+        if name == "sum":
+            out = "double" if src == "double" else "int"
         if simple(arg) and not self.called:
             j, r = self.tmp(), self.tmp()
             el = _Elementwise(self, j, inline=True)
@@ -198,6 +203,8 @@ class _Elementwise:
                 return f"({sa} {e.op} {sb})"
             if e.op in ("/", "**"):
                 return f"{DBL_OPS[e.op]}({sa}, {sb})"
+            if e.op in ("//", "%"):  # numpy's, elementwise: no error at 0 (nan, inf)
+                return f"{'np_floordiv' if e.op == '//' else 'np_remainder'}({sa}, {sb})"
             raise g._unsupported(f"the operator {e.op!r} on double arrays")
         if isinstance(e, ir.Cmp):
             sa, sb = self.at(e.a), self.at(e.b)

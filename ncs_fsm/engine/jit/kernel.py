@@ -53,6 +53,7 @@ class KernelSource:
     chart_funcs: list[str] = field(default_factory=list)  # the charts' helper functions
     sig: dict[int, tuple[str, Any]] = field(default_factory=dict)  # sid -> (kind, names)
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
+    hits: dict[int, str] = field(default_factory=dict)  # sid -> hit stamp (a message port)
     n: int = 0
 
     def arg(self, a: np.ndarray) -> str:
@@ -145,13 +146,6 @@ def check_blocks(blocks: list[Block]) -> None:
         if type(b) not in SUPPORTED:
             raise JitUnsupported(f"the compiled engine does not support block '{b.name}' of "
                                  f"type {b.type_name}; use --engine batch")
-        if isinstance(b, ChartBlock):
-            what = None
-            if b.model.events:
-                what = "chart input and output events"
-            elif getattr(b, "msg", None) is not None or any(
-                    p.kind not in ("value", "packet", "frame") for p in (*b.inputs, *b.outputs)):
-                what = "chart messages"
-            if what is not None:
-                raise JitUnsupported(f"the compiled engine does not support {what} (block "
-                                     f"'{b.name}'); use --engine batch")
+        if isinstance(b, ChartBlock) and b.model.events:
+            raise JitUnsupported(f"the compiled engine does not support chart input and output "
+                                 f"events (block '{b.name}'); use --engine batch")

@@ -1,7 +1,8 @@
 """Where one chart's storage keys live in a lane's storage for the generated code: ``D`` (the
 double scalars; ``D[0]`` the chart's time offset), ``I`` (int, bool and enum scalars, state
 counters, region keys; ``I[0]`` the chart tick; the per-site draw table at the end) and one 1-D
-array per array datum (``A0`` ...), and the names of that storage in generated code."""
+array per array datum, array local and message queue field (``A0`` ...), and the names of that
+storage in generated code."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from dataclasses import dataclass, field
 
 from ...chart.lower import TickProgram
 from ...chart.model import ChartModel
+from ..batch_messages import queue_keys
 
 __all__ = ["Layout", "Names", "generic_names", "layout_of"]
 
@@ -39,6 +41,7 @@ def layout_of(model: ChartModel, prog: TickProgram) -> Layout:
     entries.extend(model.temp_kinds)
     entries.extend((f"{st.name}::__count", "int", False) for st in model.states)
     entries.extend((k, "int", False) for k in prog.int_keys)
+    entries.extend((k, kind, True) for k, kind, _m in queue_keys(model))  # message queues
     for key, kind, arr in entries:
         if key in lay.dbl or key in lay.ints or key in lay.arrays:
             continue

@@ -44,5 +44,7 @@ MATH = {"sqrt": "f_sqrt", "exp": "f_exp", "log": "f_log"}
 
 
 def simple(e: ir.Expr) -> bool:
-    """No draws or calls inside: safe to evaluate before the statement that contains it."""
-    return not any(isinstance(n, ir.Rand | ir.FCall) for n in ir.nodes(e))
+    """No draws, calls or message reads inside: safe to evaluate before the statement that
+    contains it."""
+    return not any(isinstance(n, ir.Rand | ir.FCall | ir.Receive | ir.MsgData)
+                   for n in ir.nodes(e))

@@ -22,8 +22,9 @@ from numba import njit
 __all__ = ["JIT", "LaneFault", "check_index", "check_step", "draw", "every", "f_ceil", "f_exp",
            "f_floor", "f_log", "f_round", "f_sqrt", "f_trunc", "fault_int", "fdiv",
            "ffloordiv", "fmax", "fmin", "fmod", "fpow", "iabs", "iadd", "ifloordiv", "imax",
-           "imin", "imod", "imul", "ineg", "isub", "r_exponential", "r_normal_end",
-           "r_normal_pair", "r_randint", "r_uniform", "sec_ticks", "u01"]
+           "imin", "imod", "imul", "ineg", "isub", "need_d", "need_i", "np_floordiv",
+           "np_remainder", "pairwise_sum", "r_exponential", "r_normal", "r_randint",
+           "r_uniform", "sec_ticks", "u01"]
 
 JIT: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -287,13 +288,140 @@ def sec_ticks(n: float, ts: float, exact: bool) -> int:
 
 
 @njit(**JIT)
-def r_normal_pair(ints: np.ndarray, at: int, key: np.uint64, site: int) -> tuple[float, float]:
-    return draw(ints, at, key, site, 0), draw(ints, at, key, site, 1)
+def r_normal(ints: np.ndarray, at: int, key: np.uint64, site: int, mu: float,
+             sd: float) -> float:
+    """``normal(mu, sd)``: the two uniforms of this occurrence (sub-draws 0 and 1), then Box and
+    Muller's cosine branch, as :mod:`ncs_fsm.engine.interp_draws` and the batch engine compute
+    it (the same operations in the same order; sqrt is exact, log1p and cos are the C
+    library's). The arguments are evaluated before the draws here and after them there: no
+    argument can reach this site's draw table (a site is one call in the text, recursion is
+    refused), so the order changes nothing but which of two errors a lane reports, and any
+    error re-runs the lanes on the batch engine."""
+    u1 = draw(ints, at, key, site, 0)
+    u2 = draw(ints, at, key, site, 1)
+    r = np.sqrt(-2.0 * np.log1p(-u1))
+    if not sd >= 0:
+        raise LaneFault("normal sigma")
+    return mu + sd * (r * np.cos(2.0 * math.pi * u2))
 
 
 @njit(**JIT)
-def r_normal_end(u: tuple[float, float], mu: float, sd: float) -> float:
-    r = np.sqrt(-2.0 * np.log1p(-u[0]))
-    if not sd >= 0:
-        raise LaneFault("normal sigma")
-    return mu + sd * (r * np.cos(2.0 * math.pi * u[1]))
+def need_d(x: float, valid: int) -> float:
+    """A read of a message's data: ``x`` when the message is valid, else a fault."""
+    if valid == 0:
+        raise LaneFault("message not valid")
+    return x
+
+
+@njit(**JIT)
+def need_i(x: int, valid: int) -> int:
+    if valid == 0:
+        raise LaneFault("message not valid")
+    return x
+
+
+@njit(**JIT)
+def _npy_divmod(a: float, b: float) -> tuple[float, float]:
+    """numpy's ``npy_divmod`` of doubles (npymath), step for step: floor_divide and remainder
+    of double arrays give numpy's bits (b != 0)."""
+    mod = np.fmod(a, b)
+    div = (a - mod) / b
+    if mod != 0.0:
+        if (b < 0.0) != (mod < 0.0):
+            mod += b
+            div -= 1.0
+    else:
+        mod = math.copysign(0.0, b)
+    if div != 0.0:
+        fl = np.floor(div)
+        if div - fl > 0.5:
+            fl += 1.0
+    else:
+        fl = math.copysign(0.0, a / b)
+    return fl, mod
+
+
+@njit(**JIT)
+def np_floordiv(a: float, b: float) -> float:
+    """``np.floor_divide`` of two doubles (an element of an array ``//``; no error at 0)."""
+    if b == 0.0:
+        return a / b
+    return _npy_divmod(a, b)[0]
+
+
+@njit(**JIT)
+def np_remainder(a: float, b: float) -> float:
+    """``np.remainder`` of two doubles (an element of an array ``%``; no error at 0)."""
+    if b == 0.0:
+        return np.fmod(a, b)
+    return _npy_divmod(a, b)[1]
+
+
+@njit(**JIT)
+def _pairwise_leaf(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's pairwise_sum of ``n`` <= 128 elements from ``lo``."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    top = n - n % 8
+    while i < top:
+        b = lo + i
+        r0 += a[b]
+        r1 += a[b + 1]
+        r2 += a[b + 2]
+        r3 += a[b + 3]
+        r4 += a[b + 4]
+        r5 += a[b + 5]
+        r6 += a[b + 6]
+        r7 += a[b + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(**JIT)
+def pairwise_sum(a: np.ndarray) -> float:
+    """``sum()`` of a double array as numpy's ``add.reduce`` computes it (its pairwise
+    summation: blocks of 128 halved, eight partial sums in a block; a contiguous row), so that
+    the bits are numpy's. numpy recurses, splitting a range longer than 128 at half its length
+    rounded down to a multiple of 8; here the same tree is walked with a stack (numba's cache
+    cannot hold a recursive function)."""
+    n = a.shape[0]
+    if n <= 128:
+        return _pairwise_leaf(a, 0, n)
+    los = np.empty(128, np.int64)
+    ns = np.empty(128, np.int64)
+    st = np.zeros(128, np.int64)  # 0: new, 1: left summed, 2: both summed
+    vals = np.empty(128)
+    top, nv = 0, 0
+    los[0], ns[0], st[0] = 0, n, 0
+    while top >= 0:
+        lo, m = los[top], ns[top]
+        if m <= 128:
+            vals[nv] = _pairwise_leaf(a, lo, m)
+            nv += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if st[top] == 0:
+            st[top] = 1
+            top += 1
+            los[top], ns[top], st[top] = lo, half, 0
+        elif st[top] == 1:
+            st[top] = 2
+            top += 1
+            los[top], ns[top], st[top] = lo + half, m - half, 0
+        else:
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            top -= 1
+    return vals[0]
