@@ -239,6 +239,35 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# The tuner's search options, defined once: ``tune --NAME`` and ``sweep --tune-NAME``.
+TUNE_DEFAULTS: dict[str, Any] = {"bounds": "0,0.5,0,0.3", "optimizer": "ga", "runs": 16,
+                                 "pop": 24, "generations": 15, "seed": 0}
+
+
+def add_search_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    """``--bounds --optimizer --runs --pop --generations`` (``tune``; its ``--seed`` is the
+    scenario's), or with ``prefix="tune-"`` the same as ``--tune-bounds ... --tune-seed`` with
+    no default (``sweep`` fills them from a study file, else :data:`TUNE_DEFAULTS`)."""
+    def opt(name: str, **kw: Any) -> None:
+        dest = (prefix + name).replace("-", "_")
+        if prefix and name in TUNE_DEFAULTS:  # shown, though the option's own default is None
+            kw["help"] += f" (default: {TUNE_DEFAULTS[name]})"
+        p.add_argument(f"--{prefix}{name}", dest=dest,
+                       default=None if prefix else TUNE_DEFAULTS.get(name), **kw)
+
+    opt("bounds", type=_bounds, metavar="KP_MIN,KP_MAX,KI_MIN,KI_MAX",
+        help="search box of the gains; negative values as they are, e.g. -0.05,0.5,0,0.3")
+    opt("optimizer", choices=("ga", "de"),
+        help="ga: pymoo's genetic algorithm; de: scipy's differential evolution")
+    opt("runs", type=_positive_int, help="M: realisations per candidate, the same seeds for all")
+    opt("pop", type=_positive_int, help="population size")
+    opt("generations", type=_positive_int, help="generations of the search")
+    if prefix:
+        p.add_argument("--tune-seed", type=int, default=None,
+                       help="seed of the search seeds and of the optimiser, the same at every "
+                       "point (default: --seed)")
+
+
 def add_commands(sub: Any) -> None:
     sim = sub.add_parser("simulate", help="simulate the networked loop (the paper scenario "
                                           "by default)", epilog=examples(
@@ -270,17 +299,7 @@ def add_commands(sub: Any) -> None:
         ("ncs-fsm tune --bounds -0.05,0.5,0,0.3", "a box reaching below zero")))
     add_scenario_options(tu)
     _add_link_option(tu)
-    tu.add_argument("--bounds", type=_bounds, default="0,0.5,0,0.3",
-                    metavar="KP_MIN,KP_MAX,KI_MIN,KI_MAX",
-                    help="search box of the gains; negative values as they are, e.g. "
-                    "-0.05,0.5,0,0.3")
-    tu.add_argument("--optimizer", choices=("ga", "de"), default="ga",
-                    help="ga: pymoo's genetic algorithm; de: scipy's differential evolution")
-    tu.add_argument("--runs", type=_positive_int, default=16,
-                    help="M: realisations per candidate, the same seeds for all")
-    tu.add_argument("--pop", type=_positive_int, default=24, help="population size")
-    tu.add_argument("--generations", type=_positive_int, default=15,
-                    help="generations of the search")
+    add_search_options(tu)
     tu.add_argument("--validation-runs", type=_positive_int, default=400,
                     help="fresh seeds to re-evaluate the best gains on")
     tu.add_argument("--workers", type=_positive_int, default=1, help="evaluation processes")

@@ -19,7 +19,6 @@ from .common import (
     UsageError,
     _positive,
     _positive_int,
-    _scenario_kwargs,
     add_scenario_options,
     examples,
     json_clean,
@@ -27,7 +26,7 @@ from .common import (
 from .link_notes import noting_links
 from .outputs import check_out_dir, write_failure
 from .progress import ProgressBar
-from .sim import _add_link_option, _with_links
+from .sim import _add_link_option, add_search_options
 
 __all__ = ["add_commands", "cmd_sweep"]
 
@@ -55,21 +54,30 @@ def _table(res: Any) -> str:
 
     names = [a.name for a in res.axes]
     links = sorted({k for r in res.rows for k in r["links"]})
-    head = [*names, "E[J]", "95 % CI", "diverged", *(f"{k} dropped" for k in links), "lost"]
+    st = res.settings
+    tuned = "tune" in st
+    head = [*names, *(("Kp", "Ki") if tuned else ()), "E[J]", "95 % CI", "diverged",
+            *(f"{k} dropped" for k in links), "lost"]
     rows = []
     for r in res.rows:
-        rows.append([*(str(r[n]) for n in names), num(r["J_mean"]),
+        rows.append([*(str(r[n]) for n in names),
+                     *((f"{r['kp']:.4f}", f"{r['ki']:.4f}") if tuned else ()), num(r["J_mean"]),
                      f"[{num(r['J_ci95'][0])}, {num(r['J_ci95'][1])}]",
                      f"{r['diverged']}/{r['runs']}",
                      *(num(r["links"][k]["dropped"], 2) if k in r["links"] else "-"
                        for k in links),
                      str(sum(r["lost_packets"].values()))])
-    st = res.settings
     lines = [f"{st['diagram']}: sweep of {len(res.rows)} point(s) x {res.runs} run(s), "
              f"horizon {st['horizon']:g} s, {res.engine} engine; common random numbers: the "
              f"same {res.runs} run seeds (from seed {res.seed}) at every point",
              f"{res.computed} point(s) computed, {res.cached} read from the cache "
              f"({res.seconds:.1f} s)"]
+    if tuned:
+        t = st["tune"]
+        lines.append(f"gains tuned at every point ({t['optimizer'].upper()}, pop {t['pop_size']}"
+                     f", {t['generations']} generations, M = {t['runs']}, seed {t['seed']}); "
+                     f"common random numbers: the same {t['runs']} search seeds and optimiser "
+                     "seed at every point")
     if st["fixed"]:
         lines.append("fixed: " + ", ".join(f"{k}={v}" for k, v in st["fixed"].items()))
     return "\n".join([*lines, "", text_table(head, rows)])
@@ -77,16 +85,10 @@ def _table(res: Any) -> str:
 
 @noting_links
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from ..errors import ParameterError
-    from ..sweep import parse_axis, sweep
+    from ..sweep import sweep
     from ..sweep.cache import default_cache_dir
+    from .sweep_plan import plan
 
-    try:
-        axes = tuple(parse_axis(g) for g in args.grid or ())
-    except ParameterError as exc:
-        raise UsageError(str(exc)) from None
-    if not axes:
-        raise UsageError("sweep: give at least one --grid NAME=START:STOP:COUNT")
     given = [o for o, v in (("--workers", args.workers > 1), ("--dask-workers",
              args.dask_workers is not None), ("--scheduler", args.scheduler is not None)) if v]
     if len(given) > 1:
@@ -97,37 +99,37 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if not available():
             raise UsageError(f"{given[0]}: Dask is not installed (pip install "
                              "'ncs_fsm[dask]')")
-    kw = _scenario_kwargs(args)
-    diagram = _with_links(args)
-    if args.out:
-        check_out_dir(args.out)
+    pl = plan(args)
+    if pl.out:
+        check_out_dir(pl.out)
     cache_dir = None if args.no_cache else (args.cache or default_cache_dir())
     if cache_dir:
         check_out_dir(cache_dir, "--cache")
-    n_points = math.prod(len(a.values) for a in axes)
-    with ProgressBar("sweep", n_points * args.runs, "runs") as bar:
-        res = sweep(diagram, axes, runs=args.runs, network=not args.no_network,
-                    engine=args.engine, base_step=args.base_step, workers=args.workers,
+    runs = pl.kwargs["runs"]
+    n_points = math.prod(len(a.values) for a in pl.axes)
+    with ProgressBar("sweep", n_points * runs, "runs") as bar:
+        res = sweep(pl.diagram, pl.axes, base_step=args.base_step, workers=args.workers,
                     chunk=args.chunk, cache_dir=cache_dir, progress=_SweepProgress(bar),
-                    scheduler=args.scheduler, dask_workers=args.dask_workers, **kw)
+                    scheduler=args.scheduler, dask_workers=args.dask_workers, where=pl.where,
+                    **pl.kwargs)
     for w in res.warnings():
         print(f"ncs-fsm sweep: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps(json_clean(res.as_dict()), allow_nan=False), flush=True)
     else:
         print(_table(res), flush=True)
-    if args.out:
+    if pl.out:
         from ..sweep.export import write_tables
         from ..sweep.figures import sweep_figures
 
         try:
-            write_tables(args.out, res.rows)
-            sweep_figures(args.out, res.axes, res.rows)
+            write_tables(pl.out, res.rows, pl.stem)
+            sweep_figures(pl.out, res.axes, res.rows, pl.title, pl.stem)
         except OSError as exc:
-            print(write_failure("--out", args.out, exc), file=sys.stderr)
+            print(write_failure("--out", pl.out, exc), file=sys.stderr)
             return EXIT_FAIL
         if not args.json:
-            print(f"sweep.csv, sweep.jsonl and figures written to {args.out}")
+            print(f"{pl.stem}.csv, {pl.stem}.jsonl and figures written to {pl.out}")
     return EXIT_OK
 
 
@@ -141,12 +143,15 @@ def add_commands(sub: Any) -> None:
         ("ncs-fsm sweep --grid p_drop=0:0.5:6 --runs 200 --workers 2", "two processes")))
     add_scenario_options(sw)
     _add_link_option(sw)
+    sw.add_argument("--study", metavar="STUDY.yaml", default=None,
+                    help="a study file (axes, fixed overrides, runs, gains or tune settings, "
+                    "links, outputs); options given here win over the file's")
     sw.add_argument("--grid", action="append", metavar="NAME=START:STOP:COUNT|NAME=V1,V2,...",
                     help="a parameter to sweep, named as --set names it (p_drop, "
                     "sc.packet_drop.p); repeatable (the product of the axes, the last varying "
                     "fastest)")
-    sw.add_argument("--runs", type=_positive_int, default=16,
-                    help="realisations per point, the same seeds at every point")
+    sw.add_argument("--runs", type=_positive_int, default=None,
+                    help="realisations per point, the same seeds at every point (default: 16)")
     sw.add_argument("--workers", type=_positive_int, default=1, help="worker processes")
     sw.add_argument("--dask-workers", type=_positive_int, default=None, metavar="N",
                     help="run on a local Dask cluster of N worker processes (needs the extra "
@@ -165,4 +170,8 @@ def add_commands(sub: Any) -> None:
                     help="the same loop with wires instead of links")
     sw.add_argument("--base-step", type=_positive, default=None,
                     help="base step (s); default: the gcd of the sample times")
-    sw.set_defaults(func=cmd_sweep)
+    sw.add_argument("--tune", action="store_true",
+                    help="tune Kp, Ki at every point (the GA of ncs-fsm tune, one job per "
+                    "point), then simulate --runs at the tuned gains")
+    add_search_options(sw, "tune-")
+    sw.set_defaults(func=cmd_sweep, seed=None)

@@ -1,5 +1,6 @@
 """The tables of a sweep: ``sweep.csv`` (tidy: one row per point, one column per quantity) and
-``sweep.jsonl`` (one JSON object per point, types kept: numbers, lists, nested links)."""
+``sweep.jsonl`` (one JSON object per point, types kept: numbers, lists, nested links); a study
+file's ``stem`` replaces ``sweep``."""
 
 from __future__ import annotations
 
@@ -33,8 +34,8 @@ def flat_row(row: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def write_tables(out_dir: str, rows: Sequence[dict[str, Any]]) -> list[str]:
-    csv_path = os.path.join(out_dir, "sweep.csv")
+def write_tables(out_dir: str, rows: Sequence[dict[str, Any]], stem: str = "sweep") -> list[str]:
+    csv_path = os.path.join(out_dir, f"{stem}.csv")
     flat = [flat_row(r) for r in rows]
     fields: list[str] = []
     for r in flat:
@@ -44,7 +45,7 @@ def write_tables(out_dir: str, rows: Sequence[dict[str, Any]]) -> list[str]:
         w.writeheader()
         w.writerows({k: ("" if v is None else v) for k, v in json_plain(r).items()}
                     for r in flat)
-    jl_path = os.path.join(out_dir, "sweep.jsonl")
+    jl_path = os.path.join(out_dir, f"{stem}.jsonl")
     with open(jl_path, "w", encoding="utf-8") as f:
         for r in rows:
             f.write(json.dumps(json_plain(r), allow_nan=False) + "\n")

@@ -124,11 +124,12 @@ def _hatched(i1: int, i2: int) -> Any:
 
 
 def sweep_figures(out_dir: str, axes: Sequence[Axis], rows: Sequence[dict[str, Any]],
-                  title: str = "") -> list[str]:
+                  title: str = "", stem: str = "sweep") -> list[str]:
     """``sweep_lines.png`` for one axis, ``sweep_heatmap.png`` for two; none for more."""
     if len(axes) == 1:
-        return [save(fig_lines(axes[0], rows, title), os.path.join(out_dir, "sweep_lines.png"))]
+        return [save(fig_lines(axes[0], rows, title),
+                     os.path.join(out_dir, f"{stem}_lines.png"))]
     if len(axes) == 2:
         return [save(fig_heatmap(axes[0], axes[1], rows, title),
-                     os.path.join(out_dir, "sweep_heatmap.png"))]
+                     os.path.join(out_dir, f"{stem}_heatmap.png"))]
     return []

@@ -18,7 +18,8 @@ from ..errors import ParameterError, limit_exceeded
 MAX_POINTS = 10_000
 MAX_AXIS_VALUES = 1_000
 
-__all__ = ["MAX_AXIS_VALUES", "MAX_POINTS", "Axis", "grid_points", "parse_axis"]
+__all__ = ["MAX_AXIS_VALUES", "MAX_POINTS", "Axis", "check_count", "check_distinct", "grid_points",
+           "parse_axis", "parse_values"]
 
 
 @dataclass(frozen=True)
@@ -50,42 +51,52 @@ def _tidy(v: float) -> float:
     return float(f"{v:.12g}")
 
 
+def parse_values(rest: str) -> tuple[Any, ...]:
+    """``0:0.4:9`` (COUNT evenly spaced values, both ends included) or ``0,0.1,0.2`` (the values
+    as listed). Bad text: ParameterError saying what is wrong (not where)."""
+    if ":" in rest:
+        parts = rest.split(":")
+        if len(parts) != 3:
+            raise ParameterError("expected START:STOP:COUNT")
+        start, stop, count = (_value(p) for p in parts)
+        if not isinstance(start, int | float) or not isinstance(stop, int | float):
+            raise ParameterError("START and STOP must be numbers")
+        if not isinstance(count, int) or count < 1:
+            raise ParameterError(f"COUNT must be a whole number >= 1, got {parts[2]!r}")
+        check_count(count)
+        step = (stop - start) / (count - 1) if count > 1 else 0.0
+        return check_distinct(tuple(_tidy(start + i * step) for i in range(count)))
+    items = rest.split(",")
+    if any(not x.strip() for x in items):
+        raise ParameterError("empty value in the list")
+    check_count(len(items))
+    return check_distinct(tuple(_value(x) for x in items))
+
+
+def check_count(count: int) -> None:
+    if count > MAX_AXIS_VALUES:
+        raise ParameterError(limit_exceeded("max_axis_values", MAX_AXIS_VALUES,
+                                            f"{count} values"))
+
+
+def check_distinct(values: tuple[Any, ...]) -> tuple[Any, ...]:
+    if len(set(map(repr, values))) != len(values):
+        raise ParameterError("a value is listed twice")
+    return values
+
+
 def parse_axis(text: str, option: str = "--grid") -> Axis:
-    """``p_drop=0:0.4:9`` (COUNT evenly spaced values, both ends included) or
-    ``delay_max=0,0.1,0.2`` (the values as listed). Bad text: ParameterError naming it."""
+    """``p_drop=0:0.4:9`` or ``delay_max=0,0.1,0.2`` (see :func:`parse_values`). Bad text:
+    ParameterError naming it."""
     name, sep, rest = text.partition("=")
     name = name.strip()
     where = f"{option} {text!r}"
     if not sep or not name or not rest.strip():
         raise ParameterError(f"{where}: expected NAME=START:STOP:COUNT or NAME=V1,V2,...")
     try:
-        if ":" in rest:
-            parts = rest.split(":")
-            if len(parts) != 3:
-                raise ParameterError("expected START:STOP:COUNT")
-            start, stop, count = (_value(p) for p in parts)
-            if not isinstance(start, int | float) or not isinstance(stop, int | float):
-                raise ParameterError("START and STOP must be numbers")
-            if not isinstance(count, int) or count < 1:
-                raise ParameterError(f"COUNT must be a whole number >= 1, got {parts[2]!r}")
-            if count > MAX_AXIS_VALUES:
-                raise ParameterError(limit_exceeded("max_axis_values", MAX_AXIS_VALUES,
-                                                    f"{count} values"))
-            step = (stop - start) / (count - 1) if count > 1 else 0.0
-            values: tuple[Any, ...] = tuple(_tidy(start + i * step) for i in range(count))
-        else:
-            items = rest.split(",")
-            if any(not x.strip() for x in items):
-                raise ParameterError("empty value in the list")
-            if len(items) > MAX_AXIS_VALUES:
-                raise ParameterError(limit_exceeded("max_axis_values", MAX_AXIS_VALUES,
-                                                    f"{len(items)} values"))
-            values = tuple(_value(x) for x in items)
+        return Axis(name, parse_values(rest))
     except ParameterError as exc:
         raise ParameterError(f"{where}: {exc}") from None
-    if len(set(map(repr, values))) != len(values):
-        raise ParameterError(f"{where}: a value is listed twice")
-    return Axis(name, values)
 
 
 def grid_points(axes: tuple[Axis, ...]) -> list[dict[str, Any]]:

@@ -14,7 +14,7 @@ import json
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,9 +24,8 @@ from ..analysis.montecarlo import DIVERGENCE_BOUND, finite_means, mean_interval,
 from ..diagram.build import Diagram, build
 from ..diagram.file import DiagramSpec
 from ..engine.random import derive_seeds
-from ..errors import ParameterError
+from ..errors import Diagnostic, LoadError, NcsError, ParameterError, limit_exceeded
 from ..simulate import (
-    MAX_RUNS,
     LinkStats,
     check_arguments,
     link_stats,
@@ -38,10 +37,14 @@ from ..simulate import (
 from .cache import PointCache, content_key
 from .grid import Axis, grid_points
 
-__all__ = ["ChunkJob", "SweepResult", "run_chunk", "sweep"]
+if TYPE_CHECKING:
+    from .tune_point import TuneSettings
+
+__all__ = ["MAX_SWEEP_REALISATIONS", "ChunkJob", "SweepResult", "run_chunk", "sweep"]
 
 METRIC_FIELDS = ("IAE", "ISE", "ITAE", "ISCO", "overshoot_pct", "rise_time", "settling_time")
 LINK_FIELDS = ("sent", "dropped", "discarded", "received", "in_flight", "delay_mean_s")
+MAX_SWEEP_REALISATIONS = 100_000_000  # realisations of one sweep (runs, and searches with --tune)
 ProgressFn = Callable[[int, int, int, int], None]  # runs done, runs total, points done, total
 
 
@@ -145,11 +148,54 @@ def _same(v: Any) -> str:
     return repr(float(v)) if isinstance(v, int | float) and not isinstance(v, bool) else repr(v)
 
 
-def _grid_error(axis: str, value: Any, exc: ParameterError) -> ParameterError:
+Where = Mapping[str, tuple[str, int, str]]  # parameter -> (file, line, place) in a study file
+
+
+def _located(where: Where, name: str, msg: str) -> LoadError:
+    file, line, place = where[name]
+    return LoadError([Diagnostic(file, line, place, msg)])
+
+
+def _grid_error(axis: str, value: Any, exc: ParameterError, where: Where) -> NcsError:
+    """``--grid NAME=VALUE: ...``, or located at the axis of a study file."""
     msg = str(exc)
-    if msg.startswith(f"--set {axis}"):
+    head = f"--set {axis}="
+    if axis in where:
+        inner = msg.split(": ", 1)[1] if msg.startswith(head) and ": " in msg else msg
+        return _located(where, axis, f"value {value}: {inner}")
+    if msg.startswith(head):
         return ParameterError("--grid " + msg[len("--set "):])
     return ParameterError(f"--grid {axis}={value}: {msg}")
+
+
+def _fixed_error(exc: ParameterError, where: Where) -> NcsError:
+    """A fixed override's error, located in a study file when it names ``--set NAME=...``."""
+    msg = str(exc)
+    for name in where:
+        if msg.startswith(f"--set {name}=") and ": " in msg:
+            return _located(where, name, msg.split(": ", 1)[1])
+    return exc
+
+
+def _check_tune(tune: TuneSettings, fixed: Mapping[str, Any], axes: tuple[Axis, ...],
+                base_step: float | None, chunk: int | None, d: Diagram) -> str:
+    """The name of the pi block whose gains ``--tune`` searches; ParameterError for what
+    cannot go with it."""
+    from ..tune.objective import pi_block
+
+    tune.check()
+    for name in ("kp", "ki"):
+        if name in fixed or any(a.name == name for a in axes):
+            raise ParameterError(f"--tune searches the gains: {name} may be neither fixed "
+                                 "nor swept")
+    if base_step is not None:
+        raise ParameterError("--base-step: not with --tune (the tuner runs at the diagram's "
+                             "base step)")
+    if chunk is not None:
+        raise ParameterError("--chunk: not with --tune (a tuned point is one job)")
+    if d.cost is None:
+        raise ParameterError(f"--tune: diagram '{d.spec.name}' has no cost block to minimise")
+    return pi_block(d).name
 
 
 def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: int = 16,
@@ -159,18 +205,25 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
           base_step: float | None = None, network: bool = True, engine: str | None = None,
           workers: int = 1, chunk: int | None = None, cache_dir: str | None = None,
           scheduler: str | None = None, dask_workers: int | None = None,
-          divergence_bound: float = DIVERGENCE_BOUND,
+          divergence_bound: float = DIVERGENCE_BOUND, tune: TuneSettings | None = None,
+          where: Where | None = None,
           progress: ProgressFn | None = None) -> SweepResult:
     """Run ``runs`` realisations at every point of the grid ``axes`` (see the module text).
 
     ``sets`` and the scenario keywords are fixed overrides, as :func:`ncs_fsm.simulate`
     takes them; a grid axis may not also be fixed. Every grid value is checked (by building the
     diagram with it) before anything is simulated; a bad one raises ParameterError naming
-    ``--grid NAME=VALUE``. ``chunk``: realisations per job (default: a whole point).
+    ``--grid NAME=VALUE`` (LoadError at ``where[NAME]``, a study file's line of the axis or
+    fixed override, when given).
+    ``chunk``: realisations per job (default: a whole point).
     ``workers`` local processes, or Dask: ``scheduler`` (``tcp://HOST:PORT``) or
     ``dask_workers`` (a local cluster), see :mod:`ncs_fsm.analysis.execution_dask`.
+    ``tune``: tune the gains at every point first (:mod:`.tune_point`; one job per point).
     """
+    from .tune_point import TuneJob, run_tune_point, tuned_row
+
     started = time.perf_counter()
+    where = where or {}
     check_arguments(dict(runs=runs, keep=0, chunk=chunk or 1, seed=seed, kp=kp, ki=ki,
                          p_drop=p_drop, delay_max=delay_max, horizon=horizon,
                          base_step=base_step, divergence_bound=divergence_bound,
@@ -178,8 +231,13 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     if not axes:
         raise ParameterError("--grid: give at least one axis (NAME=START:STOP:COUNT)")
     points = grid_points(axes)
-    if runs * len(points) > MAX_RUNS * 100:
-        raise ParameterError(f"runs: {runs} runs x {len(points)} points is too many")
+    per_point = runs + (tune.search_realisations() if tune is not None else 0)
+    if per_point * len(points) > MAX_SWEEP_REALISATIONS:
+        what = f"{len(points)} points x {runs} runs" + (
+            f" + a search of up to {tune.search_realisations()} realisations (pop x "
+            "(generations + 1) x runs)" if tune is not None else "")
+        raise ParameterError("runs: " + limit_exceeded("max_sweep_realisations",
+                                                       MAX_SWEEP_REALISATIONS, what))
     engine = resolve_engine(engine, 2)
     spec = load(diagram)
     fixed = scenario_overrides(spec, sets or {}, {"kp": kp, "ki": ki, "p_drop": p_drop,
@@ -193,19 +251,25 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         return build(spec, overrides, network=network, horizon=horizon, base_step=base_step,
                      engine="batch" if engine == "auto" else engine)
 
-    d = check(fixed)  # the fixed overrides' own errors first
+    try:
+        d = check(fixed)  # the fixed overrides' own errors first
+    except ParameterError as exc:
+        raise _fixed_error(exc, where) from None
     for a in axes:
         for v in a.values:
             try:
                 check({**fixed, a.name: v})
             except ParameterError as exc:
-                raise _grid_error(a.name, v, exc) from None
+                raise _grid_error(a.name, v, exc, where) from None
+    pi = _check_tune(tune, fixed, axes, base_step, chunk, d) if tune is not None else ""
     seeds = tuple(derive_seeds(seed, runs))
     base_key = {"version": __version__, "engine": engine, "diagram": repr(spec),
                 "charts": {n: content_key({"m": repr(cb.model)}) for n, cb in d.charts.items()},
                 "fixed": sorted((k, _same(v)) for k, v in fixed.items()),
                 "seeds": content_key({"s": list(seeds)}), "network": network,
                 "horizon": horizon, "base_step": base_step, "bound": divergence_bound}
+    if tune is not None:  # only then: the keys of sweeps at fixed gains stay as they were
+        base_key["tune"] = tune.as_dict()
     cache = PointCache(cache_dir)
     keys = [content_key({**base_key, "point": sorted((k, _same(v)) for k, v in p.items())})
             for p in points]
@@ -213,24 +277,32 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     rows = [r if r is None else {**r, **json.loads(json.dumps(p))}  # 0 as given, not 0.0
             for r, p in zip(rows, points, strict=True)]
     todo = [i for i, r in enumerate(rows) if r is None]
-    size = chunk or runs
-    jobs = [ChunkJob(i, spec, tuple({**fixed, **points[i]}.items()), seeds[lo:lo + size],
-                     engine, network, horizon, base_step, divergence_bound)
-            for i in todo for lo in range(0, runs, size)]
-    parts: dict[int, dict[int, ChunkResult]] = {i: {} for i in todo}
-    per_point = -(-runs // size)
+    size = runs if chunk is None or tune is not None else chunk
+    jobs: list[Any] = [ChunkJob(i, spec, tuple({**fixed, **points[i]}.items()),
+                                seeds[lo:lo + size], engine, network, horizon, base_step,
+                                divergence_bound)
+                       for i in todo for lo in range(0, runs, size)]
+    if tune is not None:
+        jobs = [TuneJob(j.point, j, tune, pi) for j in jobs]
+    parts: dict[int, dict[int, Any]] = {i: {} for i in todo}
+    n_parts = -(-runs // size)
     state = {"runs": 0, "points": len(points) - len(todo)}
     ran: set[str] = set()
     total = len(todo) * runs
 
-    def done(j: int, res: ChunkResult) -> None:
+    def done(j: int, res: Any) -> None:
         job = jobs[j]
         got = parts[job.point]
         got[j] = res
-        ran.add(res.engine)
-        state["runs"] += len(job.seeds)
-        if len(got) == per_point:
-            row = point_row(points[job.point], [got[k] for k in sorted(got)], divergence_bound)
+        chunk_res = res.chunk if tune is not None else res
+        ran.add(chunk_res.engine)
+        state["runs"] += runs if tune is not None else len(job.seeds)
+        if len(got) == n_parts:
+            ordered = [got[k] for k in sorted(got)]
+            row = point_row(points[job.point], [r.chunk if tune is not None else r
+                                                 for r in ordered], divergence_bound)
+            if tune is not None:
+                row = tuned_row(row, res)
             cache.put(keys[job.point], row)
             rows[job.point] = row
             del parts[job.point]
@@ -241,12 +313,16 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     if progress is not None:
         progress(0, total, state["points"], len(points))
     if jobs:
-        run_jobs(run_chunk, jobs, done, workers=workers, scheduler=scheduler,
-                 dask_workers=dask_workers)
+        run_jobs(run_tune_point if tune is not None else run_chunk, jobs, done,
+                 workers=workers, scheduler=scheduler, dask_workers=dask_workers)
     assert all(r is not None for r in rows)
+    settings: dict[str, Any] = {
+        "network": network, "horizon": d.horizon, "base_step": d.base_step,
+        "diagram": spec.name, "fixed": {k: v for k, v in fixed.items()},
+        "divergence_bound": divergence_bound}
+    if tune is not None:
+        settings["tune"] = {**tune.as_dict(), "common_random_numbers": True,
+                            "search_seeds": "the same at every point: search_seeds(seed, runs)"}
     return SweepResult(axes, [r for r in rows if r is not None], seeds, seed, len(todo),
                        len(points) - len(todo), time.perf_counter() - started,
-                       "+".join(sorted(ran)) if ran else engine,
-                       {"network": network, "horizon": d.horizon, "base_step": d.base_step,
-                        "diagram": spec.name, "fixed": {k: v for k, v in fixed.items()},
-                        "divergence_bound": divergence_bound})
+                       "+".join(sorted(ran)) if ran else engine, settings)
