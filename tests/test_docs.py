@@ -23,6 +23,7 @@ Conventions in the Markdown (an HTML comment right before a fenced block, blank 
 from __future__ import annotations
 
 import glob
+import json
 import re
 import shlex
 import shutil
@@ -306,3 +307,40 @@ def test_diagram_format_documents_every_key_and_block() -> None:
         assert _mentions(doc, btype), btype
         for p in params:
             assert _mentions(doc, p), f"{btype}.{p}"
+
+
+STUDY_EXAMPLES = sorted((DOCS / "examples").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", STUDY_EXAMPLES, ids=lambda p: p.name)
+def test_study_example_runs(path: Path, tmp_path: Path,
+                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Every example study file of docs/studies.md loads and runs. The command line wins over
+    the file: its first axis is cut to its first value, the runs, horizon and GA are tiny (and
+    the outputs go to a temporary directory), so that the test stays small."""
+    from ncs_fsm.sweep.study import load_study
+
+    study = load_study(str(path))
+    assert path.name in (DOCS / "studies.md").read_text(encoding="utf-8")
+    first = study.axes[0]
+    argv = ["sweep", "--study", str(path), "--grid", f"{first.name}={first.values[0]}",
+            "--runs", "2", "--horizon", "0.5", "--engine", "batch", "--no-cache", "--json",
+            "--out", str(tmp_path)]
+    if study.tune is not None:
+        argv += ["--tune-pop", "2", "--tune-generations", "1", "--tune-runs", "1"]
+    assert main(argv) == 0, capsys.readouterr().err
+    doc = json.loads(capsys.readouterr().out)
+    n = 1
+    for a in study.axes[1:]:
+        n *= len(a.values)
+    assert len(doc["points"]) == n and list(doc["axes"]) == [a.name for a in study.axes]
+    assert ("tune" in doc) == (study.tune is not None)
+    assert list(tmp_path.glob("*.jsonl"))
+
+
+def test_studies_document_every_study_key() -> None:
+    from ncs_fsm.sweep.study import STUDY_KEYS, TUNE_KEYS
+
+    doc = (DOCS / "studies.md").read_text(encoding="utf-8")
+    missing = [k.name for k in (*STUDY_KEYS, *TUNE_KEYS) if not _mentions(doc, k.name)]
+    assert not missing

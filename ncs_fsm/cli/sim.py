@@ -265,7 +265,8 @@ def add_search_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
     if prefix:
         p.add_argument("--tune-seed", type=int, default=None,
                        help="seed of the search seeds and of the optimiser, the same at every "
-                       "point (default: --seed)")
+                       "point (default: --seed + 1, so that the search seeds are not the run "
+                       "seeds)")
 
 
 def add_commands(sub: Any) -> None:

@@ -86,7 +86,7 @@ def _axes(args: argparse.Namespace, study: Any) -> tuple[tuple[Any, ...], set[st
     return tuple(axes), {a.name for a in cli}
 
 
-def _tune(args: argparse.Namespace, study: Any, seed: int) -> Any:
+def _tune(args: argparse.Namespace, study: Any) -> Any:
     from ..sweep.tune_point import TuneSettings
     from .sim import TUNE_DEFAULTS, _bounds
 
@@ -99,10 +99,16 @@ def _tune(args: argparse.Namespace, study: Any, seed: int) -> Any:
             raise UsageError(f"--tune-{next(iter(given))}: give --tune too (or tune: in the "
                              "study file)")
         return None
-    got = {**TUNE_DEFAULTS, "seed": seed, **(filed or {}), **given}
+    got = {**TUNE_DEFAULTS, "seed": None, **(filed or {}), **given}  # None: seed + 1
     bounds = got["bounds"] if isinstance(got["bounds"], tuple) else _bounds(got["bounds"])
     return TuneSettings(bounds, got["optimizer"], got["pop"], got["generations"], got["runs"],
                         got["seed"])
+
+
+def _as_set_text(v: Any) -> str:
+    """A file's fixed value as ``--set`` gives it (text), so that a study and the equivalent
+    command are the same content (the same output and cache keys)."""
+    return ("true" if v else "false") if isinstance(v, bool) else str(v)
 
 
 def plan(args: argparse.Namespace) -> SweepPlan:
@@ -114,7 +120,8 @@ def plan(args: argparse.Namespace) -> SweepPlan:
     if not axes:
         raise UsageError("sweep: give at least one --grid NAME=START:STOP:COUNT (or --study)")
     cli_sets = parse_sets(args.set)
-    sets: dict[str, Any] = {k: v for k, v in (study.sets if study else ()) if k not in cli_sets}
+    sets: dict[str, Any] = {k: _as_set_text(v) for k, v in (study.sets if study else ())
+                            if k not in cli_sets}
     sets.update(cli_sets)
     cli_links = _cli_links(args)
     diagram = _diagram(args.diagram or (study.diagram if study else None), cli_links, study)
@@ -133,7 +140,7 @@ def plan(args: argparse.Namespace) -> SweepPlan:
               "p_drop": args.p_drop, "delay_max": args.delay_max, "delay_law": args.delay_law,
               "horizon": pick(args.horizon, "horizon"), "seed": seed, "sets": sets,
               "runs": pick(args.runs, "runs", 16), "engine": pick(args.engine, "engine"),
-              "network": network, "tune": _tune(args, study, seed)}
+              "network": network, "tune": _tune(args, study)}
     where = {} if study is None else {
         n: w for n, w in study.where().items()
         if n not in cli_axes and n not in cli_sets}

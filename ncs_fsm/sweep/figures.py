@@ -20,7 +20,7 @@ from .grid import Axis
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["fig_heatmap", "fig_lines", "sweep_figures"]
+__all__ = ["fig_heatmap", "fig_lines", "fig_ratio", "sweep_figures"]
 
 
 def _positions(axis: Axis) -> tuple[np.ndarray, list[str]]:
@@ -100,6 +100,45 @@ def fig_heatmap(ax1: Axis, ax2: Axis, rows: Sequence[dict[str, Any]],
     ax.set_xlabel(ax1.name)
     ax.set_ylabel(ax2.name)
     ax.set_title(title or f"E[J] over {ax1.name} x {ax2.name}")
+    return fig
+
+
+def fig_ratio(ax1: Axis, ax2: Axis, rows: Sequence[dict[str, Any]],
+              base: Sequence[dict[str, Any]], title: str = "") -> Figure:
+    """E[J] of ``rows`` over E[J] of ``base`` (two sweeps of the same grid, in grid order) per
+    cell, written in it: below 1 (blue) ``rows`` cost less. Cells where either has diverging
+    runs are hatched grey."""
+    from matplotlib.colors import TwoSlopeNorm
+
+    n1, n2 = len(ax1.values), len(ax2.values)
+    ratio = (_j(rows) / _j(base)).reshape(n1, n2).T
+    bad = np.array([bool(r["unstable"] or b["unstable"]) for r, b in zip(rows, base,
+                                                                       strict=True)])
+    bad = bad.reshape(n1, n2).T
+    shown = np.ma.masked_where(bad | ~np.isfinite(ratio), ratio)
+    fig = _figure(figsize=(6.5, 5))
+    ax = fig.subplots()
+    lo = float(min(shown.min(), 0.99)) if shown.count() else 0.5
+    hi = float(max(shown.max(), 1.01)) if shown.count() else 2.0
+    norm = TwoSlopeNorm(1.0, lo, hi)
+    mesh = ax.imshow(shown, origin="lower", aspect="auto", cmap="RdBu_r", norm=norm,
+                     extent=(-0.5, n1 - 0.5, -0.5, n2 - 0.5))
+    fig.colorbar(mesh, ax=ax, label="ratio of E[J] (below 1: lower cost)")
+    for i1 in range(n1):
+        for i2 in range(n2):
+            if bad[i2, i1]:
+                ax.add_patch(_hatched(i1, i2))
+            elif np.isfinite(ratio[i2, i1]):
+                dark = abs(float(norm(ratio[i2, i1])) - 0.5) > 0.3
+                ax.text(i1, i2, f"{ratio[i2, i1]:.2f}", ha="center", va="center", fontsize=7,
+                        color="w" if dark else "k")
+    _, l1 = _positions(ax1)
+    _, l2 = _positions(ax2)
+    ax.set_xticks(range(n1), l1)
+    ax.set_yticks(range(n2), l2)
+    ax.set_xlabel(ax1.name)
+    ax.set_ylabel(ax2.name)
+    ax.set_title(title or f"ratio of E[J] over {ax1.name} x {ax2.name}")
     return fig
 
 

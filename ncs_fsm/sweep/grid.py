@@ -34,9 +34,13 @@ def _value(text: str) -> Any:
     """A number where the text is one (``0.1``, ``3``), else the text (``uniform``)."""
     t = text.strip()
     try:
-        return int(t)
+        n = int(t)
     except ValueError:
         pass
+    else:
+        if abs(n) > 2 ** 63:
+            raise ParameterError(f"expected a finite number of at most 2**63, got {t[:20]}...")
+        return n
     try:
         v = float(t)
     except ValueError:

@@ -10,6 +10,7 @@ cached by content (:mod:`.cache`) and a rerun computes only the missing ones.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Mapping
@@ -261,6 +262,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
                 check({**fixed, a.name: v})
             except ParameterError as exc:
                 raise _grid_error(a.name, v, exc, where) from None
+    if tune is not None and tune.seed is None:
+        tune = dataclasses.replace(tune, seed=seed + 1)  # search seeds apart from the runs'
     pi = _check_tune(tune, fixed, axes, base_step, chunk, d) if tune is not None else ""
     seeds = tuple(derive_seeds(seed, runs))
     base_key = {"version": __version__, "engine": engine, "diagram": repr(spec),

@@ -104,6 +104,14 @@ def _is_num(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+def _finite(v: Any) -> bool:
+    """A number that is a finite float (an integer too large for a float is not)."""
+    try:
+        return _is_num(v) and math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 def _kind(v: Any) -> str:
     return {dict: "a mapping", list: "a list", bool: "a boolean", str: "a string",
             type(None): "null"}.get(type(v), "a number")
@@ -116,8 +124,10 @@ class _StudyLoader:
         self.diags: list[Diagnostic] = []
         self.lines: list[tuple[str, int]] = []
 
-    def err(self, node: Node, place: str, msg: str) -> None:
+    def err(self, node: Node, place: str, msg: str) -> Any:
+        """Record a problem; returns None (the value of what is wrong)."""
         self.diags.append(Diagnostic(self.file, node.line, place, msg))
+        return None
 
     def mapping(self, node: Node, place: str, keys: tuple[Key, ...]) -> dict[str, Node]:
         if not isinstance(node.value, dict):
@@ -144,8 +154,9 @@ class _StudyLoader:
             if not isinstance(v, str) or not v.strip():
                 return self.err(node, place, f"expected a non-empty string, got {_kind(v)}")
             if key.choices and v not in key.choices:
-                return self.err(node, place, f"'{v}' is not one of "
-                                + ", ".join(key.choices) + did_you_mean(v, key.choices))
+                close = did_you_mean(v, key.choices)
+                return self.err(node, place, f"'{v}' is not one of " + ", ".join(key.choices)
+                                + (close if close.startswith("; did") else ""))
             if key.kind == "name" and (os.sep in v or "/" in v or v in (".", "..")):
                 return self.err(node, place, f"a file stem, not a path: {v!r}")
             return v
@@ -156,7 +167,7 @@ class _StudyLoader:
                 return self.err(node, place, f"expected {what}, got {v!r}")
             return v
         if key.kind == "positive":
-            if not _is_num(v) or not math.isfinite(v) or v <= 0:
+            if not _finite(v) or v <= 0:
                 return self.err(node, place, f"expected a positive, finite number, got {v!r}")
             return float(v)
         if key.kind == "bool":
@@ -198,7 +209,7 @@ class _StudyLoader:
             x = item.value
             if isinstance(x, dict | list) or x is None:
                 raise ParameterError(f"value [{i}]: expected a number or a name, got {_kind(x)}")
-            if _is_num(x) and not math.isfinite(x):
+            if _is_num(x) and not _finite(x):
                 raise ParameterError(f"value [{i}]: expected a finite number, got {x!r}")
             values.append(x)
         return check_distinct(tuple(values))
@@ -214,7 +225,7 @@ class _StudyLoader:
             x = v.value
             if isinstance(x, dict | list) or x is None:
                 self.err(v, place, f"expected a number, boolean or name, got {_kind(x)}")
-            elif _is_num(x) and not math.isfinite(x):
+            elif _is_num(x) and not _finite(x):
                 self.err(v, place, f"expected a finite number, got {x!r}")
             else:
                 out.append((name, x))
@@ -249,7 +260,7 @@ class _StudyLoader:
             v = m.get(k)
             if v is None:
                 continue
-            if not _is_num(v.value) or not math.isfinite(v.value):
+            if not _finite(v.value):
                 self.err(v, f"gains.{k}", f"expected a finite number, got {v.value!r}")
             else:
                 got.append(float(v.value))
@@ -274,7 +285,7 @@ class _StudyLoader:
     def bounds(self, node: Node, place: str) -> tuple[tuple[float, float], ...] | None:
         v = node.plain()
         if not (isinstance(v, list) and len(v) == 4 and all(
-                _is_num(x) and math.isfinite(x) for x in v)):
+                _finite(x) for x in v)):
             return self.err(node, place, "expected [KP_MIN, KP_MAX, KI_MIN, KI_MAX], four "
                             "finite numbers")
         if not (v[0] < v[1] and v[2] < v[3]):
@@ -352,7 +363,7 @@ _KINDS: dict[str, dict[str, Any]] = {
 def _object(keys: tuple[Key, ...]) -> dict[str, Any]:
     props = {}
     for k in keys:
-        schema = dict(_KINDS[k.kind]) if k.kind != "tune" else {"oneOf": [
+        schema: dict[str, Any] = dict(_KINDS[k.kind]) if k.kind != "tune" else {"oneOf": [
             {"const": True}, _object(TUNE_KEYS)]}
         if k.choices:
             schema["enum"] = list(k.choices)

@@ -6,13 +6,15 @@ runs on the diagram with the point's parameters fixed, then the sweep's ``runs``
 are simulated at the gains found, and the point's row is made from them as for fixed gains.
 
 **Common random numbers, twice.** The search at every point uses the same settings: the same M
-search seeds (``search_seeds(seed, M)``, the seeds ``ncs-fsm tune --seed S --runs M`` uses) and
-the same seed of the optimiser's own random stream (``seed``). So two points' searches differ by
-the points' parameters only, and a point's tuned gains are exactly the gains ``ncs-fsm tune``
-finds with the same settings and the point's parameters as ``--set`` (tested). The tuner's
-validation on fresh seeds is not run: the sweep's run seeds, the same at every point and
-disjoint from the search seeds only by chance of derivation (they come from ``--seed``, the
-search seeds from the tune seed; give different seeds to keep them apart), evaluate the gains.
+search seeds (``search_seeds(S, M)``, the seeds ``ncs-fsm tune --seed S --runs M`` uses) and
+the same seed S of the optimiser's own random stream. So two points' searches differ by the
+points' parameters only, and a point's tuned gains are exactly the gains ``ncs-fsm tune --seed S``
+finds with the same settings and the point's parameters as ``--set`` (tested). S defaults to
+the sweep's seed + 1: the search seeds are then another stream than the sweep's run seeds (the
+mixer's inputs of the two streams differ; tests check the two sets are disjoint for the
+defaults), so the E[J] of a tuned point is measured on realisations the search did not see:
+the same run seeds at every point, and as in a sweep at fixed gains. The tuner's own validation
+on fresh seeds is not run (the sweep's runs take its place).
 
 The work of one point is bounded by its settings (each at most ``max_runs``); the work of the
 whole sweep by :data:`MAX_SWEEP_REALISATIONS` (``max_sweep_realisations``), counting
@@ -45,13 +47,14 @@ class TuneSettings:
     pop_size: int = 24
     generations: int = 15
     runs: int = 16  # M: search seeds per candidate, the same for all candidates and points
-    seed: int = 0  # of the search seeds and of the optimiser's random stream
+    seed: int | None = None  # of the search seeds and the optimiser; None: the sweep's + 1
 
     def check(self) -> None:
         """ParameterError naming the setting (``tune.pop_size must be ...``)."""
         if self.optimizer not in ("ga", "de"):
             raise ParameterError(f"tune optimizer must be 'ga' or 'de', not {self.optimizer!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+        if self.seed is not None and (isinstance(self.seed, bool)
+                                      or not isinstance(self.seed, int)):
             raise ParameterError(f"tune seed must be a whole number, got {self.seed!r}")
         try:
             check_settings(self.bounds, self.pop_size, self.generations, self.runs, 1)
@@ -92,6 +95,7 @@ class TunedResult:
 def run_tune_point(job: TuneJob) -> TunedResult:
     """Tune, then simulate (module level, so that worker processes can run it)."""
     c, st = job.chunk, job.settings
+    assert st.seed is not None  # sweep() resolves it
     scenario = scenario_from(c.spec, dict(c.overrides), engine=c.engine, network=c.network,
                              horizon=c.horizon)
     ev = LaneEvaluator(scenario, search_seeds(st.seed, st.runs))
