@@ -93,13 +93,7 @@ def fig_heatmap(ax1: Axis, ax2: Axis, rows: Sequence[dict[str, Any]],
     else:
         ax.text(0.99, 0.01, "no diverging runs", transform=ax.transAxes, ha="right",
                 va="bottom", fontsize=8, color="w")
-    _, l1 = _positions(ax1)
-    _, l2 = _positions(ax2)
-    ax.set_xticks(range(n1), l1)
-    ax.set_yticks(range(n2), l2)
-    ax.set_xlabel(ax1.name)
-    ax.set_ylabel(ax2.name)
-    ax.set_title(title or f"E[J] over {ax1.name} x {ax2.name}")
+    _grid_labels(ax, ax1, ax2, title or f"E[J] over {ax1.name} x {ax2.name}")
     return fig
 
 
@@ -132,14 +126,17 @@ def fig_ratio(ax1: Axis, ax2: Axis, rows: Sequence[dict[str, Any]],
                 dark = abs(float(norm(ratio[i2, i1])) - 0.5) > 0.3
                 ax.text(i1, i2, f"{ratio[i2, i1]:.2f}", ha="center", va="center", fontsize=7,
                         color="w" if dark else "k")
-    _, l1 = _positions(ax1)
-    _, l2 = _positions(ax2)
-    ax.set_xticks(range(n1), l1)
-    ax.set_yticks(range(n2), l2)
+    _grid_labels(ax, ax1, ax2, title or f"ratio of E[J] over {ax1.name} x {ax2.name}")
+    return fig
+
+
+def _grid_labels(ax: Any, ax1: Axis, ax2: Axis, title: str) -> None:
+    """Ticks at the cells of a heatmap over ``ax1`` (x) x ``ax2`` (y), axis names, title."""
+    ax.set_xticks(range(len(ax1.values)), _positions(ax1)[1])
+    ax.set_yticks(range(len(ax2.values)), _positions(ax2)[1])
     ax.set_xlabel(ax1.name)
     ax.set_ylabel(ax2.name)
-    ax.set_title(title or f"ratio of E[J] over {ax1.name} x {ax2.name}")
-    return fig
+    ax.set_title(title)
 
 
 def _boundary(bad: np.ndarray) -> list[tuple[tuple[float, float], tuple[float, float]]]:

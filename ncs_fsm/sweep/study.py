@@ -214,14 +214,21 @@ class _StudyLoader:
             values.append(x)
         return check_distinct(tuple(values))
 
-    def sets(self, node: Node) -> tuple[tuple[str, Any], ...]:
+    def entries(self, node: Node, key: str, what: str) -> list[tuple[str, Node, str]]:
+        """(name, value, place) of a mapping section, each line remembered; an error when the
+        section is not a mapping."""
         if not isinstance(node.value, dict):
-            self.err(node, "set", f"expected a mapping NAME: VALUE, got {_kind(node.plain())}")
-            return ()
+            self.err(node, key, f"expected a mapping {what}, got {_kind(node.plain())}")
+            return []
         out = []
         for name, v in node.value.items():
-            place = f"set.{name}"
-            self.lines.append((place, v.line))
+            self.lines.append((f"{key}.{name}", v.line))
+            out.append((name, v, f"{key}.{name}"))
+        return out
+
+    def sets(self, node: Node) -> tuple[tuple[str, Any], ...]:
+        out = []
+        for name, v, place in self.entries(node, "set", "NAME: VALUE"):
             x = v.value
             if isinstance(x, dict | list) or x is None:
                 self.err(v, place, f"expected a number, boolean or name, got {_kind(x)}")
@@ -237,13 +244,8 @@ class _StudyLoader:
         return mine if os.path.exists(mine) else text
 
     def links(self, node: Node) -> tuple[tuple[str, tuple[str, ...]], ...]:
-        if not isinstance(node.value, dict):
-            self.err(node, "link", f"expected a mapping LINK: charts, got {_kind(node.plain())}")
-            return ()
         out = []
-        for name, v in node.value.items():
-            place = f"link.{name}"
-            self.lines.append((place, v.line))
+        for name, v, place in self.entries(node, "link", "LINK: charts"):
             x = v.plain()
             items = x.split(",") if isinstance(x, str) else x
             if not isinstance(items, list) or not items or not all(
