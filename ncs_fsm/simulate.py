@@ -22,12 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from .analysis.metrics import step_metrics
+from .analysis.execution import Executor, check_backend
 from .analysis.montecarlo import (
     DIVERGENCE_BOUND,
     Envelope,
     EnvelopeSum,
-    diverged_runs,
     finite_means,
     mean_interval,
     run_warnings,
@@ -38,11 +37,11 @@ from .blocks.probe import LinkCounts, PacketTrace
 from .diagram.build import Diagram, build
 from .diagram.file import DiagramSpec, load_diagram_spec
 from .diagram.links import Chain, replace_links
-from .diagram.schedule import run
 from .diagram.values import MAX_HORIZON_STEPS
 from .engine.random import derive_seeds
 from .errors import ParameterError, limit_exceeded
 from .resources import CHARTS_DIR  # the shipped charts: installed package data or charts/
+from .simulate_parts import SimOptions, run_parts
 
 PAPER_LOOP = os.path.join(CHARTS_DIR, "paper_loop.yaml")
 PAPER_GAINS = (0.1563, 0.0939)
@@ -323,7 +322,9 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
              chunk: int = 1000, progress: Callable[[int, int], None] | None = None,
              divergence_bound: float = DIVERGENCE_BOUND,
              links: Mapping[str, Chain] | None = None,
-             run_seeds: Sequence[int] | None = None) -> SimulationResult:
+             run_seeds: Sequence[int] | None = None, workers: int = 1,
+             scheduler: str | None = None, dask_workers: int | None = None,
+             executor: Executor | None = None) -> SimulationResult:
     """Run ``runs`` realisations of a diagram and return named arrays and statistics.
 
     ``keep``: runs whose signals and packet tables are returned (runs 0 .. keep-1).
@@ -334,6 +335,12 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     own seeds (then ``runs`` is their number and ``seed`` is only reported), for a caller that
     splits one set of seeds into parts (:mod:`ncs_fsm.sweep`). Bad arguments raise
     :class:`ParameterError` naming the argument.
+
+    The runs go through the execution layer (:mod:`ncs_fsm.analysis.execution`): in this
+    process (``workers=1``), on ``workers`` local processes, on a Dask cluster
+    (``scheduler="tcp://HOST:PORT"``) or a local one of ``dask_workers`` processes, or on an
+    ``executor`` the caller opened. The result is the same bits on any of them, with any
+    number of workers and any ``chunk`` (:mod:`ncs_fsm.simulate_parts`).
     """
     if run_seeds is not None:
         runs = len(run_seeds)
@@ -341,6 +348,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
                          p_drop=p_drop, delay_max=delay_max, horizon=horizon,
                          base_step=base_step, divergence_bound=divergence_bound,
                          delay_law=delay_law))
+    check_backend(workers, scheduler, dask_workers)
     engine = resolve_engine(engine, runs)
     spec = load(diagram)
     if links:
@@ -356,45 +364,26 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     chunk = _chunk_size(chunk, min(keep, runs), len(logged), len(full), d.ticks)
     seeds = derive_seeds(seed, runs) if run_seeds is None else [int(x) for x in run_seeds]
     started = time.perf_counter()
-    per: dict[str, list[np.ndarray]] = {k: [] for k in METRICS}
-    counts_all: dict[str, list[LinkCounts]] = {k: [] for k in d.probes}
-    kept_parts: list[dict[str, np.ndarray]] = []
-    trace_parts: list[dict[str, PacketTrace]] = []
-    sums = {name: EnvelopeSum(d.ticks) for name in full}
-    bad_parts: list[np.ndarray] = []
+    parts = run_parts(d, spec, overrides, seeds, SimOptions(
+        network, engine, base_step, horizon, divergence_bound, full, min(keep, runs), chunk),
+        progress, workers, scheduler, dask_workers, executor)
+    per = {k: [p.per_run[k] for p in parts] for k in parts[0].per_run}
+    counts_all = {k: [c for p in parts for c in p.counts[k]] for k in d.probes}
+    kept_parts = [k for p in parts for k in p.kept]
+    trace_parts = [tr for p in parts for tr in p.traces]
+    bad_parts = [p.diverged for p in parts]
     overflow: dict[str, int] = {}
-    for lo in range(0, runs, chunk):
-        part = seeds[lo:lo + chunk]
-        n_keep = max(0, min(keep - lo, len(part)))
-
-        def chunk_progress(k: int, ticks: int, offset: int = lo, n: int = len(part)) -> None:
-            if progress is not None:
-                progress(offset * ticks + k * n, runs * ticks)
-
-        with np.errstate(all="ignore"):  # a diverging run is reported, not warned about
-            raw = run(d, part, keep=n_keep, full=full,
-                      progress=chunk_progress if progress else None)
-            y = raw.logs.get("y")
-            ms = [step_metrics(raw.t, y[i]) for i in range(len(part))] if y is not None else []
-        if n_keep:
-            kept_parts.append({k: v[:n_keep] for k, v in raw.logs.items()})
-            trace_parts.append(raw.traces)
-        for k in ("J", "IAE", "ISE", "ITAE", "ISCO"):  # NaN when the diagram has no cost block
-            per[k].append(getattr(raw.cost, k) if raw.cost is not None else
-                          np.full(len(part), math.nan))
-        for k in ("overshoot_pct", "rise_time", "settling_time"):
-            per[k].append(np.array([getattr(m, k) for m in ms]) if ms else
-                          np.full(len(part), math.nan))
-        bad = diverged_runs(raw.cost.J if raw.cost is not None else None, y, divergence_bound) \
-            if (raw.cost is not None or y is not None) else np.zeros(len(part), dtype=bool)
-        bad_parts.append(bad)
+    for p in parts:
+        for name, lost in p.overflow.items():
+            overflow[name] = overflow.get(name, 0) + lost
+    sums = {name: EnvelopeSum(d.ticks) for name in full}
+    for name, acc in sums.items():
         with np.errstate(all="ignore"):
-            for name, acc in sums.items():
-                acc.add(raw.logs[name][~bad])
-        for name, cnt in raw.counts.items():
-            counts_all[name].append(cnt)
-        for name, lost in raw.overflow.items():
-            overflow[name] = overflow.get(name, 0) + int(lost.sum())
+            for p in parts:
+                for blk in p.blocks[name]:
+                    acc.merge(*blk)
+                if name in p.bands:
+                    acc.bound(*p.bands[name])
     per_run = {k: np.concatenate(v) for k, v in per.items() if v}
     kept_signals = {k: np.concatenate([p[k] for p in kept_parts], axis=0) for k in logged} \
         if kept_parts else {k: np.zeros((0, d.ticks)) for k in logged}
@@ -404,13 +393,10 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     # links: the diagram's delay_max need not bound their delays
     per_link = {name: link_stats(name, cnts, max_delay) for name, cnts in counts_all.items()}
     scenario = {k: d.params.get(v) for k, v in SCENARIO_PARAMS.items() if v in d.params}
-    if engine == "auto":  # what ran: the compiled engine when its code was cached
-        from .engine.jit.run import STATS
-
-        engine = STATS.last or "batch"
+    engine = "+".join(sorted({p.engine for p in parts}))  # auto: what ran
     scenario.update({"horizon": d.horizon, "network": network, "engine": engine, "seed": seed,
                      "base_step": d.base_step, "diagram": spec.name})
-    return SimulationResult(raw.t, kept_signals, per_run, per_link, _cat_traces(trace_parts),
+    return SimulationResult(parts[0].t, kept_signals, per_run, per_link, _cat_traces(trace_parts),
                             tuple(seeds), scenario, d, time.perf_counter() - started, overflow,
                             np.concatenate(bad_parts), {k: s.result() for k, s in sums.items()},
                             overrides, _link_params(d) if network else {}, divergence_bound)

@@ -108,6 +108,9 @@ def test_chunks_give_the_same_runs_bit_for_bit() -> None:
                                           getattr(parts.links[link], f), err_msg=f)
     for name in one.signals:  # the kept run (the first) as well
         np.testing.assert_array_equal(one.signals[name], parts.signals[name])
+    for name, env in one.envelopes.items():  # merged from fixed blocks of runs: the same bits
+        for f in ("mean", "std", "lo", "hi"):
+            np.testing.assert_array_equal(getattr(env, f), getattr(parts.envelopes[name], f))
 
 
 def test_engines_agree_bit_for_bit() -> None:

@@ -1,20 +1,35 @@
-"""The execution layer: independent jobs run on local worker processes, results by job index.
+"""The execution layer of simulate, sweep and tune: independent jobs, results by job index.
 
-A job is a picklable value and ``fn`` a module-level function of it. ``run_jobs`` runs them in
-this process (``workers=1``) or on a pool of ``workers`` forked processes and hands each result
-to ``done(index, result)`` as it arrives, in any order. Callers key their results by job
-index, so what they compute does not depend on the number of workers, the order of completion or
-how the work was cut into jobs (every realisation draws from its own counter-based streams).
+A job is a picklable value and ``fn`` a module-level function of it. An :class:`Executor` runs
+them in this process (``workers=1``), on a pool of ``workers`` forked processes, or on Dask
+(:mod:`.execution_dask`: ``scheduler="tcp://HOST:PORT"`` or a local cluster of
+``dask_workers`` processes), and hands each result to ``done(index, result)`` as it arrives, in
+any order. Callers key their results by job index, so what they compute does not depend on the
+backend, the number of workers, the order of completion or how the work was cut into jobs (every
+realisation draws from its own counter-based streams).
+
+An executor keeps its workers between calls of :meth:`Executor.run` (a tuning run calls it once
+per generation): open one with :func:`open_executor` and close it (it is a context manager), or
+call :func:`run_jobs`, which opens one for a single batch of jobs.
 
 A worker process that dies (killed, out of memory, a crash in native code) costs only the jobs
 it and the other workers had in hand: the pool is started again and those jobs run again; the
 results already handed to ``done`` are kept. A job that is in hand at :data:`MAX_ATTEMPTS`
 deaths is reported (ParameterError ``limit max_job_attempts ...``), not retried forever.
+
+Workers build what a job needs once: :func:`worker_memo` keeps a few built values (diagrams) per
+process and thread, keyed by content, so a job carries a small description (the diagram spec)
+and not a built diagram, and the next job with the same description reuses it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing as mp
+import pickle
+import re
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -24,55 +39,106 @@ from ..errors import ParameterError, limit_exceeded
 
 J = TypeVar("J")
 R = TypeVar("R")
+T = TypeVar("T")
 
-MAX_WORKERS = 256  # worker processes of one run_jobs call
+MAX_WORKERS = 256  # worker processes of one executor (local or a local Dask cluster)
 MAX_ATTEMPTS = 3  # times a job may be in hand when a worker dies
+MEMO_SIZE = 8  # built values kept per worker process and thread
 
-__all__ = ["MAX_ATTEMPTS", "MAX_WORKERS", "run_jobs"]
+_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})")
+
+__all__ = ["MAX_ATTEMPTS", "MAX_WORKERS", "Executor", "LocalExecutor", "check_backend",
+           "content_digest", "open_executor", "run_jobs", "worker_memo"]
 
 
-def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any], *,
-             workers: int = 1, scheduler: str | None = None,
-             dask_workers: int | None = None) -> None:
-    """Run ``fn(job)`` for every job, calling ``done(i, result)`` once per job (in this
-    process). Exceptions of a job are raised here, the pending jobs cancelled. ``scheduler``
-    (``tcp://HOST:PORT``) or ``dask_workers`` run them on Dask (:mod:`.execution_dask`)."""
+def check_backend(workers: int = 1, scheduler: str | None = None,
+                  dask_workers: int | None = None) -> None:
+    """The backend options checked before any work (ParameterError named as the options):
+    one backend, a well-formed address, counts within :data:`MAX_WORKERS`, Dask installed."""
+    given = [o for o, v in (("--workers", workers != 1), ("--dask-workers",
+             dask_workers is not None), ("--scheduler", scheduler is not None)) if v]
+    if len(given) > 1:
+        raise ParameterError(f"{' and '.join(given)} exclude each other; give one")
+    for name, n in (("--workers", workers), ("--dask-workers", dask_workers)):
+        if n is None:
+            continue
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ParameterError(f"{name} must be a whole number >= 1, got {n!r}")
+        if n > MAX_WORKERS:
+            raise ParameterError(f"{name}: " + limit_exceeded("max_workers", MAX_WORKERS,
+                                                              f"{n} workers"))
+    if scheduler is not None:
+        m = _ADDRESS.fullmatch(scheduler) if isinstance(scheduler, str) else None
+        if m is None or not 1 <= int(m.group(3)) <= 65535:
+            raise ParameterError(f"--scheduler {scheduler!r}: expected tcp://HOST:PORT, e.g. "
+                                 "tcp://127.0.0.1:8786")
     if scheduler is not None or dask_workers is not None:
-        from .execution_dask import run_jobs_dask
+        from .execution_dask import available
 
-        run_jobs_dask(fn, jobs, done, scheduler=scheduler, workers=dask_workers)
-        return
-    if workers < 1:
-        raise ParameterError(f"workers must be at least 1, got {workers}")
-    if workers > MAX_WORKERS:
-        raise ParameterError("workers: " + limit_exceeded("max_workers", MAX_WORKERS,
-                                                          f"{workers} workers"))
-    if workers == 1 or len(jobs) <= 1:
-        for i, job in enumerate(jobs):
-            done(i, fn(job))
-        return
-    n = min(workers, len(jobs))
-    queue = list(range(len(jobs)))[::-1]  # job indices still to run, next last
-    attempts = [0] * len(jobs)
-    while queue:
-        lost = _run_pool(fn, jobs, done, n, queue)
-        for i in lost:
-            attempts[i] += 1
-            if attempts[i] >= MAX_ATTEMPTS:
-                raise ParameterError(limit_exceeded(
-                    "max_job_attempts", MAX_ATTEMPTS, f"job {i} was running each time a worker "
-                    "process died"))
-        queue.extend(sorted(lost, reverse=True))
+        if not available():
+            raise ParameterError(f"{given[0]}: Dask is not installed (pip install "
+                                 "'ncs_fsm[dask]')")
 
 
-def _run_pool(fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any], n: int,
-              queue: list[int]) -> list[int]:
-    """Run the queued jobs on one pool; the jobs in hand when it broke (a worker died)."""
-    with ProcessPoolExecutor(n, mp_context=mp.get_context("fork")) as pool:
+class Executor:
+    """Runs batches of jobs on a fixed set of workers (see the module text)."""
+
+    workers = 1  # jobs run at the same time
+
+    def run(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any]
+            ) -> None:
+        """Run ``fn(job)`` for every job, calling ``done(i, result)`` once per job (in this
+        process). An exception of a job is raised here, the pending jobs cancelled."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Stop the workers (an executor may be closed more than once)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class LocalExecutor(Executor):
+    """This process (``workers=1``) or a pool of forked worker processes, started at the first
+    batch of more than one job and kept until :meth:`close` (or started again when a worker
+    died)."""
+
+    def __init__(self, workers: int = 1):
+        check_backend(workers)
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+
+    def run(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any]
+            ) -> None:
+        if self.workers == 1 or len(jobs) <= 1:
+            for i, job in enumerate(jobs):
+                done(i, fn(job))
+            return
+        queue = list(range(len(jobs)))[::-1]  # job indices still to run, next last
+        attempts = [0] * len(jobs)
+        while queue:
+            lost = self._run_pool(fn, jobs, done, queue)
+            for i in lost:
+                attempts[i] += 1
+                if attempts[i] >= MAX_ATTEMPTS:
+                    raise ParameterError(limit_exceeded(
+                        "max_job_attempts", MAX_ATTEMPTS, f"job {i} was running each time a "
+                        "worker process died"))
+            queue.extend(sorted(lost, reverse=True))
+
+    def _run_pool(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any],
+                  queue: list[int]) -> list[int]:
+        """Run the queued jobs on the pool; the jobs in hand when it broke (a worker died)."""
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"))
+        pool = self._pool
         index: dict[Future[R], int] = {}
         try:
             while queue or index:
-                while queue and len(index) < 2 * n:  # a few ahead, not all pickled at once
+                while queue and len(index) < 2 * self.workers:  # a few ahead, not all at once
                     i = queue.pop()
                     index[pool.submit(fn, jobs[i])] = i
                 finished, _ = wait(index, return_when=FIRST_COMPLETED)
@@ -80,10 +146,69 @@ def _run_pool(fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], 
                     try:
                         result = f.result()
                     except BrokenProcessPool:
+                        self.close()
                         return sorted(index.values())
                     done(index.pop(f), result)
         except BaseException:
             for f in index:
                 f.cancel()
+            if index:  # jobs still running: do not leave them behind for the next batch
+                self.close()
             raise
-    return []
+        return []
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def open_executor(workers: int = 1, scheduler: str | None = None,
+                  dask_workers: int | None = None) -> Executor:
+    """An executor of the backend named (checked by :func:`check_backend`); close it after."""
+    check_backend(workers, scheduler, dask_workers)
+    if scheduler is not None or dask_workers is not None:
+        from .execution_dask import DaskExecutor
+
+        return DaskExecutor(scheduler=scheduler, workers=dask_workers)
+    return LocalExecutor(workers)
+
+
+def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any], *,
+             workers: int = 1, scheduler: str | None = None,
+             dask_workers: int | None = None, executor: Executor | None = None) -> None:
+    """Run one batch of jobs on ``executor``, or on an executor opened (and closed) for it."""
+    if executor is not None:
+        executor.run(fn, jobs, done)
+        return
+    check_backend(workers, scheduler, dask_workers)
+    if not jobs:
+        return
+    with open_executor(workers, scheduler, dask_workers) as ex:
+        ex.run(fn, jobs, done)
+
+
+# ------------------------------------------------------------------------ per-worker memo
+
+_MEMO = threading.local()
+
+
+def content_digest(*parts: Any) -> str:
+    """A key for :func:`worker_memo`: the digest of the pickled ``parts``."""
+    return hashlib.sha256(pickle.dumps(parts, protocol=4)).hexdigest()
+
+
+def worker_memo(key: str, make: Callable[[], T]) -> T:
+    """``make()``, or the value it returned for ``key`` in this process and thread (the last
+    :data:`MEMO_SIZE` keys are kept). A value kept here must not keep state between jobs."""
+    memo: OrderedDict[str, Any] | None = getattr(_MEMO, "values", None)
+    if memo is None:
+        memo = _MEMO.values = OrderedDict()
+    if key in memo:
+        memo.move_to_end(key)
+        return memo[key]
+    value = make()
+    memo[key] = value
+    while len(memo) > MEMO_SIZE:
+        memo.popitem(last=False)
+    return value

@@ -2,27 +2,36 @@
 
 ``scheduler="tcp://HOST:PORT"`` sends the jobs to an existing Dask cluster (started with
 ``dask scheduler`` and ``dask worker tcp://HOST:PORT``); ``workers=N`` starts a local cluster of
-N single-threaded worker processes on loopback for the duration of the call. Results are handed
-to ``done(index, result)`` by job index, as with local processes, so they are the same bits.
-A worker that dies costs only its jobs: the scheduler runs them again elsewhere (Dask's own
-rescheduling; each job is also given ``MAX_ATTEMPTS - 1`` retries when it raises).
+N single-threaded worker processes on loopback, kept until the executor is closed. Results are
+handed to ``done(index, result)`` by job index, as with local processes, so they are the same
+bits. A worker that dies costs only its jobs: the scheduler runs them again elsewhere (Dask's
+own rescheduling); a job whose worker died :data:`~.execution.MAX_ATTEMPTS` times is reported
+as the limit ``max_job_attempts`` (for a local cluster; an existing scheduler applies its own
+``distributed.scheduler.allowed-failures``).
+
+Reaching a scheduler is bounded by :data:`CONNECT_TIMEOUT` seconds (the limit
+``connect_timeout``; ``$NCS_FSM_CONNECT_TIMEOUT`` changes it, 0.5 to 600 s): an address where no
+scheduler answers is one ParameterError after that time, not a hang. On start, every worker
+imports the simulation modules once (the cost counts as the cluster's start-up, not as a job's).
 """
 
 from __future__ import annotations
 
+import logging
+import os
 import uuid
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-from ..errors import ParameterError
-from .execution import MAX_ATTEMPTS, MAX_WORKERS
+from ..errors import ParameterError, limit_exceeded
+from .execution import MAX_ATTEMPTS, Executor, check_backend
 
 J = TypeVar("J")
 R = TypeVar("R")
 
-CONNECT_TIMEOUT = 10.0  # s to reach a scheduler
+CONNECT_TIMEOUT = 10.0  # s to reach a scheduler (limit connect_timeout)
 
-__all__ = ["available", "run_jobs_dask"]
+__all__ = ["CONNECT_TIMEOUT", "DaskExecutor", "available", "connect_timeout", "run_jobs_dask"]
 
 
 def available() -> bool:
@@ -33,39 +42,109 @@ def available() -> bool:
     return True
 
 
+def connect_timeout() -> float:
+    """:data:`CONNECT_TIMEOUT`, or ``$NCS_FSM_CONNECT_TIMEOUT`` seconds within 0.5 .. 600."""
+    try:
+        v = float(os.environ.get("NCS_FSM_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
+    except ValueError:
+        return CONNECT_TIMEOUT
+    return min(max(v, 0.5), 600.0)
+
+
+def _preload() -> str:
+    """Run on every worker at start: the imports a job needs, done once."""
+    import ncs_fsm.simulate  # noqa: F401
+    import ncs_fsm.tune.objective  # noqa: F401
+
+    return os.environ.get("NCS_FSM_CACHE_DIR", "")
+
+
+class DaskExecutor(Executor):
+    """Jobs on a Dask cluster: an existing one (``scheduler``) or a local one of ``workers``
+    processes started here. The cluster (or the connection) is kept until :meth:`close`."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None):
+        if (scheduler is None) == (workers is None):
+            raise ParameterError("give a scheduler address or a number of local Dask workers")
+        check_backend(1, scheduler, workers)
+        import dask
+        from distributed import Client, LocalCluster
+
+        self._cluster: Any = None
+        timeout = connect_timeout()
+        if scheduler is not None:
+            try:
+                with dask.config.set({"distributed.comm.timeouts.connect": f"{timeout}s"}):
+                    self._client: Any = Client(scheduler, timeout=timeout,
+                                               set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise ParameterError(
+                    f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s "
+                    f"(limit connect_timeout): {_first_line(exc)}") from None
+        else:
+            assert workers is not None
+            with dask.config.set({"distributed.scheduler.allowed-failures": MAX_ATTEMPTS - 1}):
+                self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                             processes=True, host="127.0.0.1",
+                                             dashboard_address=None,
+                                             silence_logs=logging.CRITICAL)
+            self._client = Client(self._cluster, set_as_default=False)
+        try:
+            self._client.run(_preload)
+        except BaseException:
+            self.close()
+            raise
+        info = self._client.scheduler_info()
+        self.workers = max(1, sum(int(w.get("nthreads", 1))
+                                  for w in info.get("workers", {}).values()))
+
+    @property
+    def address(self) -> str:
+        """The scheduler's address (of the local cluster too), for ``scheduler=``."""
+        return str(self._client.scheduler.address)
+
+    def run(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any]
+            ) -> None:
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+
+        tag = uuid.uuid4().hex
+        futures = [self._client.submit(fn, job, key=f"ncs-job-{tag}-{i}", pure=False)
+                   for i, job in enumerate(jobs)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for f in as_completed(futures, loop=self._client.loop):
+                try:
+                    result = f.result()
+                except KilledWorker:
+                    raise ParameterError(limit_exceeded(
+                        "max_job_attempts", MAX_ATTEMPTS, f"job {index[f.key]} was running "
+                        "each time a Dask worker died")) from None
+                done(index[f.key], result)
+                f.release()
+        except BaseException:
+            self._client.cancel(futures)
+            raise
+
+    def close(self) -> None:
+        client, self._client = getattr(self, "_client", None), None
+        cluster, self._cluster = getattr(self, "_cluster", None), None
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
 def run_jobs_dask(fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any], *,
                   scheduler: str | None = None, workers: int | None = None) -> None:
+    """One batch of jobs on a Dask executor opened (and closed) for it."""
     if not available():
         raise ParameterError("Dask is not installed: pip install 'ncs_fsm[dask]' (or "
                              "'distributed')")
-    from distributed import Client, LocalCluster, as_completed
-
-    if (scheduler is None) == (workers is None):
-        raise ParameterError("give a scheduler address or a number of local Dask workers")
-    cluster = None
-    if scheduler is not None:
-        if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-            raise ParameterError(f"--scheduler {scheduler}: expected tcp://HOST:PORT")
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            raise ParameterError(f"--scheduler {scheduler}: cannot reach the scheduler: "
-                                 f"{exc}") from None
-    else:
-        assert workers is not None
-        if not 1 <= workers <= MAX_WORKERS:
-            raise ParameterError(f"--dask-workers must be 1 to {MAX_WORKERS}, got {workers}")
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-        client = Client(cluster)
-    try:
-        tag = uuid.uuid4().hex
-        futures = [client.submit(fn, job, key=f"ncs-job-{tag}-{i}", pure=False,
-                                 retries=MAX_ATTEMPTS - 1) for i, job in enumerate(jobs)]
-        index = {f.key: i for i, f in enumerate(futures)}
-        for f in as_completed(futures):
-            done(index[f.key], f.result())
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    with DaskExecutor(scheduler=scheduler, workers=workers) as ex:
+        ex.run(fn, jobs, done)

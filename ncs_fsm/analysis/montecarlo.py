@@ -91,6 +91,12 @@ class Envelope:
         return f"Envelope(runs={self.runs}, ticks={self.mean.size})"
 
 
+def block_stats(x: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Runs, mean and sum of squared deviations of the runs ``x`` (runs, ticks)."""
+    mb = x.mean(axis=0)
+    return x.shape[0], mb, ((x - mb) ** 2).sum(axis=0)
+
+
 class EnvelopeSum:
     """Accumulates an :class:`Envelope` chunk by chunk."""
 
@@ -103,18 +109,25 @@ class EnvelopeSum:
 
     def add(self, x: np.ndarray) -> None:
         """Add the runs ``x`` of shape (runs, ticks)."""
-        nb = x.shape[0]
+        if x.shape[0] == 0:
+            return
+        self.merge(*block_stats(x))
+        self.bound(x.min(axis=0), x.max(axis=0))
+
+    def merge(self, nb: int, mb: np.ndarray, m2b: np.ndarray) -> None:
+        """Add a block of ``nb`` runs given by its mean and sum of squared deviations."""
         if nb == 0:
             return
-        mb = x.mean(axis=0)
-        m2b = ((x - mb) ** 2).sum(axis=0)
         na, n = self.n, self.n + nb
         delta = mb - self.mean
         self.mean = self.mean + delta * (nb / n)
         self.m2 = self.m2 + m2b + delta * delta * (na * nb / n)
-        self.lo = np.minimum(self.lo, x.min(axis=0))
-        self.hi = np.maximum(self.hi, x.max(axis=0))
         self.n = n
+
+    def bound(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Widen the band to ``lo`` .. ``hi`` (exact in any order)."""
+        self.lo = np.minimum(self.lo, lo)
+        self.hi = np.maximum(self.hi, hi)
 
     def result(self) -> Envelope:
         ticks = self.mean.size

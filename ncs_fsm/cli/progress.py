@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from typing import Any, TextIO
 
 from tqdm import tqdm
 
-__all__ = ["ProgressBar", "progress_interval", "progress_enabled"]
+__all__ = ["ProgressBar", "RateProgress", "Throughput", "progress_interval", "progress_enabled"]
 
 TTY_DELAY = 1.0  # s before a terminal bar appears
 TTY_REFRESH = 0.5  # s between redraws of a terminal bar
@@ -128,3 +129,37 @@ class ProgressBar:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+
+
+class Throughput:
+    """Work per second since this object was made, as a short text for :meth:`ProgressBar.note`
+    (``add(n)`` counts ``n`` more and returns e.g. ``"120 runs/s"``)."""
+
+    def __init__(self, unit: str = "runs"):
+        self.unit, self.count, self.started = unit, 0, time.perf_counter()
+
+    def add(self, n: int) -> str:
+        self.count += n
+        return self.text()
+
+    def set(self, count: int) -> str:
+        self.count = count
+        return self.text()
+
+    def text(self) -> str:
+        dt = time.perf_counter() - self.started
+        rate = self.count / dt if dt > 0 else 0.0
+        return f"{rate:.3g} {self.unit}/s" if rate < 100 else f"{rate:.0f} {self.unit}/s"
+
+
+class RateProgress:
+    """A ``progress(done, total)`` callback for a bar, showing the bar's units per second (e.g.
+    ``120 runs/s``) after the counts; with workers, it moves as their parts finish."""
+
+    def __init__(self, bar: ProgressBar):
+        self.bar = bar
+        self.rate = Throughput(bar.unit or "items")
+
+    def __call__(self, done: float, total: float) -> None:
+        self.bar.note(self.rate.set(int(self.bar.total * done / total) if total else 0))
+        self.bar.callback(done, total)

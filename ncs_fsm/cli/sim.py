@@ -11,10 +11,12 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from .backend import add_backend_options, backend_of, open_backend
 from .common import (
     EXIT_FAIL,
     EXIT_OK,
@@ -28,7 +30,7 @@ from .common import (
 )
 from .link_notes import noting_links, split_link
 from .outputs import check_out_dir, write_failure
-from .progress import ProgressBar
+from .progress import ProgressBar, RateProgress
 
 
 def _gains(kp: Any, ki: Any, sep: str = " ") -> str:
@@ -122,13 +124,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from ..simulate import simulate
 
     kw = _scenario_kwargs(args)
+    backend = backend_of(args)
     diagram = _with_links(args)
     if args.out:
         check_out_dir(args.out)
-    with ProgressBar("simulate", args.runs, "runs") as bar:
+    with ProgressBar("simulate", args.runs, "runs") as bar, open_backend(backend) as ex:
         res = simulate(diagram, runs=args.runs, network=not args.no_network,
                        engine=args.engine, base_step=args.base_step, chunk=args.chunk,
-                       progress=bar.callback, **kw)
+                       progress=RateProgress(bar), executor=ex, **kw)
     for w in res.warnings():
         print(f"ncs-fsm simulate: warning: {w}", file=sys.stderr)
     if args.json:
@@ -136,14 +139,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         print(_fmt_summary(res), flush=True)
     if args.out:
-        try:
-            export_simulation(args.out, res, _gains(res.scenario.get("kp"),
-                                                    res.scenario.get("ki"), ", "))
-        except OSError as exc:
-            print(write_failure("--out", args.out, exc), file=sys.stderr)
-            return EXIT_FAIL
-        if not args.json:
-            print(f"logs and figures written to {args.out}")
+        return _written(args, lambda: export_simulation(
+            args.out, res, _gains(res.scenario.get("kp"), res.scenario.get("ki"), ", ")),
+            "logs and figures")
+    return EXIT_OK
+
+
+def _written(args: argparse.Namespace, write: Callable[[], object], what: str) -> int:
+    """Write ``--out`` (after the result was printed): exit code 1 and one line on failure."""
+    try:
+        write()
+    except OSError as exc:
+        print(write_failure("--out", args.out, exc), file=sys.stderr)
+        return EXIT_FAIL
+    if not args.json:
+        print(f"{what} written to {args.out}")
     return EXIT_OK
 
 
@@ -161,7 +171,7 @@ def _bounds(text: str) -> tuple[tuple[float, float], tuple[float, float]]:
 
 @noting_links
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ..simulate import PAPER_GAINS, PAPER_J, load
+    from ..simulate import load
     from ..tune.ga import MAX_LANDSCAPE, tune
     from ..tune.objective import LaneEvaluator, scenario_from
     from .tune_out import TunePhases, landscape_phase, write_tune
@@ -170,6 +180,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise UsageError(f"--landscape {args.landscape}: 0 (no landscape) or 2 to "
                          f"{MAX_LANDSCAPE} grid points per axis (limit max_landscape)")
     kw = _scenario_kwargs(args)
+    backend = backend_of(args)
     spec = load(_with_links(args))
     overrides = dict(kw["sets"])
     for key in ("kp", "ki"):
@@ -187,25 +198,33 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.out:
         check_out_dir(args.out)
     phases = TunePhases(args.optimizer, args.generations + (args.optimizer == "de"),
-                        args.validation_runs)
+                        args.validation_runs, args.runs)
+    with open_backend(backend) as ex:
+        try:
+            res = tune(scenario, args.bounds, optimizer=args.optimizer, pop_size=args.pop,
+                       generations=args.generations, runs=args.runs,
+                       validation_runs=args.validation_runs, seed=args.seed,
+                       progress=phases.generation, validation_progress=phases.validation_step,
+                       search_progress=phases.search_step, executor=ex)
+        finally:
+            phases.close()
+        out: dict[str, Any] = {**res.as_dict(), "scenario": dict(overrides)}
+        land = None
+        if args.out and args.landscape > 1:
+            land = landscape_phase(lambda s: LaneEvaluator(scenario, s, executor=ex), args, res)
+            out["landscape_min"] = float(np.nanmin(land[2]))
+            out["landscape_diverged"] = int(land[3])
+        _print_tune(args, res, out)
+        if args.out:
+            return _written(args, lambda: write_tune(args.out, res, out, land, scenario, args,
+                                                     ex),
+                            "result, history, validation runs and figures")
+    return EXIT_OK
 
-    def make(seeds: list[int]) -> LaneEvaluator:  # validate() sets its own progress
-        return LaneEvaluator(scenario, seeds, workers=args.workers, progress=phases.search_step)
 
-    try:
-        res = tune(make, args.bounds, optimizer=args.optimizer, pop_size=args.pop,
-                   generations=args.generations, runs=args.runs,
-                   validation_runs=args.validation_runs, seed=args.seed,
-                   progress=phases.generation, validation_progress=phases.validation_step)
-    finally:
-        phases.close()
-    out: dict[str, Any] = {**res.as_dict(), "scenario": dict(overrides)}
-    land = None
-    if args.out and args.landscape > 1:
-        land = landscape_phase(lambda s: LaneEvaluator(scenario, s, workers=args.workers),
-                               args, res)
-        out["landscape_min"] = float(np.nanmin(land[2]))
-        out["landscape_diverged"] = int(land[3])
+def _print_tune(args: argparse.Namespace, res: Any, out: dict[str, Any]) -> None:
+    from ..simulate import PAPER_GAINS, PAPER_J
+
     if res.diverged_candidates or res.validation_diverged:
         print(f"ncs-fsm tune: warning: {res.diverged_candidates} of {res.evaluated_candidates} "
               f"candidates diverged in the search (penalised with J = {res.settings['penalty']:g}"
@@ -228,15 +247,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print(f"{res.diverged_candidates} of {res.evaluated_candidates} candidates diverged "
               f"(penalised); {res.evaluations} realisations simulated in {res.seconds:.1f} s",
               flush=True)
-    if args.out:
-        try:
-            write_tune(args.out, res, out, land, scenario, args)
-        except OSError as exc:
-            print(write_failure("--out", args.out, exc), file=sys.stderr)
-            return EXIT_FAIL
-        if not args.json:
-            print(f"result, history, validation runs and figures written to {args.out}")
-    return EXIT_OK
 
 
 def add_commands(sub: Any) -> None:
@@ -244,6 +254,7 @@ def add_commands(sub: Any) -> None:
                                           "by default)", epilog=examples(
         ("ncs-fsm simulate", "the paper loop, one run, from the shipped charts"),
         ("ncs-fsm simulate --runs 1000 --out out/", "Monte Carlo; CSV, .mat and figures"),
+        ("ncs-fsm simulate --runs 10000 --workers 2", "on two worker processes"),
         ("ncs-fsm simulate --no-network --json", "wires instead of links, JSON summary"),
         ("ncs-fsm simulate --kp 0.2 --set sc.packet_drop.p=0.3", "other gain, lossier link"),
         ("ncs-fsm simulate my_loop.yaml --horizon 10", "your own diagram"),
@@ -258,7 +269,10 @@ def add_commands(sub: Any) -> None:
                      help="chart engine (default: interpreted for one run; for --runs > 1 the "
                      "compiled engine once its code for the diagram is cached, else batch)")
     sim.add_argument("--chunk", type=_positive_int, default=1000,
-                     help="realisations run side by side at most (bounds memory)")
+                     help="realisations run side by side at most (bounds memory); the result "
+                     "does not depend on it")
+    add_backend_options(sim, "worker processes (the runs are cut into parts, the same bits "
+                        "whatever the number)")
     sim.add_argument("--base-step", type=_positive, default=None,
                      help="base step (s); default: the gcd of the sample times")
     sim.set_defaults(func=cmd_simulate)
@@ -283,7 +297,7 @@ def add_commands(sub: Any) -> None:
                     help="generations of the search")
     tu.add_argument("--validation-runs", type=_positive_int, default=400,
                     help="fresh seeds to re-evaluate the best gains on")
-    tu.add_argument("--workers", type=_positive_int, default=1, help="evaluation processes")
+    add_backend_options(tu, "evaluation processes")
     tu.add_argument("--engine", choices=("interpreted", "batch", "compiled"), default=None,
                     help="chart engine of the evaluations (default: compiled once its code is "
                     "cached, else batch)")

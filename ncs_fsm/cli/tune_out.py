@@ -23,18 +23,22 @@ from typing import Any
 
 import numpy as np
 
-from .progress import ProgressBar
+from .progress import ProgressBar, RateProgress, Throughput
 
 
 class TunePhases:
-    """Progress bars for the search (in generations) and the validation (in runs)."""
+    """Progress bars for the search (in generations, with the realisations per second) and the
+    validation (in runs)."""
 
-    def __init__(self, optimizer: str, evaluations: int, validation_runs: int):
+    def __init__(self, optimizer: str, evaluations: int, validation_runs: int,
+                 runs_per_candidate: int = 1):
         self.search: ProgressBar | None = ProgressBar(f"tune ({optimizer})", evaluations,
                                                       "generations")
         self.valid: ProgressBar | None = None
         self.done = 0  # generations recorded
         self.validation_runs = validation_runs
+        self.rate = Throughput()
+        self.runs_per_candidate = runs_per_candidate
 
     def search_step(self, done: int, total: int) -> None:
         if self.search is not None and total:
@@ -43,8 +47,9 @@ class TunePhases:
     def generation(self, gen: Any) -> None:
         self.done = gen.index + 1
         if self.search is not None:
+            rate = self.rate.add(gen.evaluated * self.runs_per_candidate)
             self.search.note(f"best {gen.best:.4f} at Kp={gen.best_gains[0]:.4f} "
-                             f"Ki={gen.best_gains[1]:.4f}")
+                             f"Ki={gen.best_gains[1]:.4f}, {rate}")
             self.search.update_to(self.done)
 
     def validation_step(self, done: int, total: int) -> None:
@@ -53,7 +58,8 @@ class TunePhases:
             self.search = None
         if self.valid is None:
             self.valid = ProgressBar("tune: validation", self.validation_runs, "runs")
-        self.valid.callback(done, total)
+            self._valid_rate = RateProgress(self.valid)
+        self._valid_rate(done, total)
 
     def close(self) -> None:
         for bar in (self.search, self.valid):
@@ -80,7 +86,7 @@ def landscape_phase(make: Callable[[list[int]], Any], args: argparse.Namespace, 
 
 def write_tune(out_dir: str, res: Any, result: dict[str, Any],
                land: tuple[np.ndarray, np.ndarray, np.ndarray, int] | None, scenario: Any,
-               args: argparse.Namespace) -> list[str]:
+               args: argparse.Namespace, executor: Any = None) -> list[str]:
     """Everything ``tune --out`` writes (see the module text); returns the paths."""
     from ..analysis import plots
     from ..analysis.export import write_csv, write_json
@@ -110,7 +116,7 @@ def write_tune(out_dir: str, res: Any, result: dict[str, Any],
         sim = simulate(scenario.spec, kp=res.kp, ki=res.ki, runs=res.validation_runs,
                        seed=res.validation_seed, sets=dict(scenario.overrides),
                        network=scenario.network, horizon=scenario.horizon,
-                       engine=scenario.engine, progress=bar.callback)
+                       engine=scenario.engine, progress=RateProgress(bar), executor=executor)
     title = (f"tuned Kp={res.kp:.4f}, Ki={res.ki:.4f}, the {res.validation_runs} validation "
              "runs")
     what = ("the validation runs of tune: the tuned gains on the fresh seeds; the mean J over "

@@ -12,6 +12,7 @@ candidates evaluated in it diverged, and the population mean leaves them out.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -20,11 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.execution import Executor, check_backend, open_executor
 from ..analysis.tables import num, text_table
 from ..engine.random import derive_seeds
 from ..errors import ParameterError, limit_exceeded
 from ..simulate import MAX_RUNS
-from .objective import PENALTY, Evaluator
+from .objective import PENALTY, Evaluator, LaneEvaluator, Scenario
 
 Bounds = tuple[tuple[float, float], tuple[float, float]]
 MAX_LANDSCAPE = 201  # grid points per axis of the landscape
@@ -286,17 +288,51 @@ def check_settings(bounds: Bounds, pop_size: int, generations: int, runs: int,
             raise ParameterError(f"bounds of {name}: need finite min < max, got ({lo}, {hi})")
 
 
-def tune(make_evaluator: Callable[[list[int]], Evaluator], bounds: Bounds, *,
+def tune(make_evaluator: Callable[[list[int]], Evaluator] | Scenario, bounds: Bounds, *,
          optimizer: str = "ga", pop_size: int = 24, generations: int = 15, runs: int = 16,
          validation_runs: int = 400, seed: int = 0, penalty: float = PENALTY,
          progress: Callable[[Generation], None] | None = None,
-         validation_progress: Callable[[int, int], None] | None = None) -> TuneResult:
+         validation_progress: Callable[[int, int], None] | None = None,
+         search_progress: Callable[[int, int], None] | None = None, workers: int = 1,
+         scheduler: str | None = None, dask_workers: int | None = None,
+         executor: Executor | None = None) -> TuneResult:
     """Search, then validate on fresh seeds. ``progress(gen)`` after each generation;
     ``validation_progress(done, total)`` during the validation (set on the evaluator when it
-    has a ``progress`` attribute, as :class:`LaneEvaluator` does)."""
+    has a ``progress`` attribute, as :class:`LaneEvaluator` does).
+
+    The first argument is a :class:`Scenario` (:func:`scenario_from`) or a factory
+    ``make_evaluator(seeds)`` of evaluators. With a scenario, the evaluations run through the
+    execution layer on ``executor`` (left open), or on one opened for this call from
+    ``workers`` local processes, a Dask ``scheduler`` (``tcp://HOST:PORT``) or a local cluster
+    of ``dask_workers`` (closed at the end); ``search_progress(done, total)`` then follows each
+    evaluation of the search. The result is the same bits on any of them."""
     if optimizer not in ("ga", "de"):
         raise ParameterError(f"optimizer must be 'ga' or 'de', not {optimizer!r}")
     check_settings(bounds, pop_size, generations, runs, validation_runs)
+    if not isinstance(make_evaluator, Scenario):
+        if (workers, scheduler, dask_workers, executor) != (1, None, None, None):
+            raise ParameterError("workers, scheduler, dask_workers and executor need a "
+                                 "Scenario (scenario_from) instead of an evaluator factory")
+        return _tune(make_evaluator, bounds, optimizer, pop_size, generations, runs,
+                     validation_runs, seed, penalty, progress, validation_progress)
+    scenario = make_evaluator
+    check_backend(workers, scheduler, dask_workers)
+    with contextlib.ExitStack() as stack:
+        if executor is None:
+            executor = stack.enter_context(open_executor(workers, scheduler, dask_workers))
+        ex = executor
+
+        def make(seeds: list[int]) -> LaneEvaluator:
+            return LaneEvaluator(scenario, seeds, progress=search_progress, executor=ex)
+
+        return _tune(make, bounds, optimizer, pop_size, generations, runs, validation_runs,
+                     seed, penalty, progress, validation_progress)
+
+
+def _tune(make_evaluator: Callable[[list[int]], Evaluator], bounds: Bounds, optimizer: str,
+          pop_size: int, generations: int, runs: int, validation_runs: int, seed: int,
+          penalty: float, progress: Callable[[Generation], None] | None,
+          validation_progress: Callable[[int, int], None] | None) -> TuneResult:
     t0 = time.perf_counter()
     ev = make_evaluator(search_seeds(seed, runs))
     search = run_ga if optimizer == "ga" else run_de

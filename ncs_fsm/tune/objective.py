@@ -7,19 +7,20 @@ processes or chunks changes nothing in the result. A diverging run (J infinite, 
 ``PENALTY``, the divergence bound of :mod:`ncs_fsm.analysis.montecarlo`) scores ``PENALTY``: its
 candidate is ranked last, never a crash, and counted as diverged.
 
-:class:`Evaluator` is the one small interface the optimisers use, so another engine (a
-distributed one, say) can be plugged in by implementing ``evaluate``.
+:class:`Evaluator` is the one small interface the optimisers use; :class:`LaneEvaluator` runs
+the lanes through the execution layer (:mod:`ncs_fsm.analysis.execution`: this process, local
+worker processes or Dask), and another engine can be plugged in by implementing ``evaluate``.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
+from ..analysis.execution import Executor, check_backend, content_digest, open_executor, worker_memo
 from ..analysis.montecarlo import DIVERGENCE_BOUND
 from ..blocks.control import PIBlock
 from ..diagram.build import Diagram, build
@@ -67,26 +68,38 @@ def lane_costs(d: Diagram, gains: np.ndarray, seeds: Sequence[int], chunk: int,
                progress: ProgressFn | None = None) -> np.ndarray:
     """J of every (candidate, seed) pair, shape (P, M), on an already built diagram; diverging
     runs score ``PENALTY``. ``progress(done, total)`` counts lane-steps."""
+    kp, ki, lane_seeds = _lanes(gains, seeds)
+    return lane_J(d, kp, ki, lane_seeds, chunk, progress).reshape(gains.shape[0], len(seeds))
+
+
+def _lanes(gains: np.ndarray, seeds: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kp, Ki and seed of every lane, candidate by candidate (P*M lanes)."""
+    m = len(seeds)
+    return (np.repeat(gains[:, 0], m), np.repeat(gains[:, 1], m),
+            np.tile(np.asarray(seeds, dtype=np.int64), gains.shape[0]))
+
+
+def lane_J(d: Diagram, kp: np.ndarray, ki: np.ndarray, seeds: np.ndarray, chunk: int,
+           progress: ProgressFn | None = None) -> np.ndarray:
+    """J of every lane (its own gains and seed), ``PENALTY`` for a diverging one. A lane's J does
+    not depend on the other lanes run with it, so any cut of the lanes gives the same bits."""
     if d.cost is None:
         raise ParameterError(f"diagram '{d.spec.name}' has no cost block to minimise")
     pi = pi_block(d)
-    p, m = gains.shape[0], len(seeds)
-    kp = np.repeat(gains[:, 0], m)
-    ki = np.repeat(gains[:, 1], m)
-    lane_seeds = np.tile(np.asarray(seeds, dtype=np.int64), p)
-    out = np.empty(p * m)
+    n = seeds.size
+    out = np.empty(n)
     saved = (pi.kp, pi.ki)
     try:
-        for lo in range(0, p * m, chunk):
-            hi = min(lo + chunk, p * m)
+        for lo in range(0, n, chunk):
+            hi = min(lo + chunk, n)
             pi.kp, pi.ki = kp[lo:hi], ki[lo:hi]
 
-            def step(k: int, ticks: int, lo: int = lo, n: int = hi - lo) -> None:
+            def step(k: int, ticks: int, lo: int = lo, w: int = hi - lo) -> None:
                 if progress is not None:
-                    progress(lo * ticks + k * n, p * m * ticks)
+                    progress(lo * ticks + k * w, n * ticks)
 
             with np.errstate(all="ignore"):
-                raw = run(d, [int(s) for s in lane_seeds[lo:hi]], keep=0, probes=False,
+                raw = run(d, [int(s) for s in seeds[lo:hi]], keep=0, probes=False,
                           progress=step if progress is not None else None)
             assert raw.cost is not None
             out[lo:hi] = raw.cost.J
@@ -94,58 +107,89 @@ def lane_costs(d: Diagram, gains: np.ndarray, seeds: Sequence[int], chunk: int,
         pi.kp, pi.ki = saved
     bad = ~np.isfinite(out) | (out > PENALTY)  # the divergence test of analysis.montecarlo
     out[bad] = PENALTY
-    return out.reshape(p, m)
+    return out
 
 
-def _worker(args: tuple[Scenario, np.ndarray, tuple[int, ...]]) -> np.ndarray:
-    scenario, gains, seeds = args
-    d = scenario.build()
-    return lane_costs(d, gains, seeds, scenario.chunk)
+@dataclass(frozen=True, eq=False)
+class LaneJob:
+    """Lanes of one evaluation (the unit of work of the execution layer)."""
+
+    scenario: Scenario
+    kp: np.ndarray
+    ki: np.ndarray
+    seeds: np.ndarray
+
+
+def run_lanes(job: LaneJob) -> np.ndarray:
+    """J of a job's lanes; the worker builds the scenario's diagram once and keeps it."""
+    d = worker_memo(content_digest("tune", job.scenario), job.scenario.build)
+    return lane_J(d, job.kp, job.ki, job.seeds, job.scenario.chunk)
 
 
 class LaneEvaluator:
-    """Evaluates populations on the diagram, in this process or in ``workers`` processes.
+    """Evaluates populations on the diagram through the execution layer
+    (:mod:`ncs_fsm.analysis.execution`): in this process, on ``workers`` local processes, or
+    on Dask (``scheduler="tcp://HOST:PORT"`` or a local cluster of ``dask_workers``), or on an
+    ``executor`` the caller opened (and closes). The lanes of a call are cut into about one job
+    per worker; the result does not depend on the cut.
 
     ``progress(done, total)``, if set, is called during each :meth:`evaluate` with the fraction
-    of that call done (lane-steps in this process; parts finished with workers); ``calls``
+    of that call done (lane-steps in this process; jobs finished with workers); ``calls``
     counts the calls so far."""
 
     def __init__(self, scenario: Scenario, seeds: Sequence[int], workers: int = 1,
-                 progress: ProgressFn | None = None):
+                 progress: ProgressFn | None = None, *, scheduler: str | None = None,
+                 dask_workers: int | None = None, executor: Executor | None = None):
+        check_backend(workers, scheduler, dask_workers)
         self.scenario = scenario
         self.seeds = tuple(int(s) for s in seeds)
-        self.workers = max(1, int(workers))
         self.evaluations = 0  # realisations simulated
         self.calls = 0
         self.progress = progress
+        self._backend = (workers, scheduler, dask_workers)
+        self._executor = executor
+        self._own = executor is None and (workers, scheduler, dask_workers) != (1, None, None)
         self._diagram: Diagram | None = None
-        self._pool: Any = None
+
+    @property
+    def executor(self) -> Executor | None:
+        """The executor of the parallel calls (opened at the first one), None in-process."""
+        if self._executor is None and self._own:
+            self._executor = open_executor(*self._backend)
+        return self._executor
 
     def evaluate(self, gains: np.ndarray) -> np.ndarray:
         gains = np.atleast_2d(np.asarray(gains, dtype=np.float64))
-        self.evaluations += gains.shape[0] * len(self.seeds)
+        p, m = gains.shape[0], len(self.seeds)
+        self.evaluations += p * m
         self.calls += 1
-        if self.workers == 1 or gains.shape[0] < 2:
+        kp, ki, seeds = _lanes(gains, self.seeds)
+        ex = self.executor
+        if ex is None or ex.workers == 1 or p * m < 2:
             if self._diagram is None:
                 self._diagram = self.scenario.build()
-            return lane_costs(self._diagram, gains, self.seeds, self.scenario.chunk,
-                              self.progress)
-        if self._pool is None:
-            self._pool = mp.get_context("fork").Pool(self.workers)
-        parts = np.array_split(gains, min(self.workers, gains.shape[0]))
-        results = []
-        for i, res in enumerate(self._pool.imap(
-                _worker, [(self.scenario, part, self.seeds) for part in parts])):
-            results.append(res)
+            return lane_J(self._diagram, kp, ki, seeds, self.scenario.chunk,
+                          self.progress).reshape(p, m)
+        size = min(self.scenario.chunk, -(-p * m // ex.workers))
+        cuts = range(0, p * m, size)
+        jobs = [LaneJob(self.scenario, kp[lo:lo + size], ki[lo:lo + size], seeds[lo:lo + size])
+                for lo in cuts]
+        out = np.empty(p * m)
+        finished = [0]
+
+        def done(i: int, j: np.ndarray) -> None:
+            out[i * size:i * size + j.size] = j
+            finished[0] += 1
             if self.progress is not None:
-                self.progress(i + 1, len(parts))
-        return np.concatenate(results, axis=0)
+                self.progress(finished[0], len(jobs))
+
+        ex.run(run_lanes, jobs, done)
+        return out.reshape(p, m)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.close()
-            self._pool.join()
-            self._pool = None
+        if self._own and self._executor is not None:
+            self._executor.close()
+            self._executor = None
 
     def __enter__(self) -> LaneEvaluator:
         return self

@@ -1,0 +1,71 @@
+"""simulate and tune on Dask (issue #16): a real local cluster of two worker processes, reached
+as an executor and by its scheduler's address, gives the same bits as one process; an address
+where no scheduler listens is one clear error within the connect timeout. One cluster serves the
+whole module. Skipped when Dask (``distributed``) is not installed (the extra ``ncs_fsm[dask]``).
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+
+from execution_helpers import BOUNDS, SCENARIO, SIM, TUNE, same_simulation  # noqa: E402
+
+from ncs_fsm.analysis.execution import open_executor  # noqa: E402
+from ncs_fsm.cli import main  # noqa: E402
+from ncs_fsm.errors import ParameterError  # noqa: E402
+from ncs_fsm.simulate import simulate  # noqa: E402
+from ncs_fsm.tune.ga import tune  # noqa: E402
+from ncs_fsm.tune.objective import LaneEvaluator  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with open_executor(dask_workers=2) as ex:
+        assert ex.workers == 2
+        yield ex
+
+
+def test_simulate_on_a_local_dask_cluster_is_the_serial_result(cluster) -> None:
+    serial = simulate(**SIM)  # type: ignore[arg-type]
+    same_simulation(serial, simulate(**SIM, chunk=4, executor=cluster))  # type: ignore
+    # the same cluster through its address, as --scheduler reaches one
+    same_simulation(serial, simulate(**SIM, scheduler=cluster.address))  # type: ignore
+
+
+def test_tune_on_a_local_dask_cluster_is_the_serial_result(cluster) -> None:
+    a = tune(SCENARIO, BOUNDS, **TUNE)  # type: ignore[arg-type]
+    b = tune(SCENARIO, BOUNDS, executor=cluster, **TUNE)  # type: ignore[arg-type]
+    assert a.as_dict() | {"seconds": 0} == b.as_dict() | {"seconds": 0}
+    gains = np.array([[0.1563, 0.0939], [0.3, 0.1]])
+    with LaneEvaluator(SCENARIO, [7, 8, 9], scheduler=cluster.address) as ev:
+        np.testing.assert_array_equal(ev.evaluate(gains),
+                                      LaneEvaluator(SCENARIO, [7, 8, 9]).evaluate(gains))
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])  # nothing listens there once the socket is closed
+
+
+@pytest.mark.parametrize("command", ["simulate", "tune"])
+def test_unreachable_scheduler_is_one_line_within_the_timeout(command, capsys,
+                                                              monkeypatch) -> None:
+    """The connect timeout is bounded (limit connect_timeout, docs/studies.md); 1 s here."""
+    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "1")
+    addr = f"tcp://127.0.0.1:{_closed_port()}"
+    t0 = time.monotonic()
+    assert main([command, "--horizon", "2", "--scheduler", addr]) == 2
+    assert time.monotonic() - t0 < 20
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"error: --scheduler {addr}: no Dask scheduler answered within 1 s "
+                             "(limit connect_timeout)"), err
+    with pytest.raises(ParameterError, match="limit connect_timeout"):
+        simulate(horizon=2.0, runs=2, scheduler=addr)
