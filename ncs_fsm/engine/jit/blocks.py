@@ -9,6 +9,7 @@ block objects and reuse their result code (``CostAccumulator.result``, ``LinkPro
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,8 @@ from ...blocks.probe import RING, LinkProbe
 from ...chart.lower import lower
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
-from .codegen import ChartSource, JitUnsupported
+from .chart_module import chart_module
+from .codegen import JitUnsupported
 from .kernel import KernelSource, _hit
 from .layout import Layout, Names, layout_of
 
@@ -123,7 +125,9 @@ def _collect(ks: KernelSource, b: Collect) -> tuple[list[str], list[str], Finish
         out = [f"for {j} in range(len({src[3]})):", f"    if {src[3]}[{j}]:"] + \
             put(f"[{j}]", "        ")
     reset = f"k >= {b.phase} and (k - {b.phase}) % {b.every} == 0"
-    upd = [f"if {reset}:", f"    {f[3]}[:] = False", f"    {cnt} = 0"]
+    jr = ks.tmp("j")
+    upd = [f"if {reset}:", f"    for {jr} in range({w}):", f"        {f[3]}[{jr}] = False",
+           f"    {cnt} = 0"]
 
     def finish() -> None:
         b.overflow = overflow
@@ -152,7 +156,8 @@ def _plant(ks: KernelSource, b: PlantBlock) -> tuple[list[str], list[str]]:
     out += [f"    {dense}[{j}] += {applied} * {cgam}[{j}]"]
     upd = [f"for {j} in range({n}):", f"    {xn}[{j}] = {x}[0] * {cols}[0, {j}]"]
     upd += [f"    {xn}[{j}] += {x}[{i}] * {cols}[{i}, {j}]" for i in range(1, n)]
-    upd += [f"    {xn}[{j}] += {applied} * {bd}[{j}]", f"{x}[:] = {xn}"]
+    upd += [f"    {xn}[{j}] += {applied} * {bd}[{j}]", f"for {j} in range({n}):",
+            f"    {x}[{j}] = {xn}[{j}]"]
     if nd:
         upd += [f"{buf}[{head}] = float({u_now})", f"{head} += 1",
                 f"if {head} == {nd}:", f"    {head} = 0"]
@@ -206,14 +211,57 @@ def _cost(ks: KernelSource, b: CostBlock, ctx: RunContext) -> tuple[list[str], F
     kf = ks.arg(np.array([-1 if k_full is None else k_full], dtype=np.int64))
     nv, dv = ks.tmp("nodes"), ks.tmp("direct")
     ks.init += [f"{nv} = {nodes}[ln]", f"{dv} = {direct}[ln]"]
-    call = (f"cost_step(k, float({r}), {y}, {u}, {nv}, {dv}, {e}, "
-            f"{ctx.base_step!r}, {', '.join(g)})")
-    upd = [f"if {kf}[0] < 0 or k < {kf}[0]:", "    " + call]
-
+    upd = [f"if {kf}[0] < 0 or k < {kf}[0]:"] + ["    " + x for x in _cost_lines(
+        ks, grid.m, f"float({r})", str(y), str(u), nv, dv, e, ctx.base_step, g)]
     def finish() -> None:
         b.acc = acc
         acc._steps = steps
     return upd, finish
+
+
+def _cost_lines(ks: KernelSource, m: int, r: str, y: str, u: str, nodes: str, direct: str,
+                e: str, h: float, grid: list[str]) -> list[str]:
+    """One full base step of :meth:`CostAccumulator._full_step` for one lane, written out (the
+    form of ``blocks_rt.cost_step``, which a call would make pay a reference count per array
+    argument every tick); the quadrature of a sign change is a call, made only then."""
+    j, cross, fk, a, ia, it = (ks.tmp(x) for x in ("j", "cross", "fk", "ab", "iabs", "ith"))
+    return [f"for {j} in range({m}):", f"    {e}[{j}] = {r} - {y}[{j}]", f"{cross} = False",
+            f"for {j} in range({m - 1}):", f"    if {e}[{j} + 1] * {e}[{j}] <= 0.0:",
+            f"        {cross} = True", f"{fk} = float(k)", f"if {cross}:",
+            f"    {ia}, {it} = abs_moments({e}, 1.0, {', '.join(grid)})",
+            f"    {direct}[0] += {h!r} * {ia}",
+            f"    {direct}[1] += ({h!r} * {h!r}) * ({fk} * {ia} + {it})",
+            f"for {j} in range({m}):", f"    {a} = abs({e}[{j}])", f"    if {cross}:",
+            f"        {nodes}[0, {j}] += 0.0", f"        {nodes}[1, {j}] += 0.0", "    else:",
+            f"        {nodes}[0, {j}] += {a}", f"        {nodes}[1, {j}] += {a} * {fk}",
+            f"    {nodes}[2, {j}] += {e}[{j}] * {e}[{j}]",
+            f"    {nodes}[3, {j}] += {u}[{j}] * {u}[{j}]"]
+
+
+@dataclass(frozen=True)
+class _Marks:
+    """The recording of a packet a probe sees first at ``level`` (``blocks_rt.probe_mark``
+    written out, for the reason of :func:`_cost_lines`), on the lane's views of its tables."""
+
+    level: int
+    tag: str
+    left0: str
+    table: str
+    kept: str
+    hist: str
+    do_hist: bool
+
+    def lines(self, seq: str) -> list[str]:
+        slot = f"({seq} % {RING})"
+        out = [f"{self.tag}[{slot}] = {seq}"]
+        if self.level == 1:
+            out.append(f"{self.left0}[{slot}] = k")
+        out += [f"if {self.kept} and 0 <= {seq} < {self.table}.shape[0]:",
+                f"    {self.table}[{seq}] = k"]
+        if self.do_hist:
+            d = f"(k - {self.left0}[{slot}])"
+            out += [f"if 0 <= {d} < {self.hist}.shape[0]:", f"    {self.hist}[{d}] += 1"]
+        return out
 
 
 def _probe(ks: KernelSource, b: LinkProbe, ctx: RunContext) -> tuple[list[str], Finish]:
@@ -239,17 +287,22 @@ def _probe(ks: KernelSource, b: LinkProbe, ctx: RunContext) -> tuple[list[str], 
                     f"{table} = {seen}[{level - 1}, {row}]", f"{tg} = {tag}[{level}, ln]"]
         kind = ks.sig[sid][0]
         src = ks.get(sid)
-        common = f"{tg}, {left_row}, {table}, {kept}, {hist_row}, {level == 2}"
+        marks = _Marks(level, tg, left_row, table, kept, hist_row, level == 2)
         n = ks.tmp("new")
-        if kind == "packet":  # the common case, a packet seen already, decided here
-            call = (f"{n} = 0 if (not {src[3]} or {tg}[{src[2]} % {RING}] == {src[2]}) else "
-                    f"probe_one({level}, k, {src[3]}, {src[2]}, {common})")
-        else:
+        if kind == "packet":  # one packet: new unless invalid or its slot holds it already
+            body = [f"{n} = 0", f"if {src[3]} and {tg}[{src[2]} % {RING}] != {src[2]}:",
+                    f"    {n} = 1"] + ["    " + x for x in marks.lines(src[2])]
+        else:  # a frame: every packet judged against the tags before any is recorded
             if level not in scratch:
                 scratch[level] = ks.tmp("scr")
                 ks.init.append(f"{scratch[level]} = np.zeros(len({src[3]}), dtype=np.bool_)")
-            call = f"{n} = probe_frame({level}, k, {src[3]}, {src[2]}, {common}, {scratch[level]})"
-        body = [call, f"{count}[{level}, ln] += {n}"]
+            new, j = scratch[level], ks.tmp("j")
+            body = [f"{n} = 0", f"for {j} in range(len({src[3]})):",
+                    f"    {new}[{j}] = {src[3]}[{j}] and {tg}[{src[2]}[{j}] % {RING}] != "
+                    f"{src[2]}[{j}]", f"for {j} in range(len({src[3]})):", f"    if {new}[{j}]:"]
+            body += ["        " + x for x in marks.lines(f"{src[2]}[{j}]")] + \
+                [f"        {n} += 1"]
+        body.append(f"{count}[{level}, ln] += {n}")
         if level == s - 1 and s >= 2 and level >= 1:
             body.append(f"{late}[ln] += {n}")
         cond = _hit(rate)
@@ -282,7 +335,6 @@ def chart_storage(b: ChartBlock, lay: Layout, ctx: RunContext) -> list[np.ndarra
 
 
 _ROWS: dict[tuple[Any, ...], tuple[Any, list[np.ndarray]]] = {}
-_SOURCES: dict[tuple[Any, ...], tuple[Any, ChartSource]] = {}
 
 
 def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]:
@@ -306,6 +358,16 @@ def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]
     return out
 
 
+def _copy(ks: KernelSource, dst: str, src: str) -> list[str]:
+    """``dst[:] = src`` of two 1-D arrays as a loop (a slice assignment makes a view, whose
+    reference count costs more than the copy of a frame); the widths are checked once."""
+    j = ks.tmp("j")
+    check = f"if len({dst}) != len({src}):"
+    if check not in ks.init:
+        ks.init += [check, "    raise LaneFault('frame widths differ')"]
+    return [f"for {j} in range(len({dst})):", f"    {dst}[{j}] = {src}[{j}]"]
+
+
 def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str], Finish | None]:
     lay = layout_of(b.model, lower(b.model))
     arrays = chart_storage(b, lay, ctx)
@@ -316,16 +378,7 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         ks.init.append(f"{v} = {a}[ln]")
     ks.init.append(f"{key} = {params[-1]}[ln]")
     cD, cI, cA = views[0], views[1], views[2:]
-    names = Names(cD, cI, tuple(cA), key)
-    memo = (id(b.model), len(ks.chart_funcs), names)
-    got = _SOURCES.get(memo)
-    if got is None or got[0] is not b.model:  # generated once per model, position and names
-        got = _SOURCES[memo] = (b.model, ChartSource(b.model, f"q{len(ks.chart_funcs)}_", names))
-        while len(_SOURCES) > 64:
-            _SOURCES.pop(next(iter(_SOURCES)))
-    cs = got[1]
-    ks.chart_funcs.append(cs.source())
-
+    call = f"{ks.chart(chart_module(b.model))}({Names(cD, cI, tuple(cA), key).args})"
     def slot(k: str) -> str:
         if k in lay.dbl:
             return f"{cD}[{lay.dbl[k]}]"
@@ -350,8 +403,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
                 out.append(f"{slot(k)} = {conv}({x})")
         else:
             for k, x in zip(d.keys(), src, strict=True):
-                out.append(f"{slot(k)}[:] = {x}")
-    out.extend(cs.lines)
+                out += _copy(ks, slot(k), x)
+    out.append(call)
     init: list[str] = []
     for port, sid in zip(b.outputs, b.out_ids, strict=True):
         d = b.model.datum(port.name)
@@ -367,7 +420,10 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         else:
             f = ks.get(sid)
             for name, k in zip(f, d.keys(), strict=True):
-                init.append(f"{name}[:] = {slot(k)}")
-                out.append(f"{name}[:] = {slot(k)}")
+                if arrays[2 + lay.arrays[k]].shape[1] == port.width:  # the storage itself:
+                    init.append(f"{name} = {slot(k)}")  # it changes only as the chart ticks
+                else:
+                    init += _copy(ks, name, slot(k))  # which faults (widths differ)
+                    out += _copy(ks, name, slot(k))
     ks.init.extend(init)
     return out, None

@@ -24,6 +24,7 @@ from ...blocks.basic import Collect, Packetize, Step, Sum, Unpack, Wire
 from ...blocks.chartblock import ChartBlock
 from ...blocks.control import CostBlock, PIBlock, PlantBlock
 from ...blocks.probe import LinkProbe
+from .chart_module import ChartModule
 from .codegen import JitUnsupported
 
 __all__ = ["KernelSource"]
@@ -50,7 +51,7 @@ class KernelSource:
     out: list[str] = field(default_factory=list)
     upd: list[str] = field(default_factory=list)
     end: list[str] = field(default_factory=list)
-    chart_funcs: list[str] = field(default_factory=list)  # the charts' helper functions
+    charts: dict[str, ChartModule] = field(default_factory=dict)  # alias -> chart module
     sig: dict[int, tuple[str, Any]] = field(default_factory=dict)  # sid -> (kind, names)
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
     n: int = 0
@@ -59,6 +60,20 @@ class KernelSource:
         self.params.append(f"a{len(self.params)}")
         self.arrays.append(a)
         return self.params[-1]
+
+    def chart(self, mod: ChartModule) -> str:
+        """The name the lane function calls chart module ``mod``'s tick by (one per module)."""
+        for alias, m in self.charts.items():
+            if m.name == mod.name:
+                return alias
+        alias = f"chart{len(self.charts)}"
+        self.charts[alias] = mod
+        return alias
+
+    def imports(self) -> str:
+        """The import lines of the chart modules the lane function calls."""
+        return "\n".join(f"from {m.name} import tick as {alias}"
+                         for alias, m in self.charts.items())
 
     def tmp(self, stem: str = "v") -> str:
         self.n += 1
@@ -115,9 +130,11 @@ class KernelSource:
         into.extend("    " + x for x in lines)
 
     def source(self, chart_text: str) -> str:
-        """The module text: the charts' helpers, ``run_lanes`` and ``run_lanes_par`` (a
-        ``prange`` over lanes, each a call of ``run_lanes``: the parallel loop's body stays
-        small, so it compiles quickly; it is compiled only when first called)."""
+        """The module text: ``run_lanes`` and ``run_lanes_par``, a ``prange`` over one block
+        of lanes per thread, each a call of ``run_lanes`` (the parallel loop's body stays
+        small, so it compiles quickly; it is compiled only when first called; one call per
+        thread, not per lane, as a call counts references to all the arrays it passes, on
+        counts the threads share)."""
         params = ", ".join(["lo", "hi", "T", *self.params])
         body = ["        " + x for x in self.init]
         body.append("        for k in range(T):")
@@ -129,8 +146,9 @@ class KernelSource:
                   f"{text}\n    return 0\n")
         args = ", ".join(["T", *self.params])
         par = (f"@njit(parallel=True, **JIT)\ndef run_lanes_par({params}):\n"
-               f"    for ln in prange(lo, hi):\n        run_lanes(ln, ln + 1, {args})\n"
-               "    return 0\n")
+               "    n = get_num_threads()\n    size = (hi - lo + n - 1) // n\n"
+               "    for c in prange(n):\n        a = min(hi, lo + c * size)\n"
+               f"        run_lanes(a, min(hi, a + size), {args})\n    return 0\n")
         return chart_text + "\n\n" + serial + "\n\n" + par
 
 

@@ -13,6 +13,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,9 +31,9 @@ if TYPE_CHECKING:
     from ...diagram.schedule import RawRun
 
 HEADER = """import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
-from ncs_fsm.engine.jit.blocks_rt import cost_step, probe_frame, probe_one
+from ncs_fsm.engine.jit.blocks_rt import abs_moments
 from ncs_fsm.engine.jit.runtime import *  # noqa: F403
 """
 
@@ -77,8 +78,14 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool,
         a = ks.arg(arr)
         ks.out.append(f"if ln < {a}.shape[0]:")
         ks.out.append(f"    {a}[ln, k] = {val}")
-    charts = "\n\n".join(c for c in ks.chart_funcs if c)
-    return HEADER + "\n\n" + ks.source(charts), ks, finish, logs
+    return HEADER + ks.imports() + "\n\n" + ks.source(""), ks, finish, logs
+
+
+def _load(text: str, ks: KernelSource) -> ModuleType:
+    """Import the lane function's module ``text``, after the chart modules it imports."""
+    for m in ks.charts.values():
+        load_module(m.text)
+    return load_module(text)
 
 
 def compile_diagram(diagram: Diagram, probes: bool = True, full: tuple[str, ...] = (),
@@ -89,7 +96,7 @@ def compile_diagram(diagram: Diagram, probes: bool = True, full: tuple[str, ...]
     ctx = RunContext(diagram.base_step, 1, (0,), diagram.ticks, keep)
     text, ks, _, _ = _source(diagram, ctx, probes, full)
     t0 = time.perf_counter()
-    load_module(text).run_lanes(0, 0, diagram.ticks, *ks.arrays)
+    _load(text, ks).run_lanes(0, 0, diagram.ticks, *ks.arrays)
     mark_ready(text)
     return time.perf_counter() - t0
 
@@ -116,7 +123,7 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off now
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
     t0 = time.perf_counter()
-    mod = load_module(text)
+    mod = _load(text, ks)
     ticks = diagram.ticks
     n_threads = threads_default() if threads is None else max(1, int(threads))
     par = n_threads > 1 and lanes > 1

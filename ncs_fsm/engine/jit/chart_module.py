@@ -1,0 +1,64 @@
+"""One chart's tick as a compiled function of its own, in a generated module keyed by content.
+
+``tick(D, I, A0, ..., key)`` runs one tick of the chart on one lane's storage (the names of
+:func:`.layout.generic_names`); its helper functions (:attr:`.codegen.ChartSource.funcs`) sit
+beside it. The text depends on the chart alone (never on its parameters, its block's name or its
+place in a diagram: those are in the storage the lane function passes), so the same chart in
+two links, or in two diagrams, is one module and one compilation, cached on disk by
+:mod:`.cache` under the hash of its text.
+
+The function is compiled without numba's reference counting (``_nrt=False``) when its text
+allocates nothing: a call then passes its arrays without touching their reference counts,
+which would otherwise be two atomic operations per array argument per tick, on counts the
+lanes share (the parallel lanes would fight over their cache lines).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ...chart.model import ChartModel
+from .cache import module_name
+from .codegen import ChartSource
+from .layout import generic_names
+
+__all__ = ["ChartModule", "chart_module"]
+
+HEADER = """import numpy as np
+from numba import njit
+
+from ncs_fsm.engine.jit.runtime import *  # noqa: F403
+"""
+_ALLOCATES = ("np.zeros", "np.empty", "np.full", "np.array", "np.ones", ".copy(", "np.arange")
+
+
+@dataclass(frozen=True)
+class ChartModule:
+    """The generated module of one chart: its text and the module name it is imported as."""
+
+    text: str
+    name: str
+
+
+def module_text(cs: ChartSource) -> str:
+    """The module of chart source ``cs`` (generated with the generic storage names)."""
+    args = generic_names(cs.lay).args
+    body = "\n".join("    " + x for x in cs.lines) or "    pass"
+    nrt = any(a in body or a in cs.source() for a in _ALLOCATES)
+    opts = "**JIT" if nrt else "_nrt=False, **JIT"
+    return (f"{HEADER}\n\n{cs.source()}\n\n@njit({opts})\ndef tick({args}):\n{body}\n"
+            "    return 0\n")
+
+
+_MEMO: dict[int, tuple[ChartModel, ChartModule]] = {}
+
+
+def chart_module(model: ChartModel) -> ChartModule:
+    """The module of ``model`` (generated once per model object in a process)."""
+    hit = _MEMO.get(id(model))
+    if hit is None or hit[0] is not model:
+        text = module_text(ChartSource(model, "q_"))
+        hit = _MEMO[id(model)] = (model, ChartModule(text, module_name(text)))
+        while len(_MEMO) > 64:
+            _MEMO.pop(next(iter(_MEMO)))
+    return hit[1]
