@@ -8,6 +8,7 @@ block objects and reuse their result code (``CostAccumulator.result``, ``LinkPro
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -25,7 +26,7 @@ from ...chart.lower import lower
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
 from .chart_module import chart_module
-from .codegen import JitUnsupported
+from .codegen import ChartSource, JitUnsupported
 from .kernel import KernelSource, _hit
 from .layout import Layout, Names, layout_of
 
@@ -368,6 +369,30 @@ def _copy(ks: KernelSource, dst: str, src: str) -> list[str]:
     return [f"for {j} in range(len({dst})):", f"    {dst}[{j}] = {src}[{j}]"]
 
 
+def charts_inline() -> bool:
+    """Whether chart ticks are written into the lane function (``$NCS_FSM_JIT_CHARTS`` =
+    ``inline``) rather than called in modules of their own (``module``, the default): inline
+    runs about 15 % faster and compiles about twice as long (see docs/engine-semantics.md)."""
+    return os.environ.get("NCS_FSM_JIT_CHARTS", "module") == "inline"
+
+
+_INLINE: dict[tuple[Any, ...], tuple[Any, ChartSource]] = {}
+
+
+def _tick_lines(ks: KernelSource, b: ChartBlock, names: Names) -> list[str]:
+    """The lines of the lane function that tick chart block ``b`` on its storage ``names``."""
+    if not charts_inline():
+        return [f"{ks.chart(chart_module(b.model))}({names.args})"]
+    memo = (id(b.model), len(ks.chart_funcs), names)
+    got = _INLINE.get(memo)
+    if got is None or got[0] is not b.model:  # generated once per model, position and names
+        got = _INLINE[memo] = (b.model, ChartSource(b.model, f"q{len(ks.chart_funcs)}_", names))
+        while len(_INLINE) > 64:
+            _INLINE.pop(next(iter(_INLINE)))
+    ks.chart_funcs.append(got[1].source())
+    return got[1].lines
+
+
 def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str], Finish | None]:
     lay = layout_of(b.model, lower(b.model))
     arrays = chart_storage(b, lay, ctx)
@@ -378,7 +403,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         ks.init.append(f"{v} = {a}[ln]")
     ks.init.append(f"{key} = {params[-1]}[ln]")
     cD, cI, cA = views[0], views[1], views[2:]
-    call = f"{ks.chart(chart_module(b.model))}({Names(cD, cI, tuple(cA), key).args})"
+    tick = _tick_lines(ks, b, Names(cD, cI, tuple(cA), key))
+
     def slot(k: str) -> str:
         if k in lay.dbl:
             return f"{cD}[{lay.dbl[k]}]"
@@ -404,7 +430,7 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         else:
             for k, x in zip(d.keys(), src, strict=True):
                 out += _copy(ks, slot(k), x)
-    out.append(call)
+    out.extend(tick)
     init: list[str] = []
     for port, sid in zip(b.outputs, b.out_ids, strict=True):
         d = b.model.datum(port.name)

@@ -3,8 +3,10 @@
 Each is the scalar form of the lane-vectorised numpy code it mirrors, with the same operations
 in the same order, so that lane ``i`` gives the same bits: the cost's root-splitting quadrature
 (:meth:`ncs_fsm.analysis.cost.QuadratureGrid.abs_moments` and its safeguarded Newton
-``_bracket_roots``), and the link probe's first sight of a packet
-(:meth:`ncs_fsm.blocks.probe.LinkProbe._new`).
+``_bracket_roots``), called by the cost's lines (:func:`.blocks._cost_lines`) at a step where
+the error changes sign. The per-tick work of the blocks is written into the lane function
+itself (:mod:`.blocks`): a call of a compiled function counts references to each array it
+passes, which cost more than the work of a probe or a cost step.
 """
 
 from __future__ import annotations
@@ -14,7 +16,6 @@ from numba import njit
 
 from .runtime import JIT
 
-RING = 256
 EPS = float(np.finfo(np.float64).eps)
 
 
@@ -130,73 +131,3 @@ def abs_moments(v: np.ndarray, theta_end: float, s_nodes: np.ndarray, interp: np
             i_abs = i_abs + s * dp
             i_th = i_th + s * dq
     return i_abs, i_th
-
-
-@njit(**JIT)
-def cost_step(k: int, r: float, y: np.ndarray, u: np.ndarray, nodes: np.ndarray,
-              direct: np.ndarray, e: np.ndarray, h: float, s_nodes: np.ndarray,
-              interp: np.ndarray, prim: np.ndarray, prim_t: np.ndarray) -> None:
-    """One full base step of :meth:`CostAccumulator._full_step` for one lane."""
-    m = y.shape[0]
-    for j in range(m):
-        e[j] = r - y[j]
-    cross = False
-    for j in range(m - 1):
-        if e[j + 1] * e[j] <= 0.0:
-            cross = True
-    fk = float(k)
-    if cross:
-        i_abs, i_th = abs_moments(e, 1.0, s_nodes, interp, prim, prim_t)
-        direct[0] += h * i_abs
-        direct[1] += (h * h) * (fk * i_abs + i_th)
-    for j in range(m):
-        a = abs(e[j])
-        if cross:
-            nodes[0, j] += 0.0
-            nodes[1, j] += 0.0
-        else:
-            nodes[0, j] += a
-            nodes[1, j] += a * fk
-        nodes[2, j] += e[j] * e[j]
-        nodes[3, j] += u[j] * u[j]
-
-
-@njit(**JIT)
-def probe_mark(level: int, k: int, seq: int, tag: np.ndarray, left0: np.ndarray,
-               table: np.ndarray, kept: bool, hist: np.ndarray, do_hist: bool) -> None:
-    """Record a packet seen for the first time at ``level`` (lane views of the tables)."""
-    slot = seq % RING
-    tag[slot] = seq
-    if level == 1:
-        left0[slot] = k
-    if kept and 0 <= seq < table.shape[0]:
-        table[seq] = k
-    if do_hist:
-        d = k - left0[slot]
-        if 0 <= d < hist.shape[0]:
-            hist[d] += 1
-
-
-@njit(**JIT)
-def probe_one(level: int, k: int, valid: bool, seq: int, tag: np.ndarray, left0: np.ndarray,
-              table: np.ndarray, kept: bool, hist: np.ndarray, do_hist: bool) -> int:
-    if not valid or tag[seq % RING] == seq:
-        return 0
-    probe_mark(level, k, seq, tag, left0, table, kept, hist, do_hist)
-    return 1
-
-
-@njit(**JIT)
-def probe_frame(level: int, k: int, valid: np.ndarray, seqs: np.ndarray, tag: np.ndarray,
-                left0: np.ndarray, table: np.ndarray, kept: bool, hist: np.ndarray,
-                do_hist: bool, new: np.ndarray) -> int:
-    """The packets of a frame seen for the first time (judged against the tags before any of
-    them is recorded, as the vectorised probe does)."""
-    n = 0
-    for j in range(valid.shape[0]):
-        new[j] = valid[j] and tag[seqs[j] % RING] != seqs[j]
-    for j in range(valid.shape[0]):
-        if new[j]:
-            probe_mark(level, k, seqs[j], tag, left0, table, kept, hist, do_hist)
-            n += 1
-    return n

@@ -52,6 +52,7 @@ class KernelSource:
     upd: list[str] = field(default_factory=list)
     end: list[str] = field(default_factory=list)
     charts: dict[str, ChartModule] = field(default_factory=dict)  # alias -> chart module
+    chart_funcs: list[str] = field(default_factory=list)  # inline charts' helper functions
     sig: dict[int, tuple[str, Any]] = field(default_factory=dict)  # sid -> (kind, names)
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
     n: int = 0
@@ -130,8 +131,8 @@ class KernelSource:
         into.extend("    " + x for x in lines)
 
     def source(self, chart_text: str) -> str:
-        """The module text: ``run_lanes`` and ``run_lanes_par``, a ``prange`` over one block
-        of lanes per thread, each a call of ``run_lanes`` (the parallel loop's body stays
+        """The module text: ``run_lanes`` and ``run_lanes_par``, a ``prange`` over ``n`` blocks
+        of lanes (one per thread), each a call of ``run_lanes`` (the parallel loop's body stays
         small, so it compiles quickly; it is compiled only when first called; one call per
         thread, not per lane, as a call counts references to all the arrays it passes, on
         counts the threads share)."""
@@ -145,8 +146,8 @@ class KernelSource:
         serial = (f"@njit(**JIT)\ndef run_lanes({params}):\n    for ln in range(lo, hi):\n"
                   f"{text}\n    return 0\n")
         args = ", ".join(["T", *self.params])
-        par = (f"@njit(parallel=True, **JIT)\ndef run_lanes_par({params}):\n"
-               "    n = get_num_threads()\n    size = (hi - lo + n - 1) // n\n"
+        par = (f"@njit(parallel=True, **JIT)\ndef run_lanes_par(n, {params}):\n"
+               "    size = (hi - lo + n - 1) // n\n"
                "    for c in prange(n):\n        a = min(hi, lo + c * size)\n"
                f"        run_lanes(a, min(hi, a + size), {args})\n    return 0\n")
         return chart_text + "\n\n" + serial + "\n\n" + par

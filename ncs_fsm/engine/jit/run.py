@@ -9,6 +9,7 @@ which. ``threads`` > 1 runs the lanes in numba's parallel loop over that many th
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     from ...diagram.schedule import RawRun
 
 HEADER = """import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 from ncs_fsm.engine.jit.blocks_rt import abs_moments
 from ncs_fsm.engine.jit.runtime import *  # noqa: F403
@@ -78,7 +79,8 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool,
         a = ks.arg(arr)
         ks.out.append(f"if ln < {a}.shape[0]:")
         ks.out.append(f"    {a}[ln, k] = {val}")
-    return HEADER + ks.imports() + "\n\n" + ks.source(""), ks, finish, logs
+    inline = "\n\n".join(c for c in ks.chart_funcs if c)
+    return HEADER + ks.imports() + "\n\n" + ks.source(inline), ks, finish, logs
 
 
 def _load(text: str, ks: KernelSource) -> ModuleType:
@@ -127,11 +129,13 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     ticks = diagram.ticks
     n_threads = threads_default() if threads is None else max(1, int(threads))
     par = n_threads > 1 and lanes > 1
-    kernel = mod.run_lanes_par if par else mod.run_lanes
+    kernel: Callable[..., int] = mod.run_lanes
     if par:
         import numba
 
-        numba.set_num_threads(min(n_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+        n_threads = min(n_threads, numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        numba.set_num_threads(n_threads)
+        kernel = functools.partial(mod.run_lanes_par, n_threads)
     kernel(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
     STATS.compile_s += time.perf_counter() - t0
     step = max(1, lanes // 20) if progress is not None else lanes
