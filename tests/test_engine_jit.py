@@ -157,6 +157,25 @@ def test_simulate_engine_option(paper: dict) -> None:
         simulate(runs=2, engine="fast")
 
 
+def test_same_chart_is_one_module(paper: dict) -> None:
+    """The six chart blocks of the paper loop (three charts in two links) tick through three
+    generated modules, whose text does not depend on the block (name, parameters, place), and
+    which count no references (nothing in them allocates)."""
+    from ncs_fsm.blocks.base import RunContext
+    from ncs_fsm.engine.jit.run import _source
+
+    d = paper["compiled"]
+    ctx = RunContext(d.base_step, 2, (1, 2), d.ticks, 1)
+    text, ks, _, _ = _source(d, ctx, True, ())
+    assert len(ks.charts) == 3
+    for alias, m in ks.charts.items():
+        assert f"import tick as {alias}" in text and m.name in text
+        assert "@njit(_nrt=False, **JIT)\ndef tick(" in m.text
+    other = build(paper["spec"], {"p_drop": 0.4, "delay_max": 0.3}, engine="compiled")
+    _, ks2, _, _ = _source(other, ctx, True, ())
+    assert [m.name for m in ks2.charts.values()] == [m.name for m in ks.charts.values()]
+
+
 # ------------------------------------------------------------------ what it refuses
 def test_unknown_ir_is_refused_by_name() -> None:
     from ncs_fsm.chart.loader import load_chart
@@ -189,7 +208,7 @@ def test_chart_error_reported_as_the_batch_engine_words_it(tmp_path: Path) -> No
 
 
 def test_parallel_lanes_equal_serial(paper: dict) -> None:
-    """Lanes over 2 threads (numba's prange) give the same bits as one thread."""
+    """Lanes in 2 blocks on 2 threads give the same bits as one thread."""
     from ncs_fsm.engine.jit.run import run_compiled
 
     seeds = derive_seeds(8, 5)

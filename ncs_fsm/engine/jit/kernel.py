@@ -5,8 +5,9 @@ schedule order, every chart tick (the charts' functions come from :mod:`.codegen
 state, chart storage, logs, probe tables), in the order of :class:`~ncs_fsm.diagram.schedule.
 Runner`: at tick k the blocks due compute their outputs in execution order, the logger records,
 then the blocks due update. Value and packet signals are local variables of the lane, frames
-and dense signals rows of arrays. ``run_lanes`` loops over lanes; ``run_lanes_par`` runs them with
-``prange`` (numba's parallel lanes). Structure (block order, sample times, sizes of
+and dense signals rows of arrays. ``run_lanes`` loops over lanes ``lo..hi``; parallel lanes are
+blocks of lanes run by threads at once (:mod:`.run`; the compiled code releases the GIL), so
+there is no second, parallel function to compile. Structure (block order, sample times, sizes of
 the generated storage) is in the source; numbers (gains, plant matrices, chart parameters) are
 in the arrays, so a new gain or parameter reuses the compiled code.
 """
@@ -131,11 +132,7 @@ class KernelSource:
         into.extend("    " + x for x in lines)
 
     def source(self, chart_text: str) -> str:
-        """The module text: ``run_lanes`` and ``run_lanes_par``, a ``prange`` over ``n`` blocks
-        of lanes (one per thread), each a call of ``run_lanes`` (the parallel loop's body stays
-        small, so it compiles quickly; it is compiled only when first called; one call per
-        thread, not per lane, as a call counts references to all the arrays it passes, on
-        counts the threads share)."""
+        """The module text: the inline charts' helpers and ``run_lanes``."""
         params = ", ".join(["lo", "hi", "T", *self.params])
         body = ["        " + x for x in self.init]
         body.append("        for k in range(T):")
@@ -143,14 +140,8 @@ class KernelSource:
         body.append("            pass")
         body += ["        " + x for x in self.end]
         text = "\n".join(body)
-        serial = (f"@njit(**JIT)\ndef run_lanes({params}):\n    for ln in range(lo, hi):\n"
-                  f"{text}\n    return 0\n")
-        args = ", ".join(["T", *self.params])
-        par = (f"@njit(parallel=True, **JIT)\ndef run_lanes_par(n, {params}):\n"
-               "    size = (hi - lo + n - 1) // n\n"
-               "    for c in prange(n):\n        a = min(hi, lo + c * size)\n"
-               f"        run_lanes(a, min(hi, a + size), {args})\n    return 0\n")
-        return chart_text + "\n\n" + serial + "\n\n" + par
+        return (f"{chart_text}\n\n@njit(**JIT)\ndef run_lanes({params}):\n"
+                f"    for ln in range(lo, hi):\n{text}\n    return 0\n")
 
 
 Emitter = Callable[[KernelSource, Any], None]

@@ -9,7 +9,6 @@ which. ``threads`` > 1 runs the lanes in numba's parallel loop over that many th
 
 from __future__ import annotations
 
-import functools
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -32,7 +31,7 @@ if TYPE_CHECKING:
     from ...diagram.schedule import RawRun
 
 HEADER = """import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ncs_fsm.engine.jit.blocks_rt import abs_moments
 from ncs_fsm.engine.jit.runtime import *  # noqa: F403
@@ -128,21 +127,13 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     mod = _load(text, ks)
     ticks = diagram.ticks
     n_threads = threads_default() if threads is None else max(1, int(threads))
-    par = n_threads > 1 and lanes > 1
-    kernel: Callable[..., int] = mod.run_lanes
-    if par:
-        import numba
-
-        n_threads = min(n_threads, numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-        numba.set_num_threads(n_threads)
-        kernel = functools.partial(mod.run_lanes_par, n_threads)
-    kernel(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
+    mod.run_lanes(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
     STATS.compile_s += time.perf_counter() - t0
     step = max(1, lanes // 20) if progress is not None else lanes
     try:
         for lo in range(0, lanes, step):
             hi = min(lanes, lo + step)
-            kernel(lo, hi, ticks, *ks.arrays)
+            _lanes(mod.run_lanes, lo, hi, ticks, ks.arrays, n_threads)
             if progress is not None:
                 progress(ticks * hi // lanes, ticks)
     except LaneFault:
@@ -163,6 +154,24 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
         if lost is not None:
             overflow[b.name] = np.asarray(lost, dtype=np.int64).copy()
     return RawRun(t, logs, cost, traces, counts, lanes, ctx.seeds, overflow)
+
+
+def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int,
+           arrays: Sequence[np.ndarray], threads: int) -> None:
+    """Lanes ``lo..hi`` in ``threads`` blocks run by as many threads at once (the compiled
+    code releases the GIL; each lane writes only its own rows, so no order is needed)."""
+    n = max(1, min(threads, hi - lo))
+    if n == 1:
+        kernel(lo, hi, ticks, *arrays)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    size = -(-(hi - lo) // n)
+    with ThreadPoolExecutor(n) as pool:
+        jobs = [pool.submit(kernel, a, min(hi, a + size), ticks, *arrays)
+                for a in range(lo, hi, size)]
+        for job in jobs:
+            job.result()  # raises a lane's LaneFault
 
 
 def _lost(b: Any, ks: KernelSource) -> np.ndarray | None:
