@@ -23,6 +23,7 @@ from ncs_fsm.sweep.study import MAX_STUDY_AXES, json_schema, load_study
 from ncs_fsm.sweep.tune_point import TuneSettings
 from ncs_fsm.tune.ga import search_seeds
 
+ROOT = Path(__file__).resolve().parent.parent
 H = 2.0
 TINY = TuneSettings(pop_size=4, generations=2, runs=2, seed=1)
 TINY_ARGS = ["--tune", "--tune-pop", "4", "--tune-generations", "2", "--tune-runs", "2"]
@@ -162,13 +163,17 @@ def test_command_line_wins_over_the_study_file(tmp_path, capsys):
 
 
 def test_study_with_tune_and_link(tmp_path, capsys):
-    text = ("axes:\n  p_drop: [0.2]\nruns: 2\nhorizon: 1\nengine: batch\nlink:\n"
+    (tmp_path / "loop.yaml").write_text((ROOT / "charts" / "paper_loop.yaml").read_text())
+    for chart in ("packet_drop.yaml", "random_delay.yaml", "ooo_removal.yaml"):
+        (tmp_path / chart).write_text((ROOT / "charts" / chart).read_text())
+    text = ("diagram: loop.yaml\naxes:\n  p_drop: [0.2]\nruns: 2\nhorizon: 1\nengine: batch\n"
+            "link:\n"
             "  sc: [links/gilbert_elliott.yaml, random_delay.yaml, ooo_removal.yaml]\n"
             "tune: {pop: 4, generations: 2, runs: 2, seed: 1}\n")
     path = _write(tmp_path, text)
     a = _json(capsys, ["sweep", "--study", path, "--no-cache", "--json"])
-    b = _json(capsys, ["sweep", "--grid", "p_drop=0.2", "--runs", "2", "--horizon", "1",
-                       "--engine", "batch", "--link",
+    b = _json(capsys, ["sweep", str(tmp_path / "loop.yaml"), "--grid", "p_drop=0.2", "--runs",
+                       "2", "--horizon", "1", "--engine", "batch", "--link",
                        "sc=links/gilbert_elliott.yaml,random_delay.yaml,ooo_removal.yaml",
                        "--no-cache", "--json", *TINY_ARGS])
     assert a == b and a["tune"]["seed"] == 1 and "tune_candidates" in a["points"][0]
@@ -225,6 +230,8 @@ BAD = [  # (file text, the one error line after "study.yaml:")
     ("axes: {p_drop: [0]}\ntune:\n  optimizer: cmaes\n",
      "3: tune.optimizer: 'cmaes' is not one of ga, de"),
     ("axes: {p_drop: [0]}\nstem: a/b\n", "2: stem: a file stem, not a path: 'a/b'"),
+    ("axes: {p_drop: [0]}\ndiagram: nosuch.yaml\n",
+     "2: diagram: no diagram file 'nosuch.yaml' next to the study file or here"),
     ("- 1\n", "1: expected a mapping, got a list"),
     ("axes: {p_drop: [0}\n", "1: YAML syntax error: "),
     ("axes: {p_drop: !!python/name:os.system x}\n", "1: axes.p_drop: the tag "),
@@ -268,7 +275,7 @@ def test_study_values_checked_by_the_build_are_located(tmp_path, capsys, text, l
     assert err.startswith(f"{path}:{line}") and len(err.strip().splitlines()) == 1, err
 
 
-EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "docs" / "examples").glob("*.yaml"))
+EXAMPLES = sorted((ROOT / "docs" / "examples").glob("*.yaml"))
 
 
 def test_json_schema_agrees_with_the_loader(tmp_path):

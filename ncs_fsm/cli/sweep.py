@@ -13,10 +13,10 @@ import math
 import sys
 from typing import Any
 
+from .backend import add_backend_options, backend_of
 from .common import (
     EXIT_FAIL,
     EXIT_OK,
-    UsageError,
     _positive,
     _positive_int,
     add_scenario_options,
@@ -89,16 +89,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from ..sweep.cache import default_cache_dir
     from .sweep_plan import plan
 
-    given = [o for o, v in (("--workers", args.workers > 1), ("--dask-workers",
-             args.dask_workers is not None), ("--scheduler", args.scheduler is not None)) if v]
-    if len(given) > 1:
-        raise UsageError(f"sweep: {' and '.join(given)} exclude each other; give one")
-    if given and given[0] != "--workers":
-        from ..analysis.execution_dask import available
-
-        if not available():
-            raise UsageError(f"{given[0]}: Dask is not installed (pip install "
-                             "'ncs_fsm[dask]')")
+    backend_of(args)  # one backend, well formed, Dask installed: checked before any work
     pl = plan(args)
     if pl.out:
         check_out_dir(pl.out)
@@ -152,12 +143,8 @@ def add_commands(sub: Any) -> None:
                     "fastest)")
     sw.add_argument("--runs", type=_positive_int, default=None,
                     help="realisations per point, the same seeds at every point (default: 16)")
-    sw.add_argument("--workers", type=_positive_int, default=1, help="worker processes")
-    sw.add_argument("--dask-workers", type=_positive_int, default=None, metavar="N",
-                    help="run on a local Dask cluster of N worker processes (needs the extra "
-                    "ncs_fsm[dask])")
-    sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
-                    help="run on an existing Dask cluster (dask scheduler / dask worker)")
+    add_backend_options(sw, "worker processes (a job is a chunk of a point's runs, or a tuned "
+                        "point)")
     sw.add_argument("--chunk", type=_positive_int, default=None,
                     help="realisations per unit of work (default: a whole point)")
     sw.add_argument("--cache", metavar="DIR", default=None,

@@ -243,6 +243,18 @@ class _StudyLoader:
         mine = os.path.join(self.base, text)
         return mine if os.path.exists(mine) else text
 
+    def diagram(self, node: Node, text: str) -> str | None:
+        """The diagram's path: relative to the study file, else as the command line finds it
+        (here, or a shipped ``charts/NAME``)."""
+        from ..resources import resolve_chart_path
+
+        path = self.path(text)
+        found = path if os.path.isfile(path) else resolve_chart_path(text)
+        if not os.path.isfile(found):
+            return self.err(node, "diagram", f"no diagram file '{text}' next to the study file "
+                            "or here")
+        return found
+
     def links(self, node: Node) -> tuple[tuple[str, tuple[str, ...]], ...]:
         out = []
         for name, v, place in self.entries(node, "link", "LINK: charts"):
@@ -321,12 +333,12 @@ class _StudyLoader:
                 grid_points(axes)
             except ParameterError as exc:
                 self.err(top["axes"], "axes", str(exc).removeprefix("--grid: "))
+        if simple.get("diagram") is not None:
+            simple["diagram"] = self.diagram(top["diagram"], simple["diagram"])
         if self.diags:
             raise LoadError(sorted(self.diags, key=lambda d: d.line))
-        for k in ("diagram", "out"):
-            if simple.get(k) is not None:
-                simple[k] = self.path(simple[k]) if k == "diagram" else \
-                    os.path.join(self.base, simple[k])
+        if simple.get("out") is not None:
+            simple["out"] = os.path.join(self.base, simple["out"])
         return Study(self.file, simple.get("study") or os.path.basename(self.file),
                      simple.get("diagram"), axes, sets, links, simple.get("runs"),
                      simple.get("seed"), simple.get("horizon"), simple.get("engine"),
