@@ -177,6 +177,9 @@ def test_study_with_tune_and_link(tmp_path, capsys):
                        "sc=links/gilbert_elliott.yaml,random_delay.yaml,ooo_removal.yaml",
                        "--no-cache", "--json", *TINY_ARGS])
     assert a == b and a["tune"]["seed"] == 1 and "tune_candidates" in a["points"][0]
+    c = _json(capsys, ["sweep", "--study", path, "--tune-generations", "1", "--no-cache",
+                       "--json"])  # the command line wins, key by key
+    assert (c["tune"]["generations"], c["tune"]["pop_size"]) == (1, 4)
 
 
 BAD = [  # (file text, the one error line after "study.yaml:")
