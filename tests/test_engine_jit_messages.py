@@ -115,6 +115,11 @@ data:
   s:    {scope: output, type: double, initial: 0.0}
   z:    {scope: output, type: double, initial: 0.0}
   c:    {scope: output, type: int, initial: 0}
+  m:    {scope: output, type: double, initial: 0.0}
+  k:    {scope: output, type: int, initial: 0}
+  Q:    {scope: local, type: double, message: {queue: priority, capacity: 3,
+                                               priority: {type: double, order: descending}}}
+  L:    {scope: local, type: int, message: {queue: lifo, capacity: 2}}
 functions:
   step_all:
     body: |
@@ -124,10 +129,30 @@ functions:
       s = sum(v) + sum(w * 0.5)
       c = count(w > 0.0)
       z = normal(u, 2.0) + sum(v // 0.5)
+  queues:
+    body: |
+      Q.data = s
+      Q.priority = z
+      send(Q)
+      L.data = c
+      send(L)
+      k = dropped(L) + dropped(Q) + (length(Q) if receive(Q) else -1)
+      if isvalid(Q):
+          m = s + Q.data
+          if Q.data > 0.0:
+              discard(Q)
 default: {to: A}
 states:
   A:
-    during: step_all()
+    during: |
+      step_all()
+      queues()
+    transitions:
+      - {to: B, event: L, condition: L.data > 6}
+  B:
+    entry: k = k + 100 * L.data
+    transitions:
+      - {to: A}
 """
 EXPRS_DIAGRAM = """\
 diagram: d
@@ -141,23 +166,28 @@ log:
   s: g.s
   z: g.z
   c: g.c
+  m: g.m
+  k: g.k
 """
 
 
 def test_expression_gaps_equal_batch(tmp_path: Path) -> None:
     """An array local (``w``, assigned twice), sum() of double arrays, ``//`` and ``%`` of a
-    double array by a double, normal() at two call sites: the same bits as the batch engine."""
+    double array by a double, normal() at two call sites; a descending double priority queue
+    and a LIFO queue of capacity 2 (drops), receive() and a read of M.data inside expressions
+    (helper calls), a message-triggered transition: the same bits as the batch engine."""
     (tmp_path / "exprs.yaml").write_text(EXPRS)
     (tmp_path / "d.yaml").write_text(EXPRS_DIAGRAM)
     spec = load(str(tmp_path / "d.yaml"))
     seeds = derive_seeds(4, 3)
-    full = ("s", "z", "c")
+    full = ("s", "z", "c", "m", "k")
     c = run(build(spec, engine="compiled"), seeds, keep=3, full=full)
     b = run(build(spec, engine="batch"), seeds, keep=3, full=full)
     for k in full:
         assert np.array_equal(c.logs[k], b.logs[k]), k
     assert np.all(np.isfinite(c.logs["s"])) and c.logs["c"].max() > 0
     assert len(set(c.logs["z"][:, -1].tolist())) == 3  # the lanes draw differently
+    assert c.logs["k"].max() >= 100 and np.ptp(c.logs["m"]) > 0  # B entered, Q.data read
 
 
 # ------------------------------------------------------------------ the links with messages

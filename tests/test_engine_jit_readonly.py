@@ -5,8 +5,8 @@ The package is copied into a fresh directory made read-only (``chmod -R a-w``) a
 ``PYTHONPATH``; two processes in turn run a compiled simulation of a one-chart diagram with a
 fresh ``NCS_FSM_CACHE_DIR``. Nothing may be written into the package directory (the generated
 module, numba's cache of it and of the helpers all live in the cache directory), the first
-process compiles and the second loads: numba's dispatcher counts a cache hit and no miss for the
-lane function. Root ignores file modes, so as root each process runs in a mount namespace of
+process compiles and the second loads: numba's dispatchers count cache hits and no miss for the
+lane function and the chart's tick. Root ignores file modes, so as root each process runs in a mount namespace of
 its own (``unshare -m``) where the copy is bind-mounted read-only onto itself: a read-only file
 system, as a system's site-packages can be (the test is skipped, saying why, where that is not
 possible).
@@ -62,10 +62,11 @@ from ncs_fsm.simulate import simulate
 from ncs_fsm.engine.jit import cache
 from ncs_fsm.engine.jit.run import STATS
 res = simulate(sys.argv[1], runs=3, seed=1, engine="compiled")
-(mod,) = cache._LOADED.values()
-st = mod.run_lanes.stats
-print(json.dumps({"file": ncs_fsm.__file__, "engine": res.scenario["engine"],
-                  "hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values()),
+stats = [getattr(m, f).stats for m in cache._LOADED.values() for f in ("run_lanes", "tick")
+         if hasattr(m, f)]  # the lane function and the chart's tick
+print(json.dumps({"file": ncs_fsm.__file__, "engine": res.scenario["engine"], "n": len(stats),
+                  "hits": sum(sum(st.cache_hits.values()) for st in stats),
+                  "misses": sum(sum(st.cache_misses.values()) for st in stats),
                   "load_s": STATS.compile_s, "y": res.signals["y"].tolist()}))
 """
 
@@ -126,9 +127,9 @@ def test_a_read_only_package_runs_compiled_and_loads_its_cache(place: Path) -> N
     first = one()
     assert first["file"].startswith(str(site)), first["file"]
     assert first["engine"] == "compiled"
-    assert first["misses"] >= 1 and first["hits"] == 0
+    assert first["n"] >= 2 and first["misses"] >= first["n"] and first["hits"] == 0
     second = one()
-    assert second["hits"] >= 1 and second["misses"] == 0  # loaded, not compiled
+    assert second["hits"] >= second["n"] and second["misses"] == 0  # loaded, not compiled
     assert second["y"] == first["y"]
     assert second["load_s"] < first["load_s"]
     assert _tree(site) == before  # nothing written into the package

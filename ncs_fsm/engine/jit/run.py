@@ -13,6 +13,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,9 +31,9 @@ if TYPE_CHECKING:
     from ...diagram.schedule import RawRun
 
 HEADER = """import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from ncs_fsm.engine.jit.blocks_rt import cost_step, probe_frame, probe_one
+from ncs_fsm.engine.jit.blocks_rt import abs_moments
 from ncs_fsm.engine.jit.runtime import *  # noqa: F403
 """
 
@@ -77,8 +78,15 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool,
         a = ks.arg(arr)
         ks.out.append(f"if ln < {a}.shape[0]:")
         ks.out.append(f"    {a}[ln, k] = {val}")
-    charts = "\n\n".join(c for c in ks.chart_funcs if c)
-    return HEADER + "\n\n" + ks.source(charts), ks, finish, logs
+    inline = "\n\n".join(c for c in ks.chart_funcs if c)
+    return HEADER + ks.imports() + "\n\n" + ks.source(inline), ks, finish, logs
+
+
+def _load(text: str, ks: KernelSource) -> ModuleType:
+    """Import the lane function's module ``text``, after the chart modules it imports."""
+    for m in ks.charts.values():
+        load_module(m.text)
+    return load_module(text)
 
 
 def compile_diagram(diagram: Diagram, probes: bool = True, full: tuple[str, ...] = (),
@@ -89,7 +97,7 @@ def compile_diagram(diagram: Diagram, probes: bool = True, full: tuple[str, ...]
     ctx = RunContext(diagram.base_step, 1, (0,), diagram.ticks, keep)
     text, ks, _, _ = _source(diagram, ctx, probes, full)
     t0 = time.perf_counter()
-    load_module(text).run_lanes(0, 0, diagram.ticks, *ks.arrays)
+    _load(text, ks).run_lanes(0, 0, diagram.ticks, *ks.arrays)
     mark_ready(text)
     return time.perf_counter() - t0
 
@@ -116,22 +124,16 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off now
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
     t0 = time.perf_counter()
-    mod = load_module(text)
+    mod = _load(text, ks)
     ticks = diagram.ticks
     n_threads = threads_default() if threads is None else max(1, int(threads))
-    par = n_threads > 1 and lanes > 1
-    kernel = mod.run_lanes_par if par else mod.run_lanes
-    if par:
-        import numba
-
-        numba.set_num_threads(min(n_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
-    kernel(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
+    mod.run_lanes(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
     STATS.compile_s += time.perf_counter() - t0
     step = max(1, lanes // 20) if progress is not None else lanes
     try:
         for lo in range(0, lanes, step):
             hi = min(lanes, lo + step)
-            kernel(lo, hi, ticks, *ks.arrays)
+            _lanes(mod.run_lanes, lo, hi, ticks, ks.arrays, n_threads)
             if progress is not None:
                 progress(ticks * hi // lanes, ticks)
     except LaneFault:
@@ -152,6 +154,24 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
         if lost is not None:
             overflow[b.name] = np.asarray(lost, dtype=np.int64).copy()
     return RawRun(t, logs, cost, traces, counts, lanes, ctx.seeds, overflow)
+
+
+def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int,
+           arrays: Sequence[np.ndarray], threads: int) -> None:
+    """Lanes ``lo..hi`` in ``threads`` blocks run by as many threads at once (the compiled
+    code releases the GIL; each lane writes only its own rows, so no order is needed)."""
+    n = max(1, min(threads, hi - lo))
+    if n == 1:
+        kernel(lo, hi, ticks, *arrays)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    size = -(-(hi - lo) // n)
+    with ThreadPoolExecutor(n) as pool:
+        jobs = [pool.submit(kernel, a, min(hi, a + size), ticks, *arrays)
+                for a in range(lo, hi, size)]
+        for job in jobs:
+            job.result()  # raises a lane's LaneFault
 
 
 def _lost(b: Any, ks: KernelSource) -> np.ndarray | None:
