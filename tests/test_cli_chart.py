@@ -294,6 +294,7 @@ def test_validate_parses_each_file_once(capsys: Capture, monkeypatch: pytest.Mon
     from collections import Counter
 
     from ncs_fsm.chart import yamlio
+    from ncs_fsm.diagram import values
 
     parsed: Counter[str] = Counter()
     real = yamlio.read_yaml
@@ -303,6 +304,7 @@ def test_validate_parses_each_file_once(capsys: Capture, monkeypatch: pytest.Mon
         return real(text, file)
 
     monkeypatch.setattr(yamlio, "read_yaml", counting)
+    monkeypatch.setattr(values, "_SHARED", type(values._SHARED)())  # charts of earlier builds
     code, _, _ = _run(["validate", chart_path("packet_drop"), chart_path("paper_loop")], capsys)
     assert code == 0
     # the diagram and the chart given once each; a diagram's charts once per build

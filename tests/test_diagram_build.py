@@ -483,20 +483,25 @@ def test_misspelt_override_of_a_stage_gets_a_suggestion() -> None:
                                "'sc.packet_drop.p'?")
 
 
-def test_each_chart_file_is_loaded_once_per_build(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_each_chart_file_is_loaded_once_per_build_and_shared(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     from collections import Counter
 
     import ncs_fsm.diagram.values as values
 
     loads: Counter[str] = Counter()
-    real = values.load_chart
+    real = values.load_chart_node
 
-    def counting(path: str) -> Any:
+    def counting(root: Any, path: str) -> Any:
         loads[Path(path).name] += 1
-        return real(path)
+        return real(root, path)
 
-    monkeypatch.setattr(values, "load_chart", counting)
+    monkeypatch.setattr(values, "load_chart_node", counting)
+    monkeypatch.setattr(values, "_SHARED", type(values._SHARED)())
     build(load_diagram_spec(str(PAPER)))
+    assert loads == {"packet_drop.yaml": 1, "random_delay.yaml": 1, "ooo_removal.yaml": 1}
+    # and the next builds of the process share the models while the files' text is the same
+    build(load_diagram_spec(str(PAPER)), {"p_drop": 0.3})
     assert loads == {"packet_drop.yaml": 1, "random_delay.yaml": 1, "ooo_removal.yaml": 1}
 
 

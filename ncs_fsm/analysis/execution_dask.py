@@ -98,6 +98,10 @@ class DaskExecutor(Executor):
         self.workers = max(1, sum(int(w.get("nthreads", 1))
                                   for w in info.get("workers", {}).values()))
 
+    def on_every_worker(self, fn: Callable[[], R]) -> dict[str, R]:
+        """``fn()`` run once on every worker (by worker address), e.g. to time a warm-up."""
+        return dict(self._client.run(fn))
+
     @property
     def address(self) -> str:
         """The scheduler's address (of the local cluster too), for ``scheduler=``."""

@@ -166,16 +166,30 @@ def delay_steps(dead_time: float, h: float, allow_rounding: bool = False) -> int
     return n
 
 
+_ZOH: dict[tuple[bytes, tuple[int, ...], bytes, float], tuple[FloatArray, FloatArray]] = {}
+ZOH_KEPT = 64  # discretisations kept per process (every build of a sweep asks the same ones)
+
+
 def _zoh(a: FloatArray, b: FloatArray, tau: float) -> tuple[FloatArray, FloatArray]:
-    """``(Phi(tau), Gamma(tau))`` with ``Phi = e^{A tau}``, ``Gamma = int_0^tau e^{As} ds B``."""
+    """``(Phi(tau), Gamma(tau))`` with ``Phi = e^{A tau}``, ``Gamma = int_0^tau e^{As} ds B``
+    (a copy of the one computed before for the same matrices and step)."""
     n = a.shape[0]
     if tau == 0.0:
         return np.eye(n), np.zeros(n)
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = a * tau
-    aug[:n, n] = b * tau
-    ex = expm(aug)
-    return np.ascontiguousarray(ex[:n, :n]), np.ascontiguousarray(ex[:n, n])
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    key = (a.tobytes(), a.shape, b.tobytes(), float(tau))
+    got = _ZOH.get(key)
+    if got is None:
+        aug = np.zeros((n + 1, n + 1))
+        aug[:n, :n] = a * tau
+        aug[:n, n] = b * tau
+        ex = expm(aug)
+        got = (np.ascontiguousarray(ex[:n, :n]), np.ascontiguousarray(ex[:n, n]))
+        if len(_ZOH) >= ZOH_KEPT:
+            _ZOH.clear()
+        _ZOH[key] = got
+    return got[0].copy(), got[1].copy()
 
 
 class PlantState:

@@ -11,11 +11,14 @@ builder adds where it came from.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
+from collections import OrderedDict
 from fractions import Fraction
 from typing import Any
 
-from ..chart.loader import load_chart
+from ..chart import yamlio
+from ..chart.loader import load_chart_node
 from ..chart.model import ChartModel
 from ..errors import Diagnostic, LoadError, ParameterError, limit_exceeded
 from .file import PARAM_KINDS, DiagramSpec, finite, shown
@@ -93,6 +96,26 @@ def param_kind(block_type: str, key: str) -> str:
     return PARAM_KINDS[block_type][key]
 
 
+SHARED_MODELS = 64  # chart models kept per process, by path and content
+_SHARED: OrderedDict[tuple[str, str], ChartModel] = OrderedDict()
+
+
+def shared_chart(path: str) -> ChartModel:
+    """:func:`~ncs_fsm.chart.loader.load_chart`, the model shared by every build of this
+    process while the file's text is the same (models are frozen): a sweep or a worker builds
+    many diagrams of the same charts, and parsing them again was most of a build."""
+    text = yamlio.read_text_file(path)
+    key = (path, hashlib.sha256(text.encode("utf-8")).hexdigest())
+    got = _SHARED.get(key)
+    if got is None:
+        got = _SHARED[key] = load_chart_node(yamlio.read_yaml(text, path), path)
+        while len(_SHARED) > SHARED_MODELS:
+            _SHARED.popitem(last=False)
+    else:
+        _SHARED.move_to_end(key)
+    return got
+
+
 class ChartCache:
     """Each chart file of one build loaded once (the sample times and the blocks both need it)."""
 
@@ -102,7 +125,7 @@ class ChartCache:
     def load(self, path: str) -> ChartModel:
         if path not in self.models:
             try:
-                self.models[path] = load_chart(path)
+                self.models[path] = shared_chart(path)
             except LoadError as exc:
                 self.models[path] = exc
         got = self.models[path]

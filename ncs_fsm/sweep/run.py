@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..analysis.execution import run_jobs
+from ..analysis.execution import Executor, run_jobs
 from ..analysis.montecarlo import DIVERGENCE_BOUND, finite_means, mean_interval, run_warnings
 from ..diagram.build import Diagram, build
 from ..diagram.file import DiagramSpec
@@ -160,7 +160,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
           workers: int = 1, chunk: int | None = None, cache_dir: str | None = None,
           scheduler: str | None = None, dask_workers: int | None = None,
           divergence_bound: float = DIVERGENCE_BOUND,
-          progress: ProgressFn | None = None) -> SweepResult:
+          progress: ProgressFn | None = None, executor: Executor | None = None) -> SweepResult:
     """Run ``runs`` realisations at every point of the grid ``axes`` (see the module text).
 
     ``sets`` and the scenario keywords are fixed overrides, as :func:`ncs_fsm.simulate`
@@ -168,7 +168,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     diagram with it) before anything is simulated; a bad one raises ParameterError naming
     ``--grid NAME=VALUE``. ``chunk``: realisations per job (default: a whole point).
     ``workers`` local processes, or Dask: ``scheduler`` (``tcp://HOST:PORT``) or
-    ``dask_workers`` (a local cluster), see :mod:`ncs_fsm.analysis.execution_dask`.
+    ``dask_workers`` (a local cluster), see :mod:`ncs_fsm.analysis.execution_dask`, or an
+    open ``executor`` (:func:`ncs_fsm.analysis.execution.open_executor`, left open).
     """
     started = time.perf_counter()
     check_arguments(dict(runs=runs, keep=0, chunk=chunk or 1, seed=seed, kp=kp, ki=ki,
@@ -242,7 +243,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         progress(0, total, state["points"], len(points))
     if jobs:
         run_jobs(run_chunk, jobs, done, workers=workers, scheduler=scheduler,
-                 dask_workers=dask_workers)
+                 dask_workers=dask_workers, executor=executor)
     assert all(r is not None for r in rows)
     return SweepResult(axes, [r for r in rows if r is not None], seeds, seed, len(todo),
                        len(points) - len(todo), time.perf_counter() - started,
