@@ -6,7 +6,9 @@ workers (issue #16's goal: under 10 %). Every backend must give the same rows (c
     python bench/sweep.py [--workers N] [--points P] [--runs R] [--horizon H]
                           [--engine compiled|batch] [--rounds K]
 
-Start-up and sweep are timed apart. Start-up: the executor (the forked pool, or the Dask
+Start-up and sweep are timed apart, in wall time and in CPU seconds of this process and its
+children (the pool's or the cluster's workers: ``psutil``), the latter less sensitive to
+other load on the machine. Start-up: the executor (the forked pool, or the Dask
 cluster: scheduler, worker processes, their imports) and a warm-up that loads the diagram's
 engine code in every worker (for the compiled engine numba's on-disk cache: the time printed per
 worker says whether it loaded or compiled; forked local workers inherit the parent's loaded
@@ -18,6 +20,7 @@ per-job cost of the layer is amortised over a point's runs, the same on every ba
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -30,22 +33,46 @@ from ncs_fsm.sweep import parse_axis, sweep
 
 
 def _warm(engine: str, horizon: float) -> float:
-    """Simulate one short run on ``engine`` (loads its code); the seconds it took."""
+    """Simulate one short run on ``engine`` (loads its code); the seconds it took (the compiled
+    engine: the seconds spent loading or compiling its code)."""
     from ncs_fsm.engine.jit.run import STATS
     from ncs_fsm.simulate import simulate
 
     t0 = time.perf_counter()
     before = STATS.compile_s
-    simulate(runs=2, horizon=min(horizon, 1.0), engine=engine)
+    simulate(runs=2, horizon=horizon, engine=engine)
     return time.perf_counter() - t0 if engine != "compiled" else STATS.compile_s - before
+
+
+def _jit_state() -> tuple[float, str]:
+    """This process's seconds spent loading or compiling compiled code, and its cache folder."""
+    from ncs_fsm.engine.jit.cache import cache_dir
+    from ncs_fsm.engine.jit.run import STATS
+
+    return STATS.compile_s, str(cache_dir())
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its children (the pool or the cluster's workers)."""
+    import psutil
+
+    me = psutil.Process()
+    total = sum(me.cpu_times()[:2])
+    for child in me.children(recursive=True):
+        with contextlib.suppress(psutil.Error):
+            total += sum(child.cpu_times()[:2])
+    return total
 
 
 def _start(name: str, workers: int, engine: str, horizon: float) -> tuple[Executor, float, str]:
     t0 = time.perf_counter()
     if name.startswith("dask"):
         ex = open_executor(dask_workers=workers)
-        loads = ex.on_every_worker(lambda: _warm(engine, horizon))  # type: ignore[attr-defined]
-        note = "code load per worker " + ", ".join(f"{v:.1f} s" for v in loads.values())
+        ex.on_every_worker(lambda: _warm(engine, horizon))  # type: ignore[attr-defined]
+        state = ex.on_every_worker(_jit_state)  # type: ignore[attr-defined]
+        note = "code load per worker " + ", ".join(f"{v[0]:.1f} s" for v in state.values())
+        if engine == "compiled":
+            note += f" from {sorted({v[1] for v in state.values()})}"
     else:
         ex = LocalExecutor(workers)
         if workers > 1:  # fork the pool: a job per worker
@@ -79,32 +106,43 @@ def main() -> None:
     else:
         print("(Dask not installed: pip install 'ncs_fsm[dask]' to time it too)")
     rates: dict[str, float] = {}
+    cpu_rates: dict[str, float] = {}
     ref = None
     for name in backends:
         workers = 1 if name == "serial" else args.workers
         ex, startup, note = _start(name, workers, args.engine, args.horizon)
-        walls = []
+        walls, cpus = [], []
         try:
             for _ in range(args.rounds):
-                t1 = time.perf_counter()
+                t1, c1 = time.perf_counter(), _cpu()
                 res = sweep(None, axes, **kw, executor=ex)
                 walls.append(time.perf_counter() - t1)
+                cpus.append(_cpu() - c1)
                 rows = json.dumps(res.rows, allow_nan=True)
                 ref = ref or rows
                 if rows != ref:
                     raise SystemExit(f"{name}: the rows differ from the serial ones")
         finally:
+            if name.startswith("dask") and args.engine == "compiled":
+                after = ex.on_every_worker(_jit_state)  # type: ignore[attr-defined]
+                note += "; after the sweep " + ", ".join(
+                    f"{v[0]:.1f} s" for v in after.values())
             ex.close()
         dt = statistics.median(walls)
+        cpu = statistics.median(cpus)
         rates[name] = n / dt
+        cpu_rates[name] = n / cpu
         eff = rates[name] / rates["serial"] / min(workers, cores)
         print(f"{name:>9}: start-up {startup:5.1f} s ({note}); sweep {dt:6.2f} s (median of "
               f"{', '.join(f'{w:.2f}' for w in walls)}) = {rates[name]:7.1f} runs/s, scaling "
-              f"efficiency {eff:5.1%} of {min(workers, cores)} core(s); same rows as serial")
+              f"efficiency {eff:5.1%} of {min(workers, cores)} core(s); CPU {cpu:.1f} s "
+              f"(parent + workers) = {n / cpu:.0f} runs per CPU-s; same rows as serial")
     if len(rates) == 3:
         loc, dsk = list(rates.values())[1:]
+        cloc, cdsk = list(cpu_rates.values())[1:]
         print(f"Dask overhead against local processes, {args.workers} workers: "
-              f"{1 - dsk / loc:+.1%} (goal < 10 %)")
+              f"{1 - dsk / loc:+.1%} in runs/s (goal < 10 %), {1 - cdsk / cloc:+.1%} in runs per "
+              "CPU-s (the wall figure needs a quiet machine: compare the load averages)")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 

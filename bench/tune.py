@@ -23,15 +23,14 @@ import time
 
 from ncs_fsm.simulate import load
 from ncs_fsm.tune.ga import TuneResult, tune
-from ncs_fsm.tune.objective import LaneEvaluator, scenario_from
+from ncs_fsm.tune.objective import scenario_from
 
 
 def once(workers: int, engine: str) -> tuple[float, TuneResult]:
     scenario = scenario_from(load(), {}, engine=engine)
     t0 = time.perf_counter()
-    res = tune(lambda seeds: LaneEvaluator(scenario, seeds, workers=workers),
-               ((0.0, 0.5), (0.0, 0.3)), optimizer="ga", pop_size=24, generations=15, runs=16,
-               validation_runs=400, seed=1)
+    res = tune(scenario, ((0.0, 0.5), (0.0, 0.3)), workers=workers, optimizer="ga",
+               pop_size=24, generations=15, runs=16, validation_runs=400, seed=1)
     return time.perf_counter() - t0, res
 
 

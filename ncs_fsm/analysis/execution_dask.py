@@ -31,7 +31,28 @@ R = TypeVar("R")
 
 CONNECT_TIMEOUT = 10.0  # s to reach a scheduler (limit connect_timeout)
 
-__all__ = ["CONNECT_TIMEOUT", "DaskExecutor", "available", "connect_timeout", "run_jobs_dask"]
+# The local cluster's Dask settings (docs/studies.md gives the same for `dask worker`).
+# - Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which also turns off glibc's
+#   adaptive mmap threshold: every large numpy array is then mmap'ed and faulted in afresh, and
+#   a worker spent 3.5x the system time of a forked one on the same jobs (0.55 against 0.15 s
+#   of CPU for 6 sweep points); unset, as in a local process.
+# - The defaults sample every worker's stacks every 10 ms and poll memory, the system and the
+#   event loop several times a second: an idle 2-worker cluster burnt 0.16 CPU-s per second
+#   (0.02 with these), which a 2-core machine pays out of the jobs. Worker deaths are still seen
+#   at once (the nanny watches its process).
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.scheduler.allowed-failures": MAX_ATTEMPTS - 1,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.tick.interval": "500ms",
+}
+
+__all__ = ["CONNECT_TIMEOUT", "LOCAL_CLUSTER_CONFIG", "DaskExecutor", "available",
+           "connect_timeout",
+           "run_jobs_dask"]
 
 
 def available() -> bool:
@@ -83,7 +104,7 @@ class DaskExecutor(Executor):
                     f"(limit connect_timeout): {_first_line(exc)}") from None
         else:
             assert workers is not None
-            with dask.config.set({"distributed.scheduler.allowed-failures": MAX_ATTEMPTS - 1}):
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
                 self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                              processes=True, host="127.0.0.1",
                                              dashboard_address=None,
