@@ -5,14 +5,14 @@ The package is copied into a fresh directory made read-only (``chmod -R a-w``) a
 ``PYTHONPATH``; two processes in turn run a compiled simulation of a one-chart diagram with a
 fresh ``NCS_FSM_CACHE_DIR``. Nothing may be written into the package directory (the generated
 module, numba's cache of it and of the helpers all live in the cache directory), the first
-process compiles and the second loads: numba's dispatchers count cache hits and no miss for the
-lane function and the chart's tick. Root ignores file modes, so as root each process runs in a mount namespace of
-its own (``unshare -m``) where the copy is bind-mounted read-only onto itself: a read-only file
-system, as a system's site-packages can be (the test is skipped, saying why, where that is not
-possible).
+process compiles (numba's dispatchers count a miss for the lane function and for the chart's
+tick, a module of its own) and the second loads (a hit, no miss). Root ignores file modes, so
+as root each process runs in a mount namespace of its own (``unshare -m``) where the copy is
+bind-mounted read-only onto itself: a read-only file system, as a system's site-packages can
+be (the test is skipped, saying why, where that is not possible).
 
 It compiles the helpers of the generated code once more (numba keys its cache by the source
-file's path) and a lane function of one small chart: about 15 s of CPU.
+file's path) and a lane function of one small chart: about 11 s of CPU, both processes.
 """
 
 from __future__ import annotations
@@ -127,9 +127,11 @@ def test_a_read_only_package_runs_compiled_and_loads_its_cache(place: Path) -> N
     first = one()
     assert first["file"].startswith(str(site)), first["file"]
     assert first["engine"] == "compiled"
-    assert first["n"] >= 2 and first["misses"] >= first["n"] and first["hits"] == 0
+    assert first["n"] >= 2 and first["misses"] >= first["n"] and first["hits"] == 0, first
     second = one()
-    assert second["hits"] >= second["n"] and second["misses"] == 0  # loaded, not compiled
+    # loaded, not compiled: the lane function's machine code (it holds the chart's tick, which
+    # is then not dispatched at all)
+    assert second["hits"] >= 1 and second["misses"] == 0
     assert second["y"] == first["y"]
     assert second["load_s"] < first["load_s"]
     assert _tree(site) == before  # nothing written into the package
