@@ -128,7 +128,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     diagram = _with_links(args)
     if args.out:
         check_out_dir(args.out)
-    with ProgressBar("simulate", args.runs, "runs") as bar, open_backend(backend) as ex:
+    with open_backend(backend) as ex, ProgressBar("simulate", args.runs, "runs") as bar:
         res = simulate(diagram, runs=args.runs, network=not args.no_network,
                        engine=args.engine, base_step=args.base_step, chunk=args.chunk,
                        progress=RateProgress(bar), executor=ex, **kw)
@@ -197,9 +197,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     scenario.build()  # bad overrides and limits fail here, before the search
     if args.out:
         check_out_dir(args.out)
-    phases = TunePhases(args.optimizer, args.generations + (args.optimizer == "de"),
-                        args.validation_runs, args.runs)
-    with open_backend(backend) as ex:
+    with open_backend(backend) as ex:  # a cluster's start-up before the bars and their rates
+        phases = TunePhases(args.optimizer, args.generations + (args.optimizer == "de"),
+                            args.validation_runs, args.runs)
         try:
             res = tune(scenario, args.bounds, optimizer=args.optimizer, pop_size=args.pop,
                        generations=args.generations, runs=args.runs,
