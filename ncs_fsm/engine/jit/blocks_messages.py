@@ -68,9 +68,10 @@ def extra_arrays(one: IRScalarChart, lay: Layout) -> dict[str, np.ndarray]:
         out[key] = np.zeros(m.cap(one.params), _NP[kind])
     data_size = {k: len(s[slots[k]]) for d in model.data if d.is_array for k in d.keys()}
     sizes = _local_sizes(one.program, data_size, model.name)
-    for key, i in lay.arrays.items():
-        if key not in out and key not in data_size:
-            out[key] = np.zeros(sizes.get(key, 1), _NP[lay.array_kinds[i]])
+    for f in one.program.functions:
+        for key, kind, arr in f.local_kinds:
+            if arr:
+                out[key] = np.zeros(sizes.get(key, 1), _NP[kind])
     return out
 
 
