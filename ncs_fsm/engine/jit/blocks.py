@@ -8,7 +8,7 @@ block objects and reuse their result code (``CostAccumulator.result``, ``LinkPro
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -21,9 +21,11 @@ from ...blocks.control import DENSE_POINTS, CostBlock, PIBlock, PlantBlock
 from ...blocks.pi import ContinuousPI, DiscretePI
 from ...blocks.probe import RING, LinkProbe
 from ...chart.lower import lower
+from ..compiled import CompiledChart
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
 from .codegen import ChartSource, JitUnsupported
+from .codegen_events import event_flag_lines
 from .kernel import KernelSource, _hit
 from .layout import Layout, Names, layout_of
 
@@ -286,9 +288,14 @@ _SOURCES: dict[tuple[Any, ...], tuple[Any, ChartSource]] = {}
 
 
 def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]:
+    return initial_rows(b.compiled, b.params, b.name, lay, offset)
+
+
+def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, lay: Layout,
+                 offset: float) -> list[np.ndarray]:
     """One lane's initial storage (D, I, the arrays), as the IR-scalar path sets it up."""
-    b.compiled.check_work(b.compiled.resolve_params(b.params))
-    one = IRScalarChart(b.model, b.params, seed=0, name=b.name, offset=offset)
+    compiled.check_work(compiled.resolve_params(params))
+    one = IRScalarChart(compiled.model, params, seed=0, name=name, offset=offset)
     s, slots = one.s, one.slots
     d_row = np.zeros(lay.n_dbl)
     i_row = np.zeros(lay.n_ints, dtype=np.int64)
@@ -337,9 +344,13 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         return f"({slot(k)} != 0)" if k in lay.bools else slot(k)
 
     out: list[str] = []
+    present: dict[str, str] = {}  # an input event is present where its value is not 0
     for port, sid in zip(b.inputs, b.in_ids, strict=True):
-        d = b.model.datum(port.name)
         src = ks.get(sid)
+        if port.name in lay.events:
+            present[port.name] = f"{src} != 0"
+            continue
+        d = b.model.datum(port.name)
         if port.kind == "value":
             kind = d.kind_of(port.name)
             conv = {"double": "float", "int": "int", "bool": "bool"}[kind]
@@ -351,6 +362,7 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         else:
             for k, x in zip(d.keys(), src, strict=True):
                 out.append(f"{slot(k)}[:] = {x}")
+    out.extend(event_flag_lines(lay, cI, present))
     out.extend(cs.lines)
     init: list[str] = []
     for port, sid in zip(b.outputs, b.out_ids, strict=True):

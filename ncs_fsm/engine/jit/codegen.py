@@ -12,8 +12,9 @@ short-circuit ``and``/``or``/``&``/``|`` of scalars, ints converted to doubles w
 one, the integer checks of :mod:`.runtime`. Tracing statements (``Fired``, ``Trace``, the labels
 of ``Do``/``Exec``) are no-ops: the compiled engine runs diagrams, which record no chart trace.
 
-IR this generator does not know (events, broadcasts, array locals, statements added to the IR
-later) raises :class:`JitUnsupported` naming the construct when the diagram is built.
+Events, broadcasts, the super step and junction loops are :mod:`.codegen_events`. IR this
+generator does not know (messages, array locals, statements added to the IR later) raises
+:class:`JitUnsupported` naming the construct when the diagram is built.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from ...chart.lower import STARTED, lower
 from ...chart.model import ChartModel
 from ...errors import ParameterError
 from .codegen_arrays import ArrayCode
+from .codegen_events import EventCode
 from .layout import Names, generic_names, layout_of
 from .names import DBL_OPS as _DBL_OPS
 from .names import INT_OPS as _INT_OPS
@@ -44,10 +46,8 @@ class JitUnsupported(ParameterError):
 _KNOWN = (ir.Const, ir.Load, ir.LoadIdx, ir.Unary, ir.Bin, ir.Cmp, ir.BoolOp, ir.IfExp, ir.Call,
           ir.Rand, ir.FCall, ir.Temporal, ir.TCount, ir.Now, ir.SampleTime, ir.Assign, ir.If,
           ir.For, ir.ExprStmt, ir.Return, ir.Do, ir.Arm, ir.Select, ir.Switch, ir.Run, ir.Fired,
-          ir.Exec, ir.Trace, ir.Block, ir.VType)
-_REFUSED = {"Send": "send() of local events", "Dispatch": "event broadcasts (send)",
-            "Event": "events", "TEvent": "temporal logic on events",
-            "TECount": "temporalCount of an event", "Active": "in() (not lowered)",
+          ir.Exec, ir.Trace, ir.Block, ir.VType, ir.Dispatch, ir.Repeat, ir.Stable, ir.Walk)
+_REFUSED = {"Active": "in() (not lowered)",
             **dict.fromkeys(("Receive", "MsgQuery", "MsgData", "Enqueue", "Emit", "Discard",
                              "Forward"), "messages")}
 
@@ -82,7 +82,7 @@ def _has_return(stmts: tuple[ir.Stmt, ...]) -> bool:
     return any(isinstance(n, ir.Return) for n in ir.nodes(stmts))
 
 
-class ChartSource(ArrayCode):
+class ChartSource(ArrayCode, EventCode):
     """The generated code of one chart instance: ``lines`` are its tick, to be placed in the
     lane function where the chart block outputs (storage named by ``names``; temporaries and
     helper functions prefixed ``p``); ``funcs`` the module-level helper functions it calls
@@ -101,6 +101,7 @@ class ChartSource(ArrayCode):
         self.n = 0
         self.fdefs = {f.name: f for f in prog.functions}
         self._refuse()
+        self.events_setup()
         self.buf = _Buf()
         self.units = [_Unit(True)]
         self.active: set[object] = set()
@@ -109,6 +110,7 @@ class ChartSource(ArrayCode):
         self.cond = 0  # inside a conditional operator
         self.called = False  # a helper function was called by this statement
         started = self.lay.ints[STARTED]
+        self.tick_head()
         self.buf.emit(f"if {self.nm.I}[{started}] == 0:")
         self._body(prog.first)
         self.buf.emit("else:")
@@ -292,7 +294,7 @@ class ChartSource(ArrayCode):
             self.select(x)
         elif isinstance(x, ir.Fired | ir.Trace):
             pass
-        else:
+        elif not self.event_stmt(x):
             raise self._unsupported(f"the statement {type(x).__name__}")
 
     def for_loop(self, x: ir.For) -> None:
@@ -320,10 +322,11 @@ class ChartSource(ArrayCode):
         done = self.tmp()
         self.emit(f"{done} = False")
         for arm in x.arms:
-            if arm.event is not None:
-                raise self._unsupported("transitions on events")
             self.emit(f"if not {done}:")
             self.buf.depth += 1
+            if arm.event is not None:  # the condition is evaluated where the event is present
+                self.emit(f"if {self.event_test(arm.event)}:")
+                self.buf.depth += 1
             self.fresh()
             test = "True" if arm.cond is None else self.ex(arm.cond)
             self.emit(f"if {test}:")
@@ -331,7 +334,7 @@ class ChartSource(ArrayCode):
             self.emit(f"{done} = True")
             self.buf.depth -= 1
             self._body(arm.body)
-            self.buf.depth -= 1
+            self.buf.depth -= 1 if arm.event is None else 2
         if x.orelse:
             self.emit(f"if not {done}:")
             self._body(x.orelse)

@@ -147,9 +147,7 @@ def check_blocks(blocks: list[Block]) -> None:
                                  f"type {b.type_name}; use --engine batch")
         if isinstance(b, ChartBlock):
             what = None
-            if b.model.events:
-                what = "chart input and output events"
-            elif getattr(b, "msg", None) is not None or any(
+            if getattr(b, "msg", None) is not None or any(
                     p.kind not in ("value", "packet", "frame") for p in (*b.inputs, *b.outputs)):
                 what = "chart messages"
             if what is not None:

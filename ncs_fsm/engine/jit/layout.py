@@ -1,7 +1,8 @@
 """Where one chart's storage keys live in a lane's storage for the generated code: ``D`` (the
 double scalars; ``D[0]`` the chart's time offset), ``I`` (int, bool and enum scalars, state
-counters, region keys; ``I[0]`` the chart tick; the per-site draw table at the end) and one 1-D
-array per array datum (``A0`` ...), and the names of that storage in generated code."""
+counters, region keys; ``I[0]`` the chart tick; the flags of the input events; the per-site draw
+table at the end) and one 1-D array per array datum (``A0`` ...), and the names of that storage
+in generated code."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ class Layout:
     ints: dict[str, int] = field(default_factory=dict)
     bools: set[str] = field(default_factory=set)
     arrays: dict[str, int] = field(default_factory=dict)
+    events: dict[str, int] = field(default_factory=dict)  # input event -> its flag's I slot
     array_kinds: list[str] = field(default_factory=list)
     occ_at: int = 0
     n_ints: int = 0
@@ -51,7 +53,9 @@ def layout_of(model: ChartModel, prog: TickProgram) -> Layout:
             lay.ints[key] = len(lay.ints)
             if kind == "bool":
                 lay.bools.add(key)
-    lay.occ_at = len(lay.ints)
+    for e in model.events:  # input events: 1 where present (set before each tick)
+        lay.events[e] = len(lay.ints) + len(lay.events)
+    lay.occ_at = len(lay.ints) + len(lay.events)
     lay.n_ints = lay.occ_at + 2 * max(1, model.rand_sites)
     lay.n_dbl = len(lay.dbl)
     return lay

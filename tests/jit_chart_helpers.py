@@ -1,0 +1,130 @@
+"""Compare the compiled chart harness (ncs_fsm.engine.jit.chart_run) with the IR-scalar path and
+the batch engine (test helper).
+
+:func:`check_compiled` runs per-lane :class:`~statechart_helpers.Step` lists on the three and
+asserts, lane by lane and tick by tick, that the compiled code holds exactly what the IR-scalar
+path holds after every tick: every storage key of the chart (data, outputs and output events'
+counts, locals, state and event counters, region keys, the lowering's keys) and the random draw
+table; that the batch engine's outputs are the same; and that a run-time error stops the
+compiled code, the IR-scalar path and the batch engine at the same tick (the batch engine's
+message, as the compiled engine reports it). The compiled engine records no chart trace, so
+action and fired labels are not compared. A reset step is dropped (a diagram never resets a
+chart mid-run), from every engine alike.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from statechart_helpers import Step, _item
+
+from ncs_fsm.chart.model import ChartModel
+from ncs_fsm.engine import ir_scalar
+from ncs_fsm.engine.batch import BatchChart
+from ncs_fsm.engine.failures import ChartRuntimeError
+from ncs_fsm.engine.jit.chart_run import ChartRun, run_chart
+
+# hypothesis examples per generator family against compiled code (each one is a numba compile)
+EXAMPLES = int(os.environ.get("NCS_FSM_JIT_EXAMPLES", "3"))
+
+
+def lane_arrays(model: ChartModel, lanes: Sequence[Sequence[Step]]
+                ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per-tick (lanes, ticks) inputs (an input a step does not set keeps its value) and input
+    events of ``lanes``."""
+    ticks = len(lanes[0])
+    names = sorted({n for lane in lanes for s in lane for n in s.inputs})
+    inputs: dict[str, np.ndarray] = {}
+    for n in names:
+        d = model.datum(n)
+        a = np.zeros((len(lanes), ticks), dtype=np.float64 if d.kind_of(n) == "double"
+                     else np.int64)
+        for i, lane in enumerate(lanes):
+            v: Any = d.initial
+            for k, s in enumerate(lane):
+                v = s.inputs.get(n, v)
+                a[i, k] = v
+        inputs[n] = a
+    events = {e: np.array([[e in s.events for s in lane] for lane in lanes], dtype=bool)
+              for e in model.events}
+    return inputs, events
+
+
+def _ir_scalar(model: ChartModel, steps: Sequence[Step], seed: int,
+               run: ChartRun) -> tuple[list[dict[str, Any]], list[Any], int]:
+    """One lane on the IR-scalar path: per tick every storage key the compiled layout holds,
+    the draw table and the outputs; the tick of its error (-1: none)."""
+    chart = ir_scalar.IRScalarChart(model, seed=seed)
+    lay = run.layout
+    keys = [k for k in (*lay.dbl, *lay.ints, *lay.arrays) if k]
+    values: list[dict[str, Any]] = []
+    outputs: list[Any] = []
+    for k, s in enumerate(steps):
+        try:
+            outputs.append(chart.step(s.inputs, s.events))
+        except ChartRuntimeError:
+            return values, outputs, k
+        got = {key: chart.s[chart.slots[key]] for key in keys}
+        got[""] = chart.tick_count
+        got["::draws"] = list(chart.s[chart.slots.occ])
+        values.append(got)
+    return values, outputs, -1
+
+
+def _batch(model: ChartModel, lanes: Sequence[Sequence[Step]], seeds: Sequence[int]
+           ) -> tuple[list[dict[str, Any]], str | None]:
+    batch = BatchChart(model, len(lanes), seeds=list(seeds))
+    out: list[dict[str, Any]] = []
+    inputs, events = lane_arrays(model, lanes)
+    for k in range(len(lanes[0])):
+        try:
+            out.append(batch.step({n: v[:, k] for n, v in inputs.items()},
+                                  {e: v[:, k] for e, v in events.items()}))
+        except ChartRuntimeError as exc:
+            return out, str(exc)
+    return out, None
+
+
+def check_compiled(model: ChartModel, lanes: Sequence[Sequence[Step]],
+                   seeds: Sequence[int]) -> ChartRun:
+    """Run ``lanes`` on the compiled harness, the IR-scalar path and the batch engine and
+    assert they agree (see the module's docstring)."""
+    lanes = [[s for s in lane if not s.reset] for lane in lanes]
+    ticks = len(lanes[0])
+    inputs, events = lane_arrays(model, lanes)
+    run = run_chart(model, ticks, len(lanes), inputs, events, seeds)
+    lay = run.layout
+    for i, (steps, seed) in enumerate(zip(lanes, seeds, strict=True)):
+        want, _outs, err = _ir_scalar(model, steps, seed, run)
+        assert run.faults[i] == err, f"lane {i}: compiled fault at {run.faults[i]}, ir {err}"
+        for k, w in enumerate(want):
+            at = f"lane {i} tick {k}"
+            for key, v in w.items():
+                if key == "::draws":
+                    assert list(run.draws()[i, k]) == v, f"{at}: draws"
+                elif key == "":
+                    assert run.ints[i, k, 0] == v, f"{at}: chart tick"
+                elif key in lay.arrays:
+                    g = run.value(key)[i, k]
+                    assert np.array_equal(g, v) and g.dtype == np.asarray(v).dtype, (
+                        f"{at}: {key} = {g}, want {v}")
+                else:
+                    g = run.value(key)[i, k]
+                    same = (g == v and type(g.item()) is type(v)) or (g != g and v != v)
+                    if isinstance(v, float):
+                        same = same and np.float64(v).tobytes() == np.float64(g).tobytes()
+                    assert same, f"{at}: {key} = {g!r}, want {v!r}"
+    got_b, err_b = _batch(model, lanes, seeds)
+    assert (err_b is None) == (run.error is None), f"batch error {err_b}, compiled {run.error}"
+    assert err_b == run.error
+    for k, outs in enumerate(got_b):
+        for name, v in outs.items():
+            d = model.datum(name)
+            if d.dtype in ("packet", "enum") or d.is_array:
+                continue
+            for i in range(len(lanes)):
+                assert _item(v, i) == run.value(name)[i, k], f"batch lane {i} tick {k}: {name}"
+    return run

@@ -1,0 +1,208 @@
+"""Charts with events, broadcasts, junction loops and super steps in compiled code, on their own
+(ncs_fsm.engine.jit.chart_run), against the IR-scalar path and the batch engine, bit for bit.
+
+Each chart compiles once (numba; cached on disk by content, so a second run of the suite loads
+it): the conformance charts of the events, implicit events, junctions and super step files run
+random inputs and input events on 3 lanes, and every storage key, the draw table, the outputs
+and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
+kept small: ``CHARTS`` (a dozen conformance charts, one of each construct) and ``EXAMPLES``
+(default 3) hypothesis examples per generator family. ``NCS_FSM_JIT_CHARTS=all`` runs every
+conformance chart of those files, ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family
+(bench/jit_charts.py runs both by hand and reports the count and the CPU time).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+import chartgen_change  # noqa: E402
+import chartgen_events  # noqa: E402
+import chartgen_junctions  # noqa: E402
+import chartgen_tree  # noqa: E402
+from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from jit_chart_helpers import EXAMPLES, check_compiled  # noqa: E402
+from statechart_helpers import Step, load, random_lane_steps  # noqa: E402
+
+from ncs_fsm.chart.model import ChartModel  # noqa: E402
+from ncs_fsm.diagram.build import build  # noqa: E402
+from ncs_fsm.diagram.file import load_diagram_spec  # noqa: E402
+from ncs_fsm.diagram.schedule import run  # noqa: E402
+from ncs_fsm.engine.jit.chart_run import run_chart  # noqa: E402
+from ncs_fsm.errors import LoadError  # noqa: E402
+
+FILES = ("test_statechart_events_conformance", "test_statechart_events_conformance_implicit",
+         "test_statechart_events_conformance_more", "test_statechart_junctions_conformance",
+         "test_statechart_superstep_conformance", "test_statechart_events_regressions",
+         "test_statechart_change_conformance")
+# one of each construct: directed and undirected broadcasts, early return, owned and output
+# events, implicit enter/exit/change, event temporal logic, junction loops and backtracking,
+# super step, the broadcast re-entry guard
+CHARTS = (("test_statechart_events_conformance", "V01"),
+          ("test_statechart_events_conformance", "V05"),
+          ("test_statechart_events_conformance", "V12"),
+          ("test_statechart_events_conformance_implicit", "V02"),
+          ("test_statechart_events_conformance_implicit", "SENDER"),
+          ("test_statechart_events_conformance_implicit", "V17"),
+          ("test_statechart_events_conformance_more", "REENTER_TWICE"),
+          ("test_statechart_junctions_conformance", "V29"),
+          ("test_statechart_junctions_conformance", "BOUND"),
+          ("test_statechart_superstep_conformance", "V32"),
+          ("test_statechart_superstep_conformance", "JUNCTIONS"),
+          ("test_statechart_events_regressions", "ABANDON"))
+LANES, TICKS = 3, 14
+
+
+def _all_charts() -> list[tuple[str, str]]:
+    out = []
+    for f in FILES:
+        mod = importlib.import_module(f)
+        out += [(f, k) for k, v in vars(mod).items()
+                if isinstance(v, str) and v.lstrip().startswith("chart:")]
+    return out
+
+
+def _random_steps(model: ChartModel, seed: int) -> list[list[Step]]:
+    """Random values of every scalar input and random input events, per lane and tick."""
+    rng = np.random.default_rng(seed)
+    lanes: list[list[Step]] = []
+    for _ in range(LANES):
+        steps = []
+        for _k in range(TICKS):
+            inputs: dict[str, object] = {}
+            for d in model.inputs:
+                if d.is_array or d.dtype in ("packet", "enum") or d.message is not None:
+                    continue
+                kind = d.kind_of(d.name)
+                inputs[d.name] = (bool(rng.integers(2)) if kind == "bool" else
+                                  int(rng.integers(-1, 4)) if kind == "int" else
+                                  float(rng.integers(-4, 8)) / 2)
+            steps.append(Step(inputs, tuple(e for e in model.events if rng.random() < 0.4)))
+        lanes.append(steps)
+    return lanes
+
+
+@pytest.mark.parametrize("file, name", _all_charts() if os.environ.get("NCS_FSM_JIT_CHARTS")
+                         == "all" else CHARTS)
+def test_conformance_chart_compiled_equals_ir_scalar_and_batch(file: str, name: str) -> None:
+    """Random inputs and events on 3 lanes, 14 ticks: the compiled chart holds what the
+    IR-scalar path holds after every tick (every key, the draws), with the batch engine's
+    outputs and errors."""
+    model = load(getattr(importlib.import_module(file), name))
+    check_compiled(model, _random_steps(model, 7), [1, 2, 3])
+
+
+def test_limits_reached_in_compiled_code_are_the_batch_engine_errors() -> None:
+    """max_broadcast_depth (a self-send without end), super_step.max_iterations (on_limit
+    error) and max_junction_segments stop the lane in compiled code at the tick every engine
+    stops; the message is the batch engine's."""
+    free = load("chart: free\nsample_time: 1\nevents: {go: {scope: input}, L: {scope: local}}\n"
+                "data: {n: {scope: output, type: int}}\ndefault: A\nstates:\n"
+                "  A:\n    on:\n      - {when: go, do: send(L)}\n"
+                "      - {when: L, do: 'n = n + 1; send(L)'}\n")
+    steps = [Step(), Step(), Step((), ("go",))]
+    run = check_compiled(free, [steps, steps[:2] + [Step()]], [1, 2])
+    assert run.faults.tolist() == [2, -1] and run.error is not None
+    assert "max_broadcast_depth" in run.error
+    loop = load("chart: loop\nsample_time: 1\nsuper_step: {max_iterations: 3, on_limit: error}\n"
+                "data: {c: {scope: input, type: bool}}\ndefault: A\nstates:\n"
+                "  A: {transitions: [{to: B, condition: c}]}\n"
+                "  B: {transitions: [{to: A, condition: c}]}\n")
+    on, off = Step({"c": True}), Step({"c": False})
+    run = check_compiled(loop, [[off, off, on, off], [off, off, off, off]], [1, 2])
+    assert run.faults.tolist() == [2, -1] and run.error is not None
+    assert "super_step.max_iterations" in run.error
+
+
+def test_output_and_input_events_in_a_compiled_diagram(tmp_path: Path) -> None:
+    """V16 of test_statechart_events_conformance_implicit.py compiled: chart S's output event
+    ``done`` (its sends per tick, an int port) wired to chart R's input event ``done`` (present
+    where not 0); the compiled diagram equals the batch one."""
+    from test_statechart_events_conformance_implicit import RECEIVER, SENDER
+
+    (tmp_path / "s.yaml").write_text(SENDER, encoding="utf-8")
+    (tmp_path / "r.yaml").write_text(RECEIVER.replace("{v: {scope: output, type: int}}",
+                                                      "{v: {scope: output, type: double}}"),
+                                     encoding="utf-8")
+    (tmp_path / "d.yaml").write_text(
+        "diagram: events\nbase_step: 1.0\nhorizon: 5.0\nblocks:\n"
+        "  go: {type: step, time: 2.0, initial: 0.0, final: 1.0}\n"
+        "  s: {type: chart, file: s.yaml, sample_time: 1.0}\n"
+        "  r: {type: chart, file: r.yaml, sample_time: 1.0}\n"
+        "wires:\n  - go.out -> s.go\n  - s.done -> r.done\nlog:\n  v: r.v\n  done: s.done\n",
+        encoding="utf-8")
+    spec = load_diagram_spec(str(tmp_path / "d.yaml"))
+    got = run(build(spec, engine="compiled"), [1, 2], keep=2)
+    want = run(build(spec, engine="batch"), [1, 2], keep=2)
+    for k in ("v", "done"):
+        assert np.array_equal(got.logs[k], want.logs[k]), k
+    assert got.logs["done"][0].tolist() == [0, 0, 1, 0, 0]
+    assert got.logs["v"][0].tolist() == [0, 0, 1, 1, 1]
+
+
+def test_harness_inputs_and_unknown_names() -> None:
+    model = load("chart: h\nsample_time: 1\ndata:\n  u: {scope: input, type: double}\n"
+                 "  y: {scope: output, type: double}\ndefault: A\nstates:\n"
+                 "  A: {during: y = y + u}\n")
+    r = run_chart(model, 4, 2, inputs={"u": np.array([1.0, 2.0, 3.0, 4.0])})
+    assert r.value("y").tolist() == [[0.0, 2.0, 5.0, 9.0]] * 2
+    with pytest.raises(ValueError, match="no input"):
+        run_chart(model, 2, inputs={"v": np.zeros(2)})
+
+
+# ---------------------------------------------------------- hypothesis generators vs compiled
+_SETTINGS = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+def _seeds(data: st.DataObject) -> list[int]:
+    return data.draw(st.lists(st.integers(0, 2**63), min_size=3, max_size=3, unique=True),
+                     label="seeds")
+
+
+@_SETTINGS
+@given(tree=chartgen_tree.trees(), data=st.data())
+def test_generated_hierarchical_charts_compiled(tree: chartgen_tree.Tree,
+                                                data: st.DataObject) -> None:
+    """tests/chartgen_tree.py charts (hierarchy, history, parallel states, e0): 16 ticks."""
+    model = load(tree.text(), "gen.yaml")
+    check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
+
+
+@_SETTINGS
+@given(tree=chartgen_events.trees(), data=st.data())
+def test_generated_charts_with_events_compiled(tree: chartgen_events.EvTree,
+                                               data: st.DataObject) -> None:
+    """tests/chartgen_events.py charts (local events, send, implicit events, super steps, free
+    charts that reach max_broadcast_depth): 16 ticks, errors included."""
+    try:
+        model = load(tree.text(), "gen.yaml")
+    except LoadError as exc:  # the static work bound refuses it (as in its property test)
+        assume("limit max_tick_operations" not in str(exc))
+        raise
+    check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
+
+
+@_SETTINGS
+@given(tree=chartgen_junctions.trees(), data=st.data())
+def test_generated_charts_with_junctions_compiled(tree: chartgen_junctions.JTree,
+                                                  data: st.DataObject) -> None:
+    """tests/chartgen_junctions.py charts (junction trees and loops): 16 ticks."""
+    model = load(tree.text(), "gen.yaml")
+    check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
+
+
+@_SETTINGS
+@given(tree=chartgen_change.trees(), data=st.data())
+def test_generated_charts_with_change_operators_compiled(tree: chartgen_change.ChangeTree,
+                                                         data: st.DataObject) -> None:
+    """tests/chartgen_change.py charts (hasChanged*, duration, change(x)): 16 ticks."""
+    model = load(tree.text(), "gen.yaml")
+    check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
