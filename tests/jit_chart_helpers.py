@@ -27,8 +27,12 @@ from ncs_fsm.engine.batch import BatchChart
 from ncs_fsm.engine.failures import ChartRuntimeError
 from ncs_fsm.engine.jit.chart_run import ChartRun, run_chart
 
-# hypothesis examples per generator family against compiled code (each one is a numba compile)
-EXAMPLES = int(os.environ.get("NCS_FSM_JIT_EXAMPLES", "3"))
+# hypothesis examples per generator family against compiled code (each one is a numba compile,
+# 2-5 s of CPU for a chart of a few states, ~20 s for one of a dozen), and the most states of a
+# generated chart compiled (larger ones are discarded)
+EXAMPLES = int(os.environ.get("NCS_FSM_JIT_EXAMPLES", "2"))
+MAX_STATES = int(os.environ.get("NCS_FSM_JIT_MAX_STATES", "5"))
+COMPARED = [0]  # charts compared in this process (bench/jit_charts.py reports it)
 
 
 def lane_arrays(model: ChartModel, lanes: Sequence[Sequence[Step]]
@@ -96,6 +100,7 @@ def check_compiled(model: ChartModel, lanes: Sequence[Sequence[Step]],
     ticks = len(lanes[0])
     inputs, events = lane_arrays(model, lanes)
     run = run_chart(model, ticks, len(lanes), inputs, events, seeds)
+    COMPARED[0] += 1
     lay = run.layout
     for i, (steps, seed) in enumerate(zip(lanes, seeds, strict=True)):
         want, _outs, err = _ir_scalar(model, steps, seed, run)

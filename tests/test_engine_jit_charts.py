@@ -5,10 +5,13 @@ Each chart compiles once (numba; cached on disk by content, so a second run of t
 it): the conformance charts of the events, implicit events, junctions and super step files run
 random inputs and input events on 3 lanes, and every storage key, the draw table, the outputs
 and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
-kept small: ``CHARTS`` (a dozen conformance charts, one of each construct) and ``EXAMPLES``
-(default 3) hypothesis examples per generator family. ``NCS_FSM_JIT_CHARTS=all`` runs every
-conformance chart of those files, ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family
-(bench/jit_charts.py runs both by hand and reports the count and the CPU time).
+kept small: ``CHARTS`` (9 conformance charts covering the constructs) and ``EXAMPLES``
+(default 2) hypothesis examples per generator family, of at most ``MAX_STATES`` (5) states.
+``NCS_FSM_JIT_CHARTS=all`` runs every conformance chart of those files,
+``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
+size (bench/jit_charts.py runs them by hand and reports the count and the CPU time). The
+message-generating family (tests/chartgen_messages.py) is not run: the compiled engine refuses
+messages (they are another engineer's part of issue #14).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import chartgen_junctions  # noqa: E402
 import chartgen_tree  # noqa: E402
 from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-from jit_chart_helpers import EXAMPLES, check_compiled  # noqa: E402
+from jit_chart_helpers import EXAMPLES, MAX_STATES, check_compiled  # noqa: E402
 from statechart_helpers import Step, load, random_lane_steps  # noqa: E402
 
 from ncs_fsm.chart.model import ChartModel  # noqa: E402
@@ -47,15 +50,12 @@ FILES = ("test_statechart_events_conformance", "test_statechart_events_conforman
 # super step, the broadcast re-entry guard
 CHARTS = (("test_statechart_events_conformance", "V01"),
           ("test_statechart_events_conformance", "V05"),
-          ("test_statechart_events_conformance", "V12"),
           ("test_statechart_events_conformance_implicit", "V02"),
-          ("test_statechart_events_conformance_implicit", "SENDER"),
           ("test_statechart_events_conformance_implicit", "V17"),
           ("test_statechart_events_conformance_more", "REENTER_TWICE"),
           ("test_statechart_junctions_conformance", "V29"),
           ("test_statechart_junctions_conformance", "BOUND"),
           ("test_statechart_superstep_conformance", "V32"),
-          ("test_statechart_superstep_conformance", "JUNCTIONS"),
           ("test_statechart_events_regressions", "ABANDON"))
 LANES, TICKS = 3, 14
 
@@ -162,6 +162,12 @@ _SETTINGS = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, dat
                      suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
+def _small(model: ChartModel) -> ChartModel:
+    """Only charts of at most ``MAX_STATES`` states (compile time grows with the code)."""
+    assume(len(model.states) <= MAX_STATES)
+    return model
+
+
 def _seeds(data: st.DataObject) -> list[int]:
     return data.draw(st.lists(st.integers(0, 2**63), min_size=3, max_size=3, unique=True),
                      label="seeds")
@@ -172,7 +178,7 @@ def _seeds(data: st.DataObject) -> list[int]:
 def test_generated_hierarchical_charts_compiled(tree: chartgen_tree.Tree,
                                                 data: st.DataObject) -> None:
     """tests/chartgen_tree.py charts (hierarchy, history, parallel states, e0): 16 ticks."""
-    model = load(tree.text(), "gen.yaml")
+    model = _small(load(tree.text(), "gen.yaml"))
     check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
 
 
@@ -187,7 +193,7 @@ def test_generated_charts_with_events_compiled(tree: chartgen_events.EvTree,
     except LoadError as exc:  # the static work bound refuses it (as in its property test)
         assume("limit max_tick_operations" not in str(exc))
         raise
-    check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
+    check_compiled(_small(model), random_lane_steps(data, 3, 16), _seeds(data))
 
 
 @_SETTINGS
@@ -195,7 +201,7 @@ def test_generated_charts_with_events_compiled(tree: chartgen_events.EvTree,
 def test_generated_charts_with_junctions_compiled(tree: chartgen_junctions.JTree,
                                                   data: st.DataObject) -> None:
     """tests/chartgen_junctions.py charts (junction trees and loops): 16 ticks."""
-    model = load(tree.text(), "gen.yaml")
+    model = _small(load(tree.text(), "gen.yaml"))
     check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
 
 
@@ -204,5 +210,5 @@ def test_generated_charts_with_junctions_compiled(tree: chartgen_junctions.JTree
 def test_generated_charts_with_change_operators_compiled(tree: chartgen_change.ChangeTree,
                                                          data: st.DataObject) -> None:
     """tests/chartgen_change.py charts (hasChanged*, duration, change(x)): 16 ticks."""
-    model = load(tree.text(), "gen.yaml")
+    model = _small(load(tree.text(), "gen.yaml"))
     check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))

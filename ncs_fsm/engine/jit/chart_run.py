@@ -131,9 +131,11 @@ def chart_source(model: ChartModel) -> tuple[str, Layout, list[tuple[str, str, i
 
 
 def _per_tick(v: Any, lanes: int, ticks: int, name: str) -> np.ndarray:
+    """``v`` as ``(lanes, ticks, ...)``: one value, one per tick, or one per lane and tick."""
     a = np.asarray(v)
-    if a.ndim == 1 or (a.ndim == 2 and a.shape[0] == ticks and lanes == 1 and
-                       a.shape != (lanes, ticks)):
+    if a.ndim == 0:
+        a = np.broadcast_to(a, (lanes, ticks))
+    elif a.ndim == 1 or (a.shape[:2] != (lanes, ticks) and a.shape[0] == ticks):
         a = np.broadcast_to(a, (lanes, *a.shape))
     if a.shape[:2] != (lanes, ticks):
         raise ValueError(f"input '{name}': shape {a.shape}, want ({lanes}, {ticks}, ...)")
@@ -188,7 +190,7 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
     xi = np.stack(xi_cols, axis=2) if xi_cols else np.zeros((lanes, ticks, 0), dtype=np.int64)
     rd = np.zeros((lanes, ticks, lay.n_dbl))
     ri = np.zeros((lanes, ticks, lay.n_ints), dtype=np.int64)
-    ra = [np.zeros((lanes, ticks, len(rows[2 + i])), dtype=_NP[kind])
+    ra: list[np.ndarray] = [np.zeros((lanes, ticks, len(rows[2 + i])), dtype=_NP[kind])
           for i, kind in enumerate(lay.array_kinds)]
     done = np.zeros(lanes, dtype=np.int64)
     fn = load_module(text).run_chart
