@@ -14,7 +14,8 @@ Semantics are those of the IR-scalar path (:mod:`ncs_fsm.engine.ir_scalar`):
   (``max_tick_broadcasts``), sets ``::__ev``, runs its sub and restores ``::__ev``. Every
   broadcast sub of the chart is a case of ONE self-recursive helper function ``<p>_bc(...,
   case, depth)`` (numba caches a self-recursive function, but loading mutually recursive ones
-  from its cache crashes, so no other generated function may broadcast): the subs with the same
+  from its cache crashes, so no other generated function may broadcast; nor can a recursive one
+  be loaded from the cache: see :data:`UNCACHED`): the subs with the same
   statements (``send(E)`` of every E runs the chart's top level) share a case.
 - :class:`~ncs_fsm.chart.lang.ir.Repeat` is a loop over passes, :class:`~ncs_fsm.chart.lang.
   ir.Walk` a ``while`` over the current junction, :class:`~ncs_fsm.chart.lang.ir.Stable` runs
@@ -39,7 +40,14 @@ if TYPE_CHECKING:
     from ...chart.model import ChartModel
     from .layout import Layout, Names
 
-__all__ = ["EventCode", "event_flag_lines"]
+__all__ = ["UNCACHED", "EventCode", "event_flag_lines"]
+
+# Loading a recursive function (or a function calling one) from numba's cache crashes the process
+# (numba issue #6061, seen here with numba 0.68), so the module of a chart that broadcasts turns
+# numba's cache off for the broadcast helper and every function defined after it (the lane
+# function): such code compiles in every process. The engine's ``auto`` choice, which counts
+# on cached code, sees this line and takes the batch engine.
+UNCACHED = 'JIT = {**JIT, "cache": False}  # a recursive function: numba cannot cache it'
 
 
 def event_flag_lines(lay: Layout, ints: str, present: dict[str, str]) -> list[str]:
@@ -168,7 +176,7 @@ class EventCode:
         for n, body in enumerate(self.bc_bodies):
             self.emit(f"{'if' if n == 0 else 'elif'} xc == {n + 1}:")
             self._body(body)
-        text = (f"@njit(**JIT)\ndef {name}({self.generic.args}, xc, xd):\n"
+        text = (f"{UNCACHED}\n\n\n@njit(**JIT)\ndef {name}({self.generic.args}, xc, xd):\n"
                 + "\n".join(self.buf.lines or ["    pass"]) + "\n    return 0\n")
         self.funcs.append(text)
         (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,

@@ -23,6 +23,7 @@ from ...blocks.probe import LinkProbe
 from .blocks import declare_outputs, emit_block
 from .cache import is_ready, load_module, mark_ready
 from .codegen import JitUnsupported
+from .codegen_events import UNCACHED
 from .kernel import KernelSource, check_blocks
 
 if TYPE_CHECKING:
@@ -113,7 +114,7 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
         if diagram.engine != "auto":
             raise
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
-    if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off now
+    if diagram.engine == "auto" and (not is_ready(text) or UNCACHED in text):  # would not pay off
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
     t0 = time.perf_counter()
     mod = load_module(text)
