@@ -57,6 +57,10 @@ def lane_arrays(model: ChartModel, lanes: Sequence[Sequence[Step]]
     return inputs, events
 
 
+def _copy(v: Any) -> Any:
+    return v.copy() if isinstance(v, np.ndarray) else v
+
+
 def _ir_scalar(model: ChartModel, steps: Sequence[Step], seed: int,
                run: ChartRun) -> tuple[list[dict[str, Any]], list[Any], int]:
     """One lane on the IR-scalar path: per tick every storage key the compiled layout holds,
@@ -71,7 +75,7 @@ def _ir_scalar(model: ChartModel, steps: Sequence[Step], seed: int,
             outputs.append(chart.step(s.inputs, s.events))
         except ChartRuntimeError:
             return values, outputs, k
-        got = {key: chart.s[chart.slots[key]] for key in keys}
+        got = {key: _copy(chart.s[chart.slots[key]]) for key in keys}
         got[""] = chart.tick_count
         got["::draws"] = list(chart.s[chart.slots.occ])
         values.append(got)

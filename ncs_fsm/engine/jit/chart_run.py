@@ -104,20 +104,21 @@ def chart_source(model: ChartModel) -> tuple[str, Layout, list[tuple[str, str, i
     ins += [(e, "E", i) for e, i in lay.events.items()]
     na = len(lay.array_kinds)
     store = [f"AL{i}" for i in range(na)]
-    xa = [f"XA{i}" for i in range(na)]
+    xa = [f"XA{j}" for j in range(sum(where == "A" for _n, where, _i in ins))]
     ra = [f"RA{i}" for i in range(na)]
     params = ", ".join(["lo", "hi", "T", "DL", "IL", *store, "KL", "XD", "XI", *xa, "RD", "RI",
                         *ra, "DONE"])
     body = ["    for ln in range(lo, hi):", f"        {nm.D} = DL[ln]", f"        {nm.I} = IL[ln]"]
     body += [f"        {a} = AL{i}[ln]" for i, a in enumerate(nm.A)]
     body += [f"        {nm.key} = KL[ln]", "        for k in range(T):"]
-    nd = ni = 0
+    nd = ni = na_in = 0
     for _key, where, i in ins:
         if where == "D":
             body.append(f"            {nm.D}[{i}] = XD[ln, k, {nd}]")
             nd += 1
         elif where == "A":
-            body.append(f"            {nm.A[i]}[:] = XA{i}[ln, k]")
+            body.append(f"            {nm.A[i]}[:] = XA{na_in}[ln, k]")
+            na_in += 1
         else:
             body.append(f"            {nm.I}[{i}] = XI[ln, k, {ni}]")
             ni += 1
