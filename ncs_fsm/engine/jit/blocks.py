@@ -309,7 +309,10 @@ def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, 
     i_row[lay.occ_at::2] = -1
     out = [d_row, i_row]
     for key, i in lay.arrays.items():
-        out.append(np.asarray(s[slots[key]], dtype=_NP[lay.array_kinds[i]]).copy())
+        v = s[slots[key]]
+        if np.ndim(v) == 0:  # a snapshot of an array (hasChanged): the array's size, set at tick 0
+            v = np.full(np.shape(s[slots[key.rsplit("::", 1)[0]]]), v)
+        out.append(np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy())
     return out
 
 
