@@ -1,7 +1,7 @@
 """Many more charts against the compiled engine than the test suite compiles (by hand).
 
 Runs tests/test_engine_jit_charts.py with every conformance chart of the events, junctions,
-super step and change files (``NCS_FSM_JIT_CHARTS=all``) and ``--examples`` hypothesis examples
+super step and change files (``NCS_FSM_JIT_CONFORMANCE=all``) and ``--examples`` hypothesis examples
 per generator family of at most ``--max-states`` states, then prints the number of charts
 compiled and compared and the CPU time. Each chart is one numba compile (a few seconds of CPU
 for a small chart); the machine code is cached, so a second run is quicker::
@@ -27,7 +27,7 @@ def main() -> int:
     ap.add_argument("--max-states", type=int, default=8, help="largest generated chart")
     ap.add_argument("-k", default="", help="pytest -k expression (default: every test)")
     args = ap.parse_args()
-    os.environ["NCS_FSM_JIT_CHARTS"] = "all"
+    os.environ["NCS_FSM_JIT_CONFORMANCE"] = "all"
     os.environ["NCS_FSM_JIT_EXAMPLES"] = str(args.examples)
     os.environ["NCS_FSM_JIT_MAX_STATES"] = str(args.max_states)
     root = Path(__file__).resolve().parent.parent

@@ -7,7 +7,7 @@ random inputs and input events on 3 lanes, and every storage key, the draw table
 and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
 kept small: ``CHARTS`` (9 conformance charts covering the constructs) and ``EXAMPLES``
 (default 2) hypothesis examples per generator family, of at most ``MAX_STATES`` (5) states.
-``NCS_FSM_JIT_CHARTS=all`` runs every conformance chart of those files,
+``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those files,
 ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
 size (bench/jit_charts.py runs them by hand and reports the count and the CPU time). The
 message-generating family (tests/chartgen_messages.py) is not run: the compiled engine refuses
@@ -89,7 +89,7 @@ def _random_steps(model: ChartModel, seed: int) -> list[list[Step]]:
     return lanes
 
 
-@pytest.mark.parametrize("file, name", _all_charts() if os.environ.get("NCS_FSM_JIT_CHARTS")
+@pytest.mark.parametrize("file, name", _all_charts() if os.environ.get("NCS_FSM_JIT_CONFORMANCE")
                          == "all" else CHARTS)
 def test_conformance_chart_compiled_equals_ir_scalar_and_batch(file: str, name: str) -> None:
     """Random inputs and events on 3 lanes, 14 ticks: the compiled chart holds what the

@@ -5,8 +5,9 @@ schedule order, every chart tick (the charts' functions come from :mod:`.codegen
 state, chart storage, logs, probe tables), in the order of :class:`~ncs_fsm.diagram.schedule.
 Runner`: at tick k the blocks due compute their outputs in execution order, the logger records,
 then the blocks due update. Value and packet signals are local variables of the lane, frames
-and dense signals rows of arrays. ``run_lanes`` loops over lanes; ``run_lanes_par`` runs them with
-``prange`` (numba's parallel lanes). Structure (block order, sample times, sizes of
+and dense signals rows of arrays. ``run_lanes`` loops over lanes ``lo..hi``; parallel lanes are
+blocks of lanes run by threads at once (:mod:`.run`; the compiled code releases the GIL), so
+there is no second, parallel function to compile. Structure (block order, sample times, sizes of
 the generated storage) is in the source; numbers (gains, plant matrices, chart parameters) are
 in the arrays, so a new gain or parameter reuses the compiled code.
 """
@@ -24,6 +25,7 @@ from ...blocks.basic import Collect, Packetize, Step, Sum, Unpack, Wire
 from ...blocks.chartblock import ChartBlock
 from ...blocks.control import CostBlock, PIBlock, PlantBlock
 from ...blocks.probe import LinkProbe
+from .chart_module import ChartModule
 from .codegen import JitUnsupported
 
 __all__ = ["KernelSource"]
@@ -50,7 +52,8 @@ class KernelSource:
     out: list[str] = field(default_factory=list)
     upd: list[str] = field(default_factory=list)
     end: list[str] = field(default_factory=list)
-    chart_funcs: list[str] = field(default_factory=list)  # the charts' helper functions
+    charts: dict[str, ChartModule] = field(default_factory=dict)  # alias -> chart module
+    chart_funcs: list[str] = field(default_factory=list)  # inline charts' helper functions
     sig: dict[int, tuple[str, Any]] = field(default_factory=dict)  # sid -> (kind, names)
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
     n: int = 0
@@ -59,6 +62,20 @@ class KernelSource:
         self.params.append(f"a{len(self.params)}")
         self.arrays.append(a)
         return self.params[-1]
+
+    def chart(self, mod: ChartModule) -> str:
+        """The name the lane function calls chart module ``mod``'s tick by (one per module)."""
+        for alias, m in self.charts.items():
+            if m.name == mod.name:
+                return alias
+        alias = f"chart{len(self.charts)}"
+        self.charts[alias] = mod
+        return alias
+
+    def imports(self) -> str:
+        """The import lines of the chart modules the lane function calls."""
+        return "\n".join(f"from {m.name} import tick as {alias}"
+                         for alias, m in self.charts.items())
 
     def tmp(self, stem: str = "v") -> str:
         self.n += 1
@@ -115,9 +132,7 @@ class KernelSource:
         into.extend("    " + x for x in lines)
 
     def source(self, chart_text: str) -> str:
-        """The module text: the charts' helpers, ``run_lanes`` and ``run_lanes_par`` (a
-        ``prange`` over lanes, each a call of ``run_lanes``: the parallel loop's body stays
-        small, so it compiles quickly; it is compiled only when first called)."""
+        """The module text: the inline charts' helpers and ``run_lanes``."""
         params = ", ".join(["lo", "hi", "T", *self.params])
         body = ["        " + x for x in self.init]
         body.append("        for k in range(T):")
@@ -125,13 +140,8 @@ class KernelSource:
         body.append("            pass")
         body += ["        " + x for x in self.end]
         text = "\n".join(body)
-        serial = (f"@njit(**JIT)\ndef run_lanes({params}):\n    for ln in range(lo, hi):\n"
-                  f"{text}\n    return 0\n")
-        args = ", ".join(["T", *self.params])
-        par = (f"@njit(parallel=True, **JIT)\ndef run_lanes_par({params}):\n"
-               f"    for ln in prange(lo, hi):\n        run_lanes(ln, ln + 1, {args})\n"
-               "    return 0\n")
-        return chart_text + "\n\n" + serial + "\n\n" + par
+        return (f"{chart_text}\n\n@njit(**JIT)\ndef run_lanes({params}):\n"
+                f"    for ln in range(lo, hi):\n{text}\n    return 0\n")
 
 
 Emitter = Callable[[KernelSource, Any], None]
