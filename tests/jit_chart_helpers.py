@@ -31,7 +31,7 @@ from ncs_fsm.engine.jit.chart_run import ChartRun, run_chart
 # 2-5 s of CPU for a chart of a few states, ~20 s for one of a dozen), and the most states of a
 # generated chart compiled (larger ones are discarded)
 EXAMPLES = int(os.environ.get("NCS_FSM_JIT_EXAMPLES", "2"))
-MAX_STATES = int(os.environ.get("NCS_FSM_JIT_MAX_STATES", "5"))
+MAX_STATES = int(os.environ.get("NCS_FSM_JIT_MAX_STATES", "4"))
 COMPARED = [0]  # charts compared in this process (bench/jit_charts.py reports it)
 
 

@@ -177,11 +177,28 @@ def test_same_chart_is_one_module(paper: dict) -> None:
 
 
 # ------------------------------------------------------------------ what it refuses
-def test_unknown_ir_is_refused_by_name() -> None:
+def test_unknown_ir_is_refused_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
+    """IR the generator does not know (a statement added to the IR later) is refused by the
+    name of its node; the events of events_fuzz.yaml compile."""
+    import dataclasses
+
     from ncs_fsm.chart.loader import load_chart
+    from ncs_fsm.chart.lower import lower
+    from ncs_fsm.engine.jit import codegen
 
     model = load_chart(ROOT / "tests" / "data" / "events_fuzz.yaml")
-    with pytest.raises(JitUnsupported, match="does not support .*events_fuzz|send|event"):
+    ChartSource(model, "q0_")
+
+    @dataclasses.dataclass(frozen=True)
+    class Novel:
+        line: int = 0
+
+    def novel(m: object) -> object:
+        prog = lower(m)  # type: ignore[arg-type]
+        return dataclasses.replace(prog, step=(*prog.step, Novel()))
+
+    monkeypatch.setattr(codegen, "lower", novel)
+    with pytest.raises(JitUnsupported, match="does not support the IR construct Novel"):
         ChartSource(model, "q0_")
 
 

@@ -6,7 +6,7 @@ it): the conformance charts of the events, implicit events, junctions and super 
 random inputs and input events on 3 lanes, and every storage key, the draw table, the outputs
 and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
 kept small: ``CHARTS`` (9 conformance charts covering the constructs) and ``EXAMPLES``
-(default 2) hypothesis examples per generator family, of at most ``MAX_STATES`` (5) states.
+(default 2) hypothesis examples per generator family, of at most ``MAX_STATES`` (4) states.
 ``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those files,
 ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
 size (bench/jit_charts.py runs them by hand and reports the count and the CPU time). The

@@ -114,7 +114,7 @@ class ChartSource(ArrayCode, EventCode):
         self.buf.emit(f"if {self.nm.I}[{started}] == 0:")
         self._body(prog.first)
         self.buf.emit("else:")
-        self._body(prog.step)
+        self.step_body(prog.step)
         self.buf.emit(f"{self.nm.I}[0] += 1")
         self.lines = self.buf.lines
 

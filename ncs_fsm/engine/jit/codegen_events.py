@@ -114,6 +114,28 @@ class EventCode:
         for e in self.model.events_of("output"):
             self.emit(f"{self.nm.I}[{self.lay.ints[e]}] = 0")
 
+    def step_body(self, stmts: tuple[ir.Stmt, ...]) -> None:
+        """The tick's step as a block: where it holds the statements a broadcast runs (the
+        chart's top level, the body of a super step), those are a call of the broadcast
+        helper, so the code is not written twice."""
+        self.buf.depth += 1
+        self.shared(stmts)
+        self.buf.depth -= 1
+
+    def shared(self, stmts: tuple[ir.Stmt, ...]) -> None:
+        """``stmts`` in place, the part a broadcast case runs as a call of the helper."""
+        ids = tuple(id(x) for x in stmts)
+        for n, body in enumerate(self.bc_bodies):
+            m = len(body)
+            want = tuple(id(x) for x in body)
+            at = next((i for i in range(len(ids) - m + 1) if ids[i:i + m] == want), None)
+            if m and at is not None and self.units is not self.bc_units:
+                self._flat(stmts[:at])
+                self.emit(f"{self.broadcaster()}({self.nm.args}, {n + 1}, {self.bc_depth})")
+                self._flat(stmts[at + m:])
+                return
+        self._flat(stmts)
+
     def _int(self, key: str) -> str:
         return f"{self.nm.I}[{self.lay.ints[key]}]"
 
@@ -193,7 +215,8 @@ class EventCode:
             self.emit(f"if {ok}:")
             self._body(part)  # skipped: nothing ran, so the later checks fail too
 
-    def _loop(self, head: str, body: list[tuple[ir.Stmt, ...] | str]) -> None:
+    def _loop(self, head: str, body: list[tuple[ir.Stmt, ...] | str],
+              shared: bool = False) -> None:
         """A loop ``head`` around ``body`` (statements, or lines given as text)."""
         u = self.units[-1]
         self.emit(head)
@@ -203,6 +226,8 @@ class EventCode:
         for part in body:
             if isinstance(part, str):
                 self.emit(part)
+            elif shared:
+                self.shared(part)
             else:
                 self._flat(part)
         self.buf.depth -= 1
@@ -219,7 +244,7 @@ class EventCode:
         self.emit(f"{fk} = 0")
         self._loop(f"for {k} in range({n + 1}):",
                    [f"if {k} > 0:", f"    {pk} = {k}", f"    {fk} = 0", x.body,
-                    f"if {fk} == 0:", "    break"])
+                    f"if {fk} == 0:", "    break"], shared=True)
         if x.on_limit == "error":  # pass n fired too: the super step did not settle
             self.emit(f"if {fk} != 0:")
             self.emit("    fault_int()")
