@@ -25,6 +25,7 @@ from ...blocks.probe import RING, LinkProbe
 from ...chart.lower import lower
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
+from .blocks_messages import declare_hits, extra_arrays, message_inputs, stamp_outputs
 from .chart_module import chart_module
 from .codegen import ChartSource, JitUnsupported
 from .kernel import KernelSource, _hit
@@ -53,6 +54,8 @@ def declare_outputs(ks: KernelSource, b: Block) -> None:
                            np.zeros((lanes, w), dtype=np.int64), np.zeros((lanes, w), dtype=bool)))
         else:
             ks.dense(sid, port.width)
+    if isinstance(b, ChartBlock):
+        declare_hits(ks, b)
 
 
 def emit_block(ks: KernelSource, b: Block, ctx: RunContext) -> Finish | None:
@@ -354,8 +357,11 @@ def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]
             i_row[i] = int(s[slots[key]])
     i_row[lay.occ_at::2] = -1
     out = [d_row, i_row]
+    extra = extra_arrays(one, lay)  # queues, array locals
     for key, i in lay.arrays.items():
-        out.append(np.asarray(s[slots[key]], dtype=_NP[lay.array_kinds[i]]).copy())
+        got = extra.get(key)
+        out.append(got if got is not None else
+                   np.asarray(s[slots[key]], dtype=_NP[lay.array_kinds[i]]).copy())
     return out
 
 
@@ -403,7 +409,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         ks.init.append(f"{v} = {a}[ln]")
     ks.init.append(f"{key} = {params[-1]}[ln]")
     cD, cI, cA = views[0], views[1], views[2:]
-    tick = _tick_lines(ks, b, Names(cD, cI, tuple(cA), key))
+    names = Names(cD, cI, tuple(cA), key)
+    tick = _tick_lines(ks, b, names)
 
     def slot(k: str) -> str:
         if k in lay.dbl:
@@ -417,6 +424,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
 
     out: list[str] = []
     for port, sid in zip(b.inputs, b.in_ids, strict=True):
+        if port.kind == "message":  # enqueued below
+            continue
         d = b.model.datum(port.name)
         src = ks.get(sid)
         if port.kind == "value":
@@ -430,6 +439,7 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         else:
             for k, x in zip(d.keys(), src, strict=True):
                 out += _copy(ks, slot(k), x)
+    out.extend(message_inputs(ks, b, lay, names))
     out.extend(tick)
     init: list[str] = []
     for port, sid in zip(b.outputs, b.out_ids, strict=True):
@@ -452,4 +462,4 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
                     init += _copy(ks, name, slot(k))  # which faults (widths differ)
                     out += _copy(ks, name, slot(k))
     ks.init.extend(init)
-    return out, None
+    return out + stamp_outputs(ks, b), None
