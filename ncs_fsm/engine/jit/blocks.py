@@ -26,6 +26,7 @@ from ...chart.lower import lower
 from ..compiled import CompiledChart
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
+from .blocks_messages import declare_hits, extra_arrays, message_inputs, stamp_outputs
 from .chart_module import chart_module
 from .codegen import ChartSource, JitUnsupported
 from .codegen_events import event_flag_lines
@@ -55,6 +56,8 @@ def declare_outputs(ks: KernelSource, b: Block) -> None:
                            np.zeros((lanes, w), dtype=np.int64), np.zeros((lanes, w), dtype=bool)))
         else:
             ks.dense(sid, port.width)
+    if isinstance(b, ChartBlock):
+        declare_hits(ks, b)
 
 
 def emit_block(ks: KernelSource, b: Block, ctx: RunContext) -> Finish | None:
@@ -361,11 +364,15 @@ def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, 
             i_row[i] = int(s[slots[key]])
     i_row[lay.occ_at::2] = -1
     out = [d_row, i_row]
+    extra = extra_arrays(one, lay)  # queues, array locals
     for key, i in lay.arrays.items():
-        v = s[slots[key]]
-        if np.ndim(v) == 0:  # a snapshot of an array (hasChanged): the array's size, set at tick 0
-            v = np.full(np.shape(s[slots[key.rsplit("::", 1)[0]]]), v)
-        out.append(np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy())
+        got = extra.get(key)
+        if got is None:
+            v = s[slots[key]]
+            if np.ndim(v) == 0:  # a snapshot of an array (hasChanged): the array's size
+                v = np.full(np.shape(s[slots[key.rsplit("::", 1)[0]]]), v)
+            got = np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy()
+        out.append(got)
     return out
 
 
@@ -413,7 +420,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
         ks.init.append(f"{v} = {a}[ln]")
     ks.init.append(f"{key} = {params[-1]}[ln]")
     cD, cI, cA = views[0], views[1], views[2:]
-    tick = _tick_lines(ks, b, Names(cD, cI, tuple(cA), key))
+    names = Names(cD, cI, tuple(cA), key)
+    tick = _tick_lines(ks, b, names)
 
     def slot(k: str) -> str:
         if k in lay.dbl:
@@ -428,6 +436,8 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
     out: list[str] = []
     present: dict[str, str] = {}  # an input event is present where its value is not 0
     for port, sid in zip(b.inputs, b.in_ids, strict=True):
+        if port.kind == "message":  # enqueued below
+            continue
         src = ks.get(sid)
         if port.name in lay.events:
             present[port.name] = f"{src} != 0"
@@ -445,6 +455,7 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
             for k, x in zip(d.keys(), src, strict=True):
                 out += _copy(ks, slot(k), x)
     out.extend(event_flag_lines(lay, cI, present))
+    out.extend(message_inputs(ks, b, lay, names))
     out.extend(tick)
     init: list[str] = []
     for port, sid in zip(b.outputs, b.out_ids, strict=True):
@@ -467,4 +478,4 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
                     init += _copy(ks, name, slot(k))  # which faults (widths differ)
                     out += _copy(ks, name, slot(k))
     ks.init.extend(init)
-    return out, None
+    return out + stamp_outputs(ks, b), None

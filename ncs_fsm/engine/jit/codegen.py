@@ -12,9 +12,10 @@ short-circuit ``and``/``or``/``&``/``|`` of scalars, ints converted to doubles w
 one, the integer checks of :mod:`.runtime`. Tracing statements (``Fired``, ``Trace``, the labels
 of ``Do``/``Exec``) are no-ops: the compiled engine runs diagrams, which record no chart trace.
 
-Events, broadcasts, the super step and junction loops are :mod:`.codegen_events`. IR this
-generator does not know (messages, array locals, statements added to the IR later) raises
-:class:`JitUnsupported` naming the construct when the diagram is built.
+Events, broadcasts, the super step and junction loops are :mod:`.codegen_events`, messages
+:mod:`.codegen_messages`, array expressions :mod:`.codegen_arrays`. IR this generator does not
+know (statements added to the IR later) raises :class:`JitUnsupported` naming the construct when
+the diagram is built.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from ...chart.model import ChartModel
 from ...errors import ParameterError
 from .codegen_arrays import ArrayCode
 from .codegen_events import EventCode
+from .codegen_messages import MessageCode
 from .layout import Names, generic_names, layout_of
 from .names import DBL_OPS as _DBL_OPS
 from .names import INT_OPS as _INT_OPS
@@ -46,10 +48,10 @@ class JitUnsupported(ParameterError):
 _KNOWN = (ir.Const, ir.Load, ir.LoadIdx, ir.Unary, ir.Bin, ir.Cmp, ir.BoolOp, ir.IfExp, ir.Call,
           ir.Rand, ir.FCall, ir.Temporal, ir.TCount, ir.Now, ir.SampleTime, ir.Assign, ir.If,
           ir.For, ir.ExprStmt, ir.Return, ir.Do, ir.Arm, ir.Select, ir.Switch, ir.Run, ir.Fired,
-          ir.Exec, ir.Trace, ir.Block, ir.VType, ir.Dispatch, ir.Repeat, ir.Stable, ir.Walk)
-_REFUSED = {"Active": "in() (not lowered)",
-            **dict.fromkeys(("Receive", "MsgQuery", "MsgData", "Enqueue", "Emit", "Discard",
-                             "Forward"), "messages")}
+          ir.Exec, ir.Trace, ir.Block, ir.VType, ir.Dispatch, ir.Repeat, ir.Stable, ir.Walk,
+          ir.Receive, ir.MsgQuery, ir.MsgData, ir.Enqueue, ir.Emit, ir.Discard, ir.Forward)
+_MSG_STMTS = (ir.Enqueue, ir.Emit, ir.Discard, ir.Forward)
+_REFUSED = {"Active": "in() (not lowered)"}
 
 
 class _Buf:
@@ -82,7 +84,7 @@ def _has_return(stmts: tuple[ir.Stmt, ...]) -> bool:
     return any(isinstance(n, ir.Return) for n in ir.nodes(stmts))
 
 
-class ChartSource(ArrayCode, EventCode):
+class ChartSource(ArrayCode, EventCode, MessageCode):
     """The generated code of one chart instance: ``lines`` are its tick, to be placed in the
     lane function where the chart block outputs (storage named by ``names``; temporaries and
     helper functions prefixed ``p``); ``funcs`` the module-level helper functions it calls
@@ -111,10 +113,15 @@ class ChartSource(ArrayCode, EventCode):
         self.called = False  # a helper function was called by this statement
         started = self.lay.ints[STARTED]
         self.tick_head()
+        msgs = self.msg_lines()
+        for line in msgs.begin():
+            self.buf.emit(line)
         self.buf.emit(f"if {self.nm.I}[{started}] == 0:")
         self._body(prog.first)
         self.buf.emit("else:")
         self.step_body(prog.step)
+        for line in msgs.end():
+            self.buf.emit(line)
         self.buf.emit(f"{self.nm.I}[0] += 1")
         self.lines = self.buf.lines
 
@@ -129,10 +136,6 @@ class ChartSource(ArrayCode, EventCode):
                     raise self._unsupported(_REFUSED[name])
                 if not isinstance(node, _KNOWN):
                     raise self._unsupported(f"the IR construct {name}")
-        for f in self.prog.functions:
-            for _key, _kind, arr in f.local_kinds:
-                if arr:
-                    raise self._unsupported(f"an array local in function {f.name}")
 
     def _unsupported(self, what: str) -> JitUnsupported:
         return JitUnsupported(f"the compiled engine does not support {what} (chart "
@@ -294,6 +297,8 @@ class ChartSource(ArrayCode, EventCode):
             self.select(x)
         elif isinstance(x, ir.Fired | ir.Trace):
             pass
+        elif isinstance(x, _MSG_STMTS):
+            self.msg_stmt(x)
         elif not self.event_stmt(x):
             raise self._unsupported(f"the statement {type(x).__name__}")
 
@@ -470,7 +475,7 @@ class ChartSource(ArrayCode, EventCode):
             lo, hi = (_conv(x, a.type.kind, "int") for x, a in zip(xs, e.args, strict=True))
             return f"r_randint({head}, {lo}, {hi})"
         if e.kind == "normal":
-            raise self._unsupported("normal() (its arguments are evaluated after its draws)")
+            return f"r_normal({head}, float({xs[0]}), float({xs[1]}))"
         raise self._unsupported(f"the random built-in {e.kind}()")
 
     def _FCall(self, e: ir.FCall) -> str:
