@@ -17,7 +17,7 @@ from ncs_fsm.simulate import SimulationResult, simulate
 from ncs_fsm.simulate_parts import envelope_block
 from ncs_fsm.simulate_parts import run_part as REAL_RUN_PART
 from ncs_fsm.tune.ga import tune
-from ncs_fsm.tune.objective import LaneEvaluator
+from ncs_fsm.tune.objective import LaneEvaluator, scenario_from
 
 
 @pytest.fixture(scope="module")
@@ -76,6 +76,9 @@ def test_tune_on_two_workers_is_the_serial_result(pool) -> None:
     seeds = [1, 2, 3, 4, 5]
     one = LaneEvaluator(SCENARIO, seeds).evaluate(gains)
     with LaneEvaluator(SCENARIO, seeds, workers=2) as ev:  # 15 lanes cut in two jobs
+        np.testing.assert_array_equal(one, ev.evaluate(gains))
+    small = scenario_from(SCENARIO.spec, {}, engine="batch", horizon=2.0, chunk=4)
+    with LaneEvaluator(small, seeds, executor=pool) as ev:  # 4 lanes side by side at most
         np.testing.assert_array_equal(one, ev.evaluate(gains))
 
 
