@@ -216,7 +216,7 @@ def run_parts(d: Diagram, spec: DiagramSpec, overrides: dict[str, Any], seeds: l
         ex = executor
         if ex is None and (workers, scheduler, dask_workers) != (1, None, None):
             ex = stack.enter_context(open_executor(workers, scheduler, dask_workers))
-        n = 1 if ex is None or ex.workers == 1 else \
+        n = 1 if ex is None or ex.runs_here(2) else \
             max(ex.workers, min(-(-runs // opts.chunk), JOBS_PER_WORKER * ex.workers))
         per_part = -(-runs // n)
         size = -(-per_part // block) * block  # runs per part: whole blocks
@@ -224,9 +224,8 @@ def run_parts(d: Diagram, spec: DiagramSpec, overrides: dict[str, Any], seeds: l
                         opts.base_step, opts.horizon, opts.divergence_bound, opts.full,
                         tuple(seeds[lo:lo + size]), lo, max(0, min(opts.keep - lo, size)),
                         opts.chunk, block) for lo in range(0, runs, size)]
-        if ex is None or len(jobs) == 1:
-            return [run_part(jobs[0], d, progress)] if len(jobs) == 1 else \
-                [run_part(j, d) for j in jobs]
+        if ex is None or ex.runs_here(len(jobs)):  # one part: here, on ``d``, with progress
+            return [run_part(jobs[0], d, progress)]
         out: dict[int, PartResult] = {}
         ticks = d.ticks
 

@@ -91,6 +91,11 @@ class Executor:
         process). An exception of a job is raised here, the pending jobs cancelled."""
         raise NotImplementedError
 
+    def runs_here(self, jobs: int) -> bool:
+        """Whether a batch of ``jobs`` jobs would run in this process (then a caller may as
+        well run them itself, with its own progress and objects)."""
+        return False
+
     def close(self) -> None:
         """Stop the workers (an executor may be closed more than once)."""
 
@@ -111,9 +116,12 @@ class LocalExecutor(Executor):
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
+    def runs_here(self, jobs: int) -> bool:
+        return self.workers == 1 or jobs <= 1
+
     def run(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any]
             ) -> None:
-        if self.workers == 1 or len(jobs) <= 1:
+        if self.runs_here(len(jobs)):
             for i, job in enumerate(jobs):
                 done(i, fn(job))
             return

@@ -165,7 +165,7 @@ class LaneEvaluator:
         self.calls += 1
         kp, ki, seeds = _lanes(gains, self.seeds)
         ex = self.executor
-        if ex is None or ex.workers == 1 or p * m < 2:
+        if ex is None or ex.runs_here(min(p * m, ex.workers)):
             if self._diagram is None:
                 self._diagram = self.scenario.build()
             return lane_J(self._diagram, kp, ki, seeds, self.scenario.chunk,
