@@ -156,6 +156,3 @@ def check_blocks(blocks: list[Block]) -> None:
         if type(b) not in SUPPORTED:
             raise JitUnsupported(f"the compiled engine does not support block '{b.name}' of "
                                  f"type {b.type_name}; use --engine batch")
-        if isinstance(b, ChartBlock) and b.model.events:
-            raise JitUnsupported(f"the compiled engine does not support chart input and output "
-                                 f"events (block '{b.name}'); use --engine batch")
