@@ -24,6 +24,7 @@ from statechart_helpers import Step, _item
 from ncs_fsm.chart.model import ChartModel
 from ncs_fsm.engine import ir_scalar
 from ncs_fsm.engine.batch import BatchChart
+from ncs_fsm.engine.batch_messages import queue_keys
 from ncs_fsm.engine.failures import ChartRuntimeError
 from ncs_fsm.engine.jit.chart_run import ChartRun, run_chart
 
@@ -67,19 +68,33 @@ def _ir_scalar(model: ChartModel, steps: Sequence[Step], seed: int,
     the draw table and the outputs; the tick of its error (-1: none)."""
     chart = ir_scalar.IRScalarChart(model, seed=seed)
     lay = run.layout
-    keys = [k for k in (*lay.dbl, *lay.ints, *lay.arrays) if k]
+    queues = queue_keys(model)
+    qkeys = {k for k, _kind, _m in queues} | {m.n_key for _k, _kind, m in queues}
+    keys = [k for k in (*lay.dbl, *lay.ints, *lay.arrays) if k and k not in qkeys]
     values: list[dict[str, Any]] = []
     outputs: list[Any] = []
     for k, s in enumerate(steps):
         try:
-            outputs.append(chart.step(s.inputs, s.events))
+            outputs.append(chart.step(s.inputs, s.events, s.messages or None))
         except ChartRuntimeError:
             return values, outputs, k
         got = {key: _copy(chart.s[chart.slots[key]]) for key in keys}
         got[""] = chart.tick_count
         got["::draws"] = list(chart.s[chart.slots.occ])
+        for key, _kind, m in queues:  # a queue: a list of (priority, data) there, arrays here
+            q = chart.s[chart.slots[f"{m.name}::q"]]
+            got[m.n_key] = len(q)
+            f = key.rsplit("::q", 1)[1]
+            got[key] = ("::qp", [p for p, _v in q]) if f == "p" else \
+                ("::q", [v[m.fields.index(f)] for _p, v in q])
         values.append(got)
     return values, outputs, -1
+
+
+def lane_messages(model: ChartModel, lanes: Sequence[Sequence[Step]]) -> dict[str, Any]:
+    """Per input message, per lane, per tick: the messages arriving before the tick."""
+    return {d.name: [[list(s.messages.get(d.name, [])) for s in lane] for lane in lanes]
+            for d in model.inputs if d.message is not None}
 
 
 def _batch(model: ChartModel, lanes: Sequence[Sequence[Step]], seeds: Sequence[int]
@@ -87,10 +102,12 @@ def _batch(model: ChartModel, lanes: Sequence[Sequence[Step]], seeds: Sequence[i
     batch = BatchChart(model, len(lanes), seeds=list(seeds))
     out: list[dict[str, Any]] = []
     inputs, events = lane_arrays(model, lanes)
+    msgs = lane_messages(model, lanes)
     for k in range(len(lanes[0])):
         try:
             out.append(batch.step({n: v[:, k] for n, v in inputs.items()},
-                                  {e: v[:, k] for e, v in events.items()}))
+                                  {e: v[:, k] for e, v in events.items()},
+                                  {n: [lane[k] for lane in v] for n, v in msgs.items()}))
         except ChartRuntimeError as exc:
             return out, str(exc)
     return out, None
@@ -103,7 +120,8 @@ def check_compiled(model: ChartModel, lanes: Sequence[Sequence[Step]],
     lanes = [[s for s in lane if not s.reset] for lane in lanes]
     ticks = len(lanes[0])
     inputs, events = lane_arrays(model, lanes)
-    run = run_chart(model, ticks, len(lanes), inputs, events, seeds)
+    run = run_chart(model, ticks, len(lanes), inputs, events, seeds,
+                    messages=lane_messages(model, lanes))
     COMPARED[0] += 1
     lay = run.layout
     for i, (steps, seed) in enumerate(zip(lanes, seeds, strict=True)):
@@ -116,6 +134,9 @@ def check_compiled(model: ChartModel, lanes: Sequence[Sequence[Step]],
                     assert list(run.draws()[i, k]) == v, f"{at}: draws"
                 elif key == "":
                     assert run.ints[i, k, 0] == v, f"{at}: chart tick"
+                elif isinstance(v, tuple):  # a queue's field, in departure order
+                    g = run.value(key)[i, k][:len(v[1])]
+                    assert g.tolist() == v[1], f"{at}: {key} = {g}, want {v[1]}"
                 elif key in lay.arrays:
                     g = run.value(key)[i, k]
                     assert np.array_equal(g, v) and g.dtype == np.asarray(v).dtype, (

@@ -10,8 +10,7 @@ kept small: ``CHARTS`` (9 conformance charts covering the constructs) and ``EXAM
 ``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those files,
 ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
 size (bench/jit_charts.py runs them by hand and reports the count and the CPU time). The
-message-generating family (tests/chartgen_messages.py) is not run: the compiled engine refuses
-messages (they are another engineer's part of issue #14).
+message conformance charts are in tests/test_engine_jit_messages.py.
 """
 
 from __future__ import annotations
@@ -28,11 +27,13 @@ pytest.importorskip("numba")
 import chartgen_change  # noqa: E402
 import chartgen_events  # noqa: E402
 import chartgen_junctions  # noqa: E402
+import chartgen_messages  # noqa: E402
 import chartgen_tree  # noqa: E402
 from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from jit_chart_helpers import EXAMPLES, MAX_STATES, check_compiled  # noqa: E402
 from statechart_helpers import Step, load, random_lane_steps  # noqa: E402
+from test_statechart_messages_properties import _with_messages  # noqa: E402
 
 from ncs_fsm.chart.model import ChartModel  # noqa: E402
 from ncs_fsm.diagram.build import build  # noqa: E402
@@ -212,3 +213,14 @@ def test_generated_charts_with_change_operators_compiled(tree: chartgen_change.C
     """tests/chartgen_change.py charts (hasChanged*, duration, change(x)): 16 ticks."""
     model = _small(load(tree.text(), "gen.yaml"))
     check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
+
+
+@_SETTINGS
+@given(chart=chartgen_messages.charts(), data=st.data())
+def test_generated_charts_with_messages_compiled(chart: chartgen_messages.MsgChart,
+                                                 data: st.DataObject) -> None:
+    """tests/chartgen_messages.py charts (every queue kind, send, receive, forward, discard,
+    triggers, drops) with random input messages: 16 ticks, every key and the queues."""
+    model = _small(load(chart.text, "gen.yaml"))
+    lanes = _with_messages(data, random_lane_steps(data, 3, 16))
+    check_compiled(model, lanes, _seeds(data))

@@ -15,7 +15,9 @@ path and the batch engine, bit for bit::
     run.faults          # (lanes,): the tick a lane's run-time error stopped it, -1 if none
     run.error           # the batch engine's message of that error (None if no lane failed)
 
-An input not given keeps its initial value (as a chart whose input is never written). A packet
+Input messages are ``messages={"M": per_lane}``, per lane and tick the list arriving before
+the tick (:mod:`.chart_run_messages`). An input not given keeps its initial value (as a chart
+whose input is never written). A packet
 input is given as its four fields (value, stamp, seq, valid), each as a scalar input is; an
 array input as ``(lanes, ticks, n)``. A lane that faults in compiled code (:class:`~.runtime.
 LaneFault`) stops there; the others run on; the chart then runs on the batch engine with the
@@ -38,6 +40,7 @@ from ..compiled import CompiledChart
 from ..failures import ChartRuntimeError
 from .blocks import initial_rows
 from .cache import load_module
+from .chart_run_messages import message_arrays, message_lines
 from .codegen import ChartSource
 from .layout import Layout
 
@@ -102,17 +105,22 @@ def chart_source(model: ChartModel) -> tuple[str, Layout, list[tuple[str, str, i
             where = "A" if k in lay.arrays else "D" if k in lay.dbl else "I"
             ins.append((d.name, where, {"A": lay.arrays, "D": lay.dbl, "I": lay.ints}[where][k]))
     ins += [(e, "E", i) for e, i in lay.events.items()]
+    msgs = [d.name for d in model.inputs if d.message is not None]
+    ins += [(m, "M", i) for i, m in enumerate(msgs)]
     na = len(lay.array_kinds)
     store = [f"AL{i}" for i in range(na)]
     xa = [f"XA{j}" for j in range(sum(where == "A" for _n, where, _i in ins))]
     ra = [f"RA{i}" for i in range(na)]
-    params = ", ".join(["lo", "hi", "T", "DL", "IL", *store, "KL", "XD", "XI", *xa, "RD", "RI",
-                        *ra, "DONE"])
+    xm = [f"X{x}{i}" for i in range(len(msgs)) for x in ("M", "N")]
+    params = ", ".join(["lo", "hi", "T", "DL", "IL", *store, "KL", "XD", "XI", *xa, *xm, "RD",
+                        "RI", *ra, "DONE"])
     body = ["    for ln in range(lo, hi):", f"        {nm.D} = DL[ln]", f"        {nm.I} = IL[ln]"]
     body += [f"        {a} = AL{i}[ln]" for i, a in enumerate(nm.A)]
     body += [f"        {nm.key} = KL[ln]", "        for k in range(T):"]
     nd = ni = na_in = 0
     for _key, where, i in ins:
+        if where == "M":  # input messages: message_lines
+            continue
         if where == "D":
             body.append(f"            {nm.D}[{i}] = XD[ln, k, {nd}]")
             nd += 1
@@ -122,6 +130,7 @@ def chart_source(model: ChartModel) -> tuple[str, Layout, list[tuple[str, str, i
         else:
             body.append(f"            {nm.I}[{i}] = XI[ln, k, {ni}]")
             ni += 1
+    body += ["            " + x for x in message_lines(cs, msgs)]
     body += ["            " + x for x in cs.lines]
     body += [f"            RD[ln, k, :] = {nm.D}", f"            RI[ln, k, :] = {nm.I}"]
     body += [f"            RA{i}[ln, k, :] = {a}" for i, a in enumerate(nm.A)]
@@ -146,7 +155,8 @@ def _per_tick(v: Any, lanes: int, ticks: int, name: str) -> np.ndarray:
 def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
               inputs: Mapping[str, Any] | None = None,
               events: Mapping[str, Any] | None = None, seeds: Sequence[int] | None = None,
-              params: Mapping[str, Any] | None = None, name: str | None = None) -> ChartRun:
+              params: Mapping[str, Any] | None = None, name: str | None = None,
+              messages: Mapping[str, Any] | None = None) -> ChartRun:
     """Run ``model`` compiled for ``ticks`` ticks on ``lanes`` lanes (see the module's
     docstring); raises :class:`~.codegen.JitUnsupported` naming what it cannot compile."""
     from .runtime import LaneFault  # imports numba
@@ -171,6 +181,8 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
         if given is not None and model.datum(k).dtype == "packet":
             field[k] = field.get(k, -1) + 1
             given = given[field[k]]
+        if where == "M":
+            continue
         if where == "E":
             xi_cols.append(_per_tick(events.get(k, False), lanes, ticks, k).astype(np.int64))
         elif where == "A":
@@ -195,7 +207,8 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
           for i, kind in enumerate(lay.array_kinds)]
     done = np.zeros(lanes, dtype=np.int64)
     fn = load_module(text).run_chart
-    args = [store[0], store[1], *store[2:], keys, xd, xi, *xa, rd, ri, *ra, done]
+    xm = message_arrays(model, dict(messages or {}), lanes, ticks)
+    args = [store[0], store[1], *store[2:], keys, xd, xi, *xa, *xm, rd, ri, *ra, done]
     faults = np.full(lanes, -1, dtype=np.int64)
     lo = 0
     while lo < lanes:
@@ -208,7 +221,8 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
             lo = bad + 1
     error = None
     if (faults >= 0).any():
-        error = _batch_error(compiled, lanes, params, seeds, name, ticks, inputs, events)
+        error = _batch_error(compiled, lanes, params, seeds, name, ticks, inputs, events,
+                             messages)
         if error is None:
             raise RuntimeError(f"chart '{model.name}': compiled code faulted (lanes "
                                f"{np.flatnonzero(faults >= 0).tolist()}) where the batch "
@@ -218,7 +232,8 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
 
 def _batch_error(compiled: CompiledChart, lanes: int, params: Mapping[str, Any],
                  seeds: Sequence[int], name: str, ticks: int, inputs: Mapping[str, Any],
-                 events: Mapping[str, Any]) -> str | None:
+                 events: Mapping[str, Any], messages: Mapping[str, Any] | None = None
+                 ) -> str | None:
     """The batch engine's error on the same run (None if it runs through)."""
     from ..batch import BatchChart
 
@@ -232,6 +247,8 @@ def _batch_error(compiled: CompiledChart, lanes: int, params: Mapping[str, Any],
             if ins:
                 batch.set_inputs({k: [f[:, t] for f in v] if isinstance(v, list) else v[:, t]
                                   for k, v in ins.items()})
+            if messages:
+                batch.enqueue({k: [list(lane[t]) for lane in v] for k, v in messages.items()})
             batch.tick({k: v[:, t] for k, v in evs.items()})
     except ChartRuntimeError as exc:
         return str(exc)
