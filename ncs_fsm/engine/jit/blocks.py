@@ -214,6 +214,7 @@ def _cost(ks: KernelSource, b: CostBlock, ctx: RunContext) -> tuple[list[str], F
     ks.init += [f"{nv} = {nodes}[ln]", f"{dv} = {direct}[ln]"]
     upd = [f"if {kf}[0] < 0 or k < {kf}[0]:"] + ["    " + x for x in _cost_lines(
         ks, grid.m, f"float({r})", str(y), str(u), nv, dv, e, ctx.base_step, g)]
+
     def finish() -> None:
         b.acc = acc
         acc._steps = steps
@@ -222,9 +223,10 @@ def _cost(ks: KernelSource, b: CostBlock, ctx: RunContext) -> tuple[list[str], F
 
 def _cost_lines(ks: KernelSource, m: int, r: str, y: str, u: str, nodes: str, direct: str,
                 e: str, h: float, grid: list[str]) -> list[str]:
-    """One full base step of :meth:`CostAccumulator._full_step` for one lane, written out (the
-    form of ``blocks_rt.cost_step``, which a call would make pay a reference count per array
-    argument every tick); the quadrature of a sign change is a call, made only then."""
+    """One full base step of :meth:`CostAccumulator._full_step` for one lane, written into the
+    lane loop (a call of a compiled function would count references to each array it passes,
+    every tick: two atomic operations each, more than the step's own work); the quadrature of a
+    sign change (``blocks_rt.abs_moments``) is a call, made only at such a step."""
     j, cross, fk, a, ia, it = (ks.tmp(x) for x in ("j", "cross", "fk", "ab", "iabs", "ith"))
     return [f"for {j} in range({m}):", f"    {e}[{j}] = {r} - {y}[{j}]", f"{cross} = False",
             f"for {j} in range({m - 1}):", f"    if {e}[{j} + 1] * {e}[{j}] <= 0.0:",
@@ -241,8 +243,9 @@ def _cost_lines(ks: KernelSource, m: int, r: str, y: str, u: str, nodes: str, di
 
 @dataclass(frozen=True)
 class _Marks:
-    """The recording of a packet a probe sees first at ``level`` (``blocks_rt.probe_mark``
-    written out, for the reason of :func:`_cost_lines`), on the lane's views of its tables."""
+    """The recording of a packet a probe sees first at ``level`` (:meth:`LinkProbe._new` for one
+    lane, written out for the reason of :func:`_cost_lines`), on the lane's views of its
+    tables."""
 
     level: int
     tag: str
