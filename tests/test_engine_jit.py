@@ -157,13 +157,25 @@ def test_simulate_engine_option(paper: dict) -> None:
         simulate(runs=2, engine="fast")
 
 
-def test_same_chart_is_one_module(paper: dict) -> None:
-    """The six chart blocks of the paper loop (three charts in two links) tick through three
-    generated modules, whose text does not depend on the block (name, parameters, place), and
-    which count no references (nothing in them allocates)."""
+def test_chart_modules_equal_batch(paper: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """NCS_FSM_JIT_CHARTS=module (each chart's tick a function in a module of its own) gives
+    the same bits as the batch engine. Compiles the paper loop a second time (about 40 s of CPU
+    from an empty cache: the three chart modules and the lane function calling them)."""
+    monkeypatch.setenv("NCS_FSM_JIT_CHARTS", "module")
+    seeds = derive_seeds(5, 4)
+    _same_run(run(paper["compiled"], seeds, keep=2, full=("y",)),
+              run(paper["batch"], seeds, keep=2, full=("y",)))
+
+
+def test_same_chart_is_one_module(paper: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With NCS_FSM_JIT_CHARTS=module the six chart blocks of the paper loop (three charts in
+    two links) tick through three generated modules, whose text does not depend on the block
+    (name, parameters, place), and which count no references (nothing in them allocates).
+    Only the source is generated here (nothing is compiled)."""
     from ncs_fsm.blocks.base import RunContext
     from ncs_fsm.engine.jit.run import _source
 
+    monkeypatch.setenv("NCS_FSM_JIT_CHARTS", "module")
     d = paper["compiled"]
     ctx = RunContext(d.base_step, 2, (1, 2), d.ticks, 1)
     text, ks, _, _ = _source(d, ctx, True, ())

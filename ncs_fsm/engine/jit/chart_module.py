@@ -7,14 +7,15 @@ place in a diagram: those are in the storage the lane function passes), so the s
 two links, or in two diagrams, is one module and one compilation, cached on disk by
 :mod:`.cache` under the hash of its text.
 
-For the generators (:class:`.codegen.ChartSource`, unchanged): ``lines`` now run inside
-``tick``, on the generic names (``ChartSource(model, "q_")``, ``names=None``), so they may name
-only the chart's storage (``D``, ``I``, ``A0`` ..., ``key``; whatever :class:`.layout.Names`
-lists, in ``Names.args`` order), the runtime helpers and ``funcs``, never a local of the lane
-function (``k``, ``ln``, a signal). Lines that connect a chart to the diagram (input event
-flags, enqueued messages, output stamps) belong in :func:`.blocks._chart`, before or after the
-call, where they may use the lane's views of the same storage. ``NCS_FSM_JIT_CHARTS=inline``
-writes ``lines`` into the lane function as before (with the lane's names).
+This is the placement of ``$NCS_FSM_JIT_CHARTS=module``; by default (``inline``) the lines are
+written into the lane function (measured on the paper loop: inline runs 1.5 times as fast, this
+compiles in half the time). For the generators (:class:`.codegen.ChartSource`, unchanged):
+here ``lines`` run inside ``tick``, on the generic names (``ChartSource(model, "q_")``), so
+they may name only the chart's storage (``D``, ``I``, ``A0`` ..., ``key``; whatever
+:class:`.layout.Names` lists, in ``Names.args`` order), the runtime helpers and ``funcs``, never
+a local of the lane function (``k``, ``ln``, a signal). Lines that connect a chart to the
+diagram (input event flags, enqueued messages, output stamps) belong in :func:`.blocks._chart`,
+before or after the tick, where they may use the lane's views of the same storage.
 
 The function is compiled without numba's reference counting (``_nrt=False``) when its text
 allocates nothing: a call then passes its arrays without touching their reference counts,
