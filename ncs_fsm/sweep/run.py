@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
-from ..analysis.execution import run_jobs
+from ..analysis.execution import Executor, run_jobs
 from ..analysis.montecarlo import DIVERGENCE_BOUND, finite_means, mean_interval, run_warnings
 from ..diagram.build import Diagram, build
 from ..diagram.file import DiagramSpec
@@ -207,8 +207,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
           workers: int = 1, chunk: int | None = None, cache_dir: str | None = None,
           scheduler: str | None = None, dask_workers: int | None = None,
           divergence_bound: float = DIVERGENCE_BOUND, tune: TuneSettings | None = None,
-          where: Where | None = None,
-          progress: ProgressFn | None = None) -> SweepResult:
+          where: Where | None = None, progress: ProgressFn | None = None,
+          executor: Executor | None = None) -> SweepResult:
     """Run ``runs`` realisations at every point of the grid ``axes`` (see the module text).
 
     ``sets`` and the scenario keywords are fixed overrides, as :func:`ncs_fsm.simulate`
@@ -218,7 +218,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     fixed override, when given).
     ``chunk``: realisations per job (default: a whole point).
     ``workers`` local processes, or Dask: ``scheduler`` (``tcp://HOST:PORT``) or
-    ``dask_workers`` (a local cluster), see :mod:`ncs_fsm.analysis.execution_dask`.
+    ``dask_workers`` (a local cluster), see :mod:`ncs_fsm.analysis.execution_dask`, or an
+    open ``executor`` (:func:`ncs_fsm.analysis.execution.open_executor`, left open).
     ``tune``: tune the gains at every point first (:mod:`.tune_point`; one job per point).
     """
     from .tune_point import TuneJob, run_tune_point, tuned_row
@@ -317,7 +318,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         progress(0, total, state["points"], len(points))
     if jobs:
         run_jobs(run_tune_point if tune is not None else run_chunk, jobs, done,
-                 workers=workers, scheduler=scheduler, dask_workers=dask_workers)
+                 workers=workers, scheduler=scheduler, dask_workers=dask_workers,
+                 executor=executor)
     assert all(r is not None for r in rows)
     settings: dict[str, Any] = {
         "network": network, "horizon": d.horizon, "base_step": d.base_step,
