@@ -12,11 +12,14 @@ What each test compiles (numba; the machine code is cached on disk, so later run
   (charts/examples/arq_loop.yaml, the paper loop with ARQ links) with the message delay chart
   (charts/examples/random_delay_messages.yaml) in place of random_delay.yaml in both links, the
   ARQ link kept in sc, packet drop and netem (charts/links/netem_delay.yaml, paretonormal jitter:
-  ``normal()`` and ``**``; its frame feeds the message chart's input message) in ca: the
-  largest compile of this file (about 100 s of CPU cold), one diagram covering the charts the
+  ``normal()`` and ``**``; its frame feeds the message chart's input message) in ca, with the
+  chart ticks in modules of their own: the largest compile of this file (about 45 s of CPU
+  from an empty cache; the whole file about 75 s), one diagram covering the charts the
   compiled engine used to refuse or had checked only by hand (a diagram of each would cost
   their sum); ``test_netem_link_from_the_command_line`` runs the same diagram through
-  ``ncs-fsm simulate --link`` (the same code: loaded, not compiled again).
+  ``ncs-fsm simulate --link`` (the same code: loaded, not compiled again);
+- ``test_message_conformance_chart_compiled_equals_ir_scalar_and_batch``: six small charts on
+  the compiled chart harness (about 3 s each).
 
 The transcendental functions of ``normal()`` (``log1p``, ``cos``; ``sqrt`` is exact) are the C
 library's in numba and in numpy on this platform; the test below checks equality on 3000
@@ -30,6 +33,7 @@ import json
 import math
 import os
 import random
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -207,10 +211,15 @@ SETS = {"ca.netem.jitter": 0.03, "ca.netem.delay": 0.05, "ca.netem.correlation":
 
 
 @pytest.fixture(scope="module")
-def arq_msg() -> dict[str, object]:
+def arq_msg() -> Iterator[dict[str, object]]:
+    """The diagram, with chart ticks in modules of their own (``NCS_FSM_JIT_CHARTS=module``):
+    each chart compiles once (the message chart is in both links), in half the CPU time of the
+    default placement, which the other tests here and tests/test_engine_jit.py cover."""
     spec = replace_links(load(str(ROOT / "charts" / "examples" / "arq_loop.yaml")), LINKS)
-    return {"spec": spec, "compiled": build(spec, SETS, engine="compiled", horizon=12.0),
-            "batch": build(spec, SETS, engine="batch", horizon=12.0)}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("NCS_FSM_JIT_CHARTS", "module")
+        yield {"spec": spec, "compiled": build(spec, SETS, engine="compiled", horizon=12.0),
+               "batch": build(spec, SETS, engine="batch", horizon=12.0)}
 
 
 def test_arq_loop_with_message_and_netem_links_equals_batch(arq_msg: dict) -> None:
