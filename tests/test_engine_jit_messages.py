@@ -312,3 +312,24 @@ def test_message_conformance_chart_compiled_equals_ir_scalar_and_batch(name: str
     compiles one small chart; ``NCS_FSM_JIT_CONFORMANCE=all`` runs all nine."""
     model = chart_load(getattr(conformance, name))
     check_compiled(model, _message_steps(model, 11), [1, 2, 3])
+
+
+def test_nan_priority_into_a_full_queue_compiled_is_the_batch_error() -> None:
+    """A send of a nan priority is refused before the queue's capacity is looked at
+    (tests/test_statechart_messages_conformance.py, ``NAN_PRIORITY``: capacity 1): compiled
+    code faults in the lanes that send it, full (lane 1) or not (lane 2), at the IR-scalar
+    path's tick, and the batch engine's re-run names the first such lane. Before the batch
+    engine refused it in full queues too, it named lane 2 here, and with only the full lane
+    it ran through (the harness's ``RuntimeError``). Compiles one small chart (about 4 s)."""
+    nan = float("nan")
+    ok = [Step(), Step({"p": 1.0}), Step({"p": 2.0}), Step({"p": 1.0})]
+    full = [Step(), Step({"p": 1.0}), Step({"p": nan}), Step({"p": 1.0})]
+    empty = [Step(), Step(), Step({"p": nan}), Step({"p": 1.0})]
+    model = chart_load(conformance.NAN_PRIORITY)
+    for lanes, lane in (([ok, full, empty], 1), ([ok, full], 1), ([empty, ok], 0)):
+        run = check_compiled(model, lanes, list(range(1, len(lanes) + 1)))
+        assert run.faults.tolist() == [2 if s[2].inputs["p"] != s[2].inputs["p"] else -1
+                                       for s in lanes]
+        assert run.error is not None
+        assert f"send(Q): the priority is nan in lane {lane} " in run.error
+        assert "tick 2" in run.error

@@ -21,6 +21,8 @@ from __future__ import annotations
 import pytest
 from statechart_helpers import ENGINES, D, N, Step, Tick, check, run_lanes
 
+from ncs_fsm.engine.failures import ChartRuntimeError
+
 
 @pytest.fixture(params=ENGINES)
 def engine(request: pytest.FixtureRequest) -> str:
@@ -439,3 +441,90 @@ def test_a_message_sent_before_a_broadcast_is_there_inside_it(engine: str) -> No
                    [(None, N, D, "A | B.B1"), tick, tick, tick,
                     ("A | B.B1", ("A.during",), N, "A | B.B1")])
     assert out(result, "x") == [0, 5, 6, 7, 7]
+
+
+# ------------------------------------------------------------- a nan priority at send
+_NAN_DATA = """\
+sample_time: 1
+data:
+  p: {scope: input, type: double}
+  Q: {scope: local, type: int, message: {queue: priority, capacity: 1,
+                                         priority: {type: double, order: ascending}}}
+"""
+NAN_PRIORITY = "chart: nanprio\n" + _NAN_DATA + """\
+  lost: {scope: output, type: int}
+states:
+  A:
+    during: |
+      if p != 0:
+          Q.data = 1
+          Q.priority = p
+          send(Q)
+      lost = dropped(Q)
+default: A
+"""
+
+
+def test_a_nan_priority_is_refused_at_send_even_when_the_queue_is_full(engine: str) -> None:
+    """Rule (design events-junctions-messages.md 13.2: double priorities are compared in
+    IEEE order "with nan rejected at send"; SEND "Tips" https://uk.mathworks.com/help/stateflow/ref/send.html:
+    a full internal queue drops the new message): the nan is refused before the queue's
+    capacity is looked at, so a send of a nan priority into a full queue is the same run-time
+    error as into a non-full one, at the same tick, and the batch engine names the first lane
+    that sent it. Regression: the batch engine counted a drop for a full queue (capacity 1
+    here) and, with lanes full and not, named the first non-full lane."""
+    nan = float("nan")
+    full = [Step(), Step({"p": 1.0}), Step({"p": nan})]  # Q full (capacity 1) at tick 2
+    empty = [Step(), Step(), Step({"p": nan})]  # Q empty at tick 2
+    ok = [Step(), Step({"p": 1.0}), Step({"p": 2.0})]  # tick 2: a drop, no error
+    result = run_lanes(engine, NAN_PRIORITY, [ok] * 3 if engine == "batch" else [ok])
+    assert out(result, "lost") == [0, 0, 1]
+    for lanes, lane in (([full], 0), ([empty], 0), ([ok, full, empty], 1),
+                        ([ok, empty, full], 1)):
+        with pytest.raises(ChartRuntimeError) as err:
+            run_lanes(engine, NAN_PRIORITY, lanes)
+        assert "send(Q): the priority is nan" in str(err.value)
+        assert "tick 2" in str(err.value)
+        if engine == "batch":
+            assert f"in lane {lane} " in str(err.value)
+
+
+FORWARD_NAN = "chart: fwdnan\n" + _NAN_DATA + """\
+  F: {scope: local, type: int, message: {queue: fifo, capacity: 1}}
+  lost: {scope: output, type: int}
+states:
+  A:
+    during: |
+      Q.data = 1
+      Q.priority = 0.5
+      send(Q)
+      if receive(Q):
+          Q.priority = p
+          forward(Q, F)
+      lost = dropped(F)
+default: A
+"""
+
+
+@pytest.mark.parametrize("queue", ["fifo", "lifo"])
+def test_forward_of_a_nan_priority_to_a_queue_without_priorities(engine: str, queue: str) -> None:
+    """Rule (QB https://mathworks.com/help/simulink/slref/queue.html: FIFO and LIFO queues
+    order by arrival only; design 7.7: only a priority queue has ``M.priority``): forwarding a
+    message whose priority is nan to a full FIFO or LIFO queue (capacity 1, never received)
+    carries no priority: a drop, no error. Forwarded to a priority queue, full or not, the nan
+    is refused as at send, at the same tick in every engine."""
+    nan = float("nan")
+    steps = [Step(), Step({"p": nan}), Step({"p": nan})]
+    f_queue = "F: {scope: local, type: int, message: {queue: fifo"
+    text = FORWARD_NAN.replace(f_queue, f_queue.replace("fifo", queue))
+    result = run_lanes(engine, text, [steps] * (3 if engine == "batch" else 1))
+    assert out(result, "lost") == [0, 0, 1]  # tick 0 enters A; tick 2: F is full
+    to_prio = FORWARD_NAN.replace(f"{f_queue}, capacity: 1}}",
+                                  f"{f_queue[:-4]}priority, capacity: 1, "
+                                  "priority: {type: double}}")
+    assert to_prio != FORWARD_NAN
+    for lane, tick in (([Step(), Step({"p": 0.0}), Step({"p": nan})], 2), (steps, 1)):
+        with pytest.raises(ChartRuntimeError) as err:  # into a full F, then an empty one
+            run_lanes(engine, to_prio, [lane])
+        assert "send(F): the priority is nan" in str(err.value)
+        assert f"tick {tick}" in str(err.value)

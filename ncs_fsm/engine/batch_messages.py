@@ -77,12 +77,19 @@ def _fail(S: list[Any], sl: BatchSlots, bad: np.ndarray, text: str, line: int) -
 def insert(S: list[Any], sl: BatchSlots, m: MsgInfo, mask: np.ndarray, vals: list[Any],
            prio: Any, line: int) -> None:
     """Insert one message per lane of ``mask`` (``vals``: per field, (L,) values; ``prio``:
-    (L,) priorities or None) into ``m``'s queue or frame; full lanes drop it (``drop(M)``)."""
+    (L,) priorities or None) into ``m``'s queue or frame; full lanes drop it (``drop(M)``).
+    A nan priority is an error in any lane of ``mask``, full or not, as in the interpreted
+    engines (the first such lane is named)."""
     L = S[sl.nl]
     n = _view(S[sl[m.n_key]], L)
     keys = m.frame_keys if m.output else tuple(f"{m.name}::q{f}" for f in m.fields)
     arrays = [S[sl[k]] for k in keys]
     cap = arrays[0].shape[1]
+    if m.prio_kind == "double" and prio is not None:  # refused before a full queue drops it
+        pv = _view(prio, L)
+        bad = mask & (pv != pv)
+        if np.count_nonzero(bad):
+            _fail(S, sl, bad, f"send({m.name}): the priority is nan", line)
     full = mask & (n >= cap)
     if np.count_nonzero(full):
         S[sl[m.dropped_key]] = _view(S[sl[m.dropped_key]], L) + full
@@ -105,10 +112,6 @@ def insert(S: list[Any], sl: BatchSlots, m: MsgInfo, mask: np.ndarray, vals: lis
     if m.prio_kind is not None:
         arrays.append(S[sl[f"{m.name}::qp"]])
         p = np.asarray(_rows(prio, rows) if prio is not None else 0)
-        if m.prio_kind == "double" and np.count_nonzero(p != p):
-            bad = np.zeros(L, bool)
-            bad[rows] = np.broadcast_to(p != p, rows.shape)
-            _fail(S, sl, bad, f"send({m.name}): the priority is nan", line)
         vals.append(p)
     J = np.arange(cap)[None, :]
     if m.queue == "lifo":
