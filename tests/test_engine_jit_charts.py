@@ -1,17 +1,18 @@
 """Charts with events, broadcasts, junction loops and super steps in compiled code, on their own
 (ncs_fsm.engine.jit.chart_run), against the IR-scalar path and the batch engine, bit for bit.
 
-Each chart compiles once (numba; cached on disk by content, so a second run of the suite loads
-it): the conformance charts of the events, implicit events, junctions and super step files run
-random inputs and input events on 3 lanes, and every storage key, the draw table, the outputs
-and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
-kept small: ``CHARTS`` (9 conformance charts covering the constructs) and ``EXAMPLES``
-(default 2) hypothesis examples per generator family, of at most ``MAX_STATES`` (4) states.
-``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those files,
-``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
+Each chart is one numba compile (cached on disk by content, except a chart that broadcasts:
+codegen_events.UNCACHED): the conformance charts of the events, implicit events, junctions,
+super step and change files run random inputs and input events on 3 lanes, and every storage
+key, the draw table, the outputs and the errors must agree every tick
+(tests/jit_chart_helpers.py). What the suite compiles is kept small: ``CHARTS`` (9 conformance
+charts covering the constructs) and ``EXAMPLES`` (default 2; half as many of the events family)
+hypothesis examples per generator family, of at most ``MAX_STATES`` (4) states: about 40 s of
+CPU from a cold cache. ``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those
+files, ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
 size (bench/jit_charts.py runs them by hand and reports the count and the CPU time). The
-message-generating family (tests/chartgen_messages.py) is not run: the compiled engine refuses
-messages (they are another engineer's part of issue #14).
+message-generating family (tests/chartgen_messages.py) is not run here: the chart harness feeds
+no input messages (compiled messages are tested in diagrams, tests/test_engine_jit_messages.py).
 """
 
 from __future__ import annotations
@@ -182,7 +183,7 @@ def test_generated_hierarchical_charts_compiled(tree: chartgen_tree.Tree,
     check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
 
 
-@_SETTINGS
+@settings(_SETTINGS, max_examples=max(1, EXAMPLES // 2))  # broadcasting charts cost the most
 @given(tree=chartgen_events.trees(), data=st.data())
 def test_generated_charts_with_events_compiled(tree: chartgen_events.EvTree,
                                                data: st.DataObject) -> None:
