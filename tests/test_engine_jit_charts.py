@@ -148,6 +148,53 @@ def test_output_and_input_events_in_a_compiled_diagram(tmp_path: Path) -> None:
     assert got.logs["v"][0].tolist() == [0, 0, 1, 1, 1]
 
 
+BROADCASTER = ("chart: bc\nsample_time: 1\ndecomposition: parallel\n"
+               "events: {go: {scope: input}, E: {scope: local}}\n"
+               "data: {n: {scope: output, type: double}}\nstates:\n"
+               "  R1: {on: [{when: go, do: send(E)}]}\n  R2: {on: [{when: E, do: n = n + 1}]}\n")
+BROADCAST_DIAGRAM = ("diagram: bcd\nbase_step: 1.0\nhorizon: 6.0\nblocks:\n"
+                     "  go: {type: step, time: 2.0, initial: 0.0, final: 1.0}\n"
+                     "  c: {type: chart, file: c.yaml, sample_time: 1.0}\n"
+                     "wires:\n  - go.out -> c.go\nlog:\n  n: c.n\n")
+
+
+def test_a_broadcasting_chart_in_a_compiled_diagram_runs_again_in_a_new_process(
+        tmp_path: Path) -> None:
+    """A chart that broadcasts (one send(E) per tick where go is present) in a compiled diagram
+    equals the batch engine, and a second process with the same cache runs it too. numba may
+    crash loading recursive code, or a caller of it, from its cache (codegen_events.UNCACHED;
+    the crash does not happen every time), so the generated text must turn numba's cache off
+    before the broadcast helper and before the lane function."""
+    import subprocess
+    import sys
+
+    from ncs_fsm.blocks.base import RunContext
+    from ncs_fsm.engine.jit.cache import cache_dir
+    from ncs_fsm.engine.jit.codegen_events import UNCACHED
+    from ncs_fsm.engine.jit.run import _source
+
+    (tmp_path / "c.yaml").write_text(BROADCASTER, encoding="utf-8")
+    (tmp_path / "d.yaml").write_text(BROADCAST_DIAGRAM, encoding="utf-8")
+    spec = load_diagram_spec(str(tmp_path / "d.yaml"))
+    diagram = build(spec, engine="compiled")
+    text, ks, _f, _l = _source(diagram, RunContext(1.0, 2, (1, 2), diagram.ticks), True, ())
+    charts = [m.text for m in ks.charts.values()] + list(ks.chart_funcs)
+    assert any(UNCACHED in c and c.index(UNCACHED) < c.index("_bc") for c in charts)
+    assert UNCACHED in text and text.index(UNCACHED) < text.index("def run_lanes")
+    got = run(build(spec, engine="compiled"), [1, 2], keep=2)
+    assert got.logs["n"][0].tolist() == [0, 0, 1, 2, 3, 4]
+    assert np.array_equal(got.logs["n"], run(build(spec, engine="batch"), [1, 2], keep=2).logs["n"])
+    code = ("import sys\nfrom ncs_fsm.diagram.file import load_diagram_spec\n"
+            "from ncs_fsm.diagram.build import build\nfrom ncs_fsm.diagram.schedule import run\n"
+            "r = run(build(load_diagram_spec(sys.argv[1]), engine='compiled'), [1, 2], keep=2)\n"
+            "print(r.logs['n'][1].tolist())\n")
+    env = {**os.environ, "NCS_FSM_CACHE_DIR": str(cache_dir())}
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "d.yaml")], env=env,
+                         capture_output=True, text=True, timeout=300, check=False)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == str(got.logs["n"][1].tolist())
+
+
 def test_harness_inputs_and_unknown_names() -> None:
     model = load("chart: h\nsample_time: 1\ndata:\n  u: {scope: input, type: double}\n"
                  "  y: {scope: output, type: double}\ndefault: A\nstates:\n"
