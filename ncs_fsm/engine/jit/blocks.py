@@ -366,13 +366,12 @@ def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, 
     out = [d_row, i_row]
     extra = extra_arrays(one, lay)  # queues, array locals
     for key, i in lay.arrays.items():
+        v, base = s[slots[key]], key.rsplit("::", 1)[0]
         got = extra.get(key)
-        if got is None:
-            v = s[slots[key]]
-            if np.ndim(v) == 0:  # a snapshot of an array (hasChanged): the array's size
-                v = np.full(np.shape(s[slots[key.rsplit("::", 1)[0]]]), v)
-            got = np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy()
-        out.append(got)
+        if np.ndim(v) == 0 and base in lay.arrays:  # a snapshot of an array (hasChanged):
+            got = np.full(np.shape(s[slots[base]]), v, dtype=_NP[lay.array_kinds[i]])  # its size
+        out.append(got if got is not None else
+                   np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy())
     return out
 
 
