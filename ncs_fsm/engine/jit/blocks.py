@@ -369,10 +369,10 @@ def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, 
     out = [d_row, i_row]
     extra = extra_arrays(one, lay)  # queues, array locals
     for key, i in lay.arrays.items():
-        v, base = s[slots[key]], key.rsplit("::", 1)[0]
-        got = extra.get(key)
-        if np.ndim(v) == 0 and base in lay.arrays:  # a snapshot of an array (hasChanged):
-            got = np.full(np.shape(s[slots[base]]), v, dtype=_NP[lay.array_kinds[i]])  # its size
+        got, base = extra.get(key), key.rsplit("::", 1)[0]
+        v = s[slots[key]] if key in slots.index else None  # (queues: not IR-scalar keys)
+        if v is not None and np.ndim(v) == 0 and base in lay.arrays:  # a snapshot of an array
+            got = np.full(np.shape(s[slots[base]]), v, dtype=_NP[lay.array_kinds[i]])  # (its size)
         out.append(got if got is not None else
                    np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy())
     return out
