@@ -58,7 +58,9 @@ def _stmt(draw: Draw, msgs: dict[str, str], depth: int = 0) -> list[str]:
     if kind == "query":
         return [DIGEST.format(v=f"length({m}) + 2 * dropped({m}) + 3 * int(isvalid({m}))")]
     if kind == "forward":
-        dst = draw(st.sampled_from([x for x in local if x != m] or local))
+        ok = [x for x in local if x != m and not (msgs[m].endswith("double")
+                                                  and msgs[x].endswith("int"))]
+        dst = draw(st.sampled_from(ok or [m]))  # no double priority into an int one
         if dst == m:
             return [f"if receive({m}):", "    " + DIGEST.format(v=f"{m}.data"),
                     f"    discard({m})"]
@@ -119,7 +121,7 @@ def charts(draw: Draw) -> MsgChart:
             pt = draw(st.sampled_from(["int", "double"]))
             order = draw(st.sampled_from(["ascending", "descending"]))
             spec += f", priority: {{type: {pt}, order: {order}}}"
-            q = f"priority {order}"
+            q = f"priority {order} {pt}"
         msgs[f"Q{i}"] = q
         decl.append(f"  Q{i}: {{scope: local, type: int, message: {{{spec}}}}}")
     head = ["chart: gen", "sample_time: 0.1", "events: [e0]", "data:",

@@ -145,6 +145,12 @@ def test_a_valid_chart_with_messages() -> None:
                               "forwarded to itself; send it again with send()"),
     (during("forward(L, inp)"), "x.yaml:15: states.A.during: forward(L, inp): 'inp' is an input "
                                 "message; forward to a local or output message"),
+    # a double priority forwarded to an int priority queue (no implicit double -> int)
+    (BASE.replace("  x:   {scope: local, type: int}\n", "  x:   {scope: local, type: int}\n  D:   "
+                  "{scope: local, type: int, message: {queue: priority, priority: {type: double}}}"
+                  "\n").replace("      x = 1\n", "      forward(D, Q)\n"),
+     "x.yaml:16: states.A.during: forward(D, Q): 'D' has double priorities, 'Q' int ones; "
+     "declare Q's priority type: double (a double does not become an int)"),
     (BASE.replace("event: M, condition", "event: out, condition"),
      "x.yaml:17: states.A.transitions[0].event: 'out' is an output message: it is sent, and "
      "cannot trigger a transition"),

@@ -528,3 +528,53 @@ def test_forward_of_a_nan_priority_to_a_queue_without_priorities(engine: str, qu
             run_lanes(engine, to_prio, [lane])
         assert "send(F): the priority is nan" in str(err.value)
         assert f"tick {tick}" in str(err.value)
+
+
+FORWARD_INT_TO_DOUBLE = """\
+chart: fwdint
+sample_time: 1
+data:
+  Q: {scope: local, type: int, message: {queue: priority, capacity: 1, priority: {type: int}}}
+  N: {scope: local, type: int, message: {queue: priority, capacity: 2,
+                                         priority: {type: double, order: descending}}}
+  got: {scope: output, type: double}
+  a: {scope: output, type: int}
+  b: {scope: output, type: int}
+states:
+  A:
+    entry: |
+      N.data = 1
+      N.priority = 9007199254740992.0
+      send(N)
+      Q.data = 2
+      Q.priority = 9007199254740993
+      send(Q)
+    during: |
+      if receive(Q):
+          forward(Q, N)
+      if receive(N):
+          got = N.priority
+          a = N.data
+          discard(N)
+      if receive(N):
+          b = N.data
+default: A
+"""
+
+
+def test_an_int_priority_forwarded_to_a_double_queue_becomes_a_double(engine: str) -> None:
+    """FWD https://uk.mathworks.com/help/stateflow/ref/forward.html (the message, its priority
+    with it, goes to the other queue) with our types (docs/engine-semantics.md "Integers and
+    doubles": an int meeting a double is converted to the nearest double): the int priority
+    2**53 + 1
+    forwarded to a double priority queue is 2**53 there, a tie with the message queued with
+    2**53, which leaves first (ties in arrival order, descending order). Regression: the
+    interpreted engines kept the exact int in the double queue, ranked it first and read
+    ``N.priority`` as an int; the batch engine stored the double."""
+    result = check(engine, FORWARD_INT_TO_DOUBLE, [Step(), Step()],
+                   [(None, ("A.entry", "send(N)", "send(Q)"), D, "A"),
+                    ("A", ("A.during", "receive(Q)", "forward(Q, N)", "receive(N)", "discard(N)",
+                           "receive(N)"), N, "A")])
+    assert (out(result, "a")[1], out(result, "b")[1]) == (1, 2)
+    got = out(result, "got")[1]
+    assert type(got) is float and got == 2.0 ** 53

@@ -240,14 +240,16 @@ class MessageOps:
         qi, cap = sl[f"{m.name}::q"], sl[f"{m.name}::cap"]
         pi = sl[src.prio_key] if src.prio_kind is not None else \
             sl[m.prio_key] if m.prio_kind is not None else -1
-        nan_check = m.prio_kind == "double"
+        double = m.prio_kind == "double"  # an int priority forwarded here becomes a double
         text = f"send({m.name}): the priority is nan"
 
         def put(s: list[Any]) -> None:
             q = s[qi]
             prio = s[pi] if pi >= 0 else 0
-            if nan_check and math.isnan(prio):
-                raise ChartRuntimeError(text, line)
+            if double:
+                prio = float(prio)
+                if math.isnan(prio):
+                    raise ChartRuntimeError(text, line)
             if len(q) >= s[cap]:
                 s[di] += 1
                 if s[tr] is not None:

@@ -191,6 +191,10 @@ class MessageChecker:
         if src.name == dst.name:
             raise self.err(node, f"forward({src.name}, {dst.name}): a message cannot be "
                                  "forwarded to itself; send it again with send()")
+        if _priority_type(src) == "double" and _priority_type(dst) == "int":
+            raise self.err(node, f"forward({src.name}, {dst.name}): '{src.name}' has double "
+                                 f"priorities, '{dst.name}' int ones; declare {dst.name}'s "
+                                 "priority type: double (a double does not become an int)")
         return Forward(src.name, dst.name, line)
 
     def msg_lvalue(self, target: ast.Attribute) -> tuple[str, Expr | None, VType] | None:
@@ -244,3 +248,9 @@ def checked_copy(stmts: list[Stmt], msg: str) -> list[Stmt]:
             x = Assign(x.key, x.index, MsgData(msg, x.value.key, x.value.type), x.line, x.cast)
         out.append(x)
     return out
+
+
+def _priority_type(d: DataDecl) -> str | None:
+    """The type of a priority queue's priorities (None: not a priority queue)."""
+    assert d.message is not None
+    return d.message.priority_type if d.message.queue == "priority" else None
