@@ -276,12 +276,13 @@ class _Marks:
 def _probe(ks: KernelSource, b: LinkProbe, ctx: RunContext) -> tuple[list[str], Finish]:
     b.start(ctx, [])
     s = len(b.stages)
-    hist = np.zeros((ks.lanes, b.max_delay + 1), dtype=np.int64)
+    hist = np.zeros((ks.threads, b.max_delay + 1), dtype=np.int64)  # a row per thread
     rows = max(1, b.keep)  # lanes >= keep write nowhere, but need a row to name
     sent_t = np.full((rows, b.n), -1, dtype=np.int64)
     seen_t = np.full((s, rows, b.n), -1, dtype=np.int64)
     tag, left0, count = ks.arg(b.tag), ks.arg(b.left0), ks.arg(b.count)
     late, ah = ks.arg(b.late), ks.arg(hist)
+    ks.per_thread.append(len(ks.arrays) - 1)
     sent, seen, keep = ks.arg(sent_t), ks.arg(seen_t), ks.arg(np.array([b.keep]))
     kept = ks.tmp("kept")
     ks.init.append(f"{kept} = ln < {keep}[0]")
@@ -289,7 +290,7 @@ def _probe(ks: KernelSource, b: LinkProbe, ctx: RunContext) -> tuple[list[str], 
     scratch: dict[int, str] = {}
     out: list[str] = []
     hist_row, left_row = ks.tmp("hist"), ks.tmp("left")
-    ks.init += [f"{hist_row} = {ah}[ln]", f"{left_row} = {left0}[ln]"]
+    ks.init += [f"{hist_row} = {ah}[0]", f"{left_row} = {left0}[ln]"]
     for level, (sid, rate) in enumerate(zip(b.in_ids, b.rates, strict=True)):
         table, tg = ks.tmp("table"), ks.tmp("tag")
         ks.init += [f"{table} = {sent}[{row}]" if level == 0 else

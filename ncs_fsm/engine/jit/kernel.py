@@ -46,6 +46,7 @@ class KernelSource:
 
     blocks: list[Block]
     lanes: int
+    threads: int = 1  # rows of the per-thread accumulators
     arrays: list[np.ndarray] = field(default_factory=list)
     params: list[str] = field(default_factory=list)
     init: list[str] = field(default_factory=list)
@@ -54,6 +55,7 @@ class KernelSource:
     end: list[str] = field(default_factory=list)
     charts: dict[str, ChartModule] = field(default_factory=dict)  # alias -> chart module
     chart_funcs: list[str] = field(default_factory=list)  # inline charts' helper functions
+    per_thread: list[int] = field(default_factory=list)  # arrays of a row per thread, summed
     sig: dict[int, tuple[str, Any]] = field(default_factory=dict)  # sid -> (kind, names)
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
     hits: dict[int, str] = field(default_factory=dict)  # sid -> hit stamp (a message port)

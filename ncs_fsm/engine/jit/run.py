@@ -61,12 +61,12 @@ def threads_default() -> int:
         return 1
 
 
-def _source(diagram: Diagram, ctx: RunContext, probes: bool,
-            full: tuple[str, ...]) -> tuple[str, KernelSource, list[Callable[[], None]],
-                                            dict[str, np.ndarray]]:
+def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ...],
+            threads: int = 1) -> tuple[str, KernelSource, list[Callable[[], None]],
+                                       dict[str, np.ndarray]]:
     blocks = [b for b in diagram.blocks if probes or not isinstance(b, LinkProbe)]
     check_blocks(blocks)
-    ks = KernelSource(blocks, ctx.lanes)
+    ks = KernelSource(blocks, ctx.lanes, threads)
     for b in blocks:
         declare_outputs(ks, b)
     finish = [f for f in (emit_block(ks, b, ctx) for b in blocks) if f is not None]
@@ -119,8 +119,9 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     lanes = len(seeds)
     keep = max(0, min(keep, lanes))
     ctx = RunContext(diagram.base_step, lanes, tuple(int(s) for s in seeds), diagram.ticks, keep)
+    n_threads = max(1, min(lanes, threads_default() if threads is None else int(threads)))
     try:
-        text, ks, finish, logs = _source(diagram, ctx, probes, full)
+        text, ks, finish, logs = _source(diagram, ctx, probes, full, n_threads)
     except JitUnsupported:
         if diagram.engine != "auto":
             raise
@@ -130,14 +131,13 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     t0 = time.perf_counter()
     mod = _load(text, ks)
     ticks = diagram.ticks
-    n_threads = threads_default() if threads is None else max(1, int(threads))
     mod.run_lanes(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
     STATS.compile_s += time.perf_counter() - t0
     step = max(1, lanes // 20) if progress is not None else lanes
     try:
         for lo in range(0, lanes, step):
             hi = min(lanes, lo + step)
-            _lanes(mod.run_lanes, lo, hi, ticks, ks.arrays, n_threads)
+            _lanes(mod.run_lanes, lo, hi, ticks, ks, n_threads)
             if progress is not None:
                 progress(ticks * hi // lanes, ticks)
     except LaneFault:
@@ -160,20 +160,27 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     return RawRun(t, logs, cost, traces, counts, lanes, ctx.seeds, overflow)
 
 
-def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int,
-           arrays: Sequence[np.ndarray], threads: int) -> None:
+def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int, ks: KernelSource,
+           threads: int) -> None:
     """Lanes ``lo..hi`` in ``threads`` blocks run by as many threads at once (the compiled
-    code releases the GIL; each lane writes only its own rows, so no order is needed)."""
+    code releases the GIL; each lane writes only its own rows, and thread ``i`` only row ``i``
+    of the per-thread accumulators, so no order is needed)."""
     n = max(1, min(threads, hi - lo))
     if n == 1:
-        kernel(lo, hi, ticks, *arrays)
+        kernel(lo, hi, ticks, *ks.arrays)
         return
     from concurrent.futures import ThreadPoolExecutor
 
+    def mine(i: int) -> list[np.ndarray]:
+        arrays = list(ks.arrays)
+        for j in ks.per_thread:
+            arrays[j] = arrays[j][i:i + 1]
+        return arrays
+
     size = -(-(hi - lo) // n)
     with ThreadPoolExecutor(n) as pool:
-        jobs = [pool.submit(kernel, a, min(hi, a + size), ticks, *arrays)
-                for a in range(lo, hi, size)]
+        jobs = [pool.submit(kernel, a, min(hi, a + size), ticks, *mine(i))
+                for i, a in enumerate(range(lo, hi, size))]
         for job in jobs:
             job.result()  # raises a lane's LaneFault
 
