@@ -237,8 +237,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(h.seconds):>4} | {b.rate / h.rate:10.3f} | {b.mean_j:12.6f} "
               f"{h.mean_j:12.6f}")
     print()
-    print("compiled engine (numba; the blocks and ticks of a lane in one compiled loop, calling "
-          "each chart's compiled tick):")
+    print("compiled engine (numba; the blocks and the charts' ticks of a lane in one compiled "
+          "loop):")
     if cold is not None:
         print(f"compile time: {cold.seconds[0]:.1f} s cold (empty cache; the diagram timed "
               "here), "
