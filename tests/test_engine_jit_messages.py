@@ -12,11 +12,14 @@ What each test compiles (numba; the machine code is cached on disk, so later run
   (charts/examples/arq_loop.yaml, the paper loop with ARQ links) with the message delay chart
   (charts/examples/random_delay_messages.yaml) in place of random_delay.yaml in both links, the
   ARQ link kept in sc, packet drop and netem (charts/links/netem_delay.yaml, paretonormal jitter:
-  ``normal()`` and ``**``; its frame feeds the message chart's input message) in ca: the
-  largest compile of this file (about 100 s of CPU cold), one diagram covering the charts the
+  ``normal()`` and ``**``; its frame feeds the message chart's input message) in ca, with the
+  chart ticks in modules of their own: the largest compile of this file (about 45 s of CPU
+  from an empty cache; the whole file about 75 s), one diagram covering the charts the
   compiled engine used to refuse or had checked only by hand (a diagram of each would cost
   their sum); ``test_netem_link_from_the_command_line`` runs the same diagram through
-  ``ncs-fsm simulate --link`` (the same code: loaded, not compiled again).
+  ``ncs-fsm simulate --link`` (the same code: loaded, not compiled again);
+- ``test_message_conformance_chart_compiled_equals_ir_scalar_and_batch``: six small charts on
+  the compiled chart harness (about 3 s each).
 
 The transcendental functions of ``normal()`` (``log1p``, ``cos``; ``sqrt`` is exact) are the C
 library's in numba and in numpy on this platform; the test below checks equality on 3000
@@ -28,7 +31,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import random
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +41,13 @@ import pytest
 
 pytest.importorskip("numba")
 
+import test_statechart_messages_conformance as conformance  # noqa: E402
+from jit_chart_helpers import check_compiled  # noqa: E402
+from statechart_helpers import Step  # noqa: E402
+from statechart_helpers import load as chart_load  # noqa: E402
 from test_engine_jit import _same_run  # noqa: E402
 
+from ncs_fsm.chart.model import ChartModel  # noqa: E402
 from ncs_fsm.cli import main  # noqa: E402
 from ncs_fsm.diagram.build import build  # noqa: E402
 from ncs_fsm.diagram.links import replace_links  # noqa: E402
@@ -201,10 +211,15 @@ SETS = {"ca.netem.jitter": 0.03, "ca.netem.delay": 0.05, "ca.netem.correlation":
 
 
 @pytest.fixture(scope="module")
-def arq_msg() -> dict[str, object]:
+def arq_msg() -> Iterator[dict[str, object]]:
+    """The diagram, with chart ticks in modules of their own (``NCS_FSM_JIT_CHARTS=module``):
+    each chart compiles once (the message chart is in both links), in half the CPU time of the
+    default placement, which the other tests here and tests/test_engine_jit.py cover."""
     spec = replace_links(load(str(ROOT / "charts" / "examples" / "arq_loop.yaml")), LINKS)
-    return {"spec": spec, "compiled": build(spec, SETS, engine="compiled", horizon=12.0),
-            "batch": build(spec, SETS, engine="batch", horizon=12.0)}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("NCS_FSM_JIT_CHARTS", "module")
+        yield {"spec": spec, "compiled": build(spec, SETS, engine="compiled", horizon=12.0),
+               "batch": build(spec, SETS, engine="batch", horizon=12.0)}
 
 
 def test_arq_loop_with_message_and_netem_links_equals_batch(arq_msg: dict) -> None:
@@ -253,3 +268,68 @@ def test_netem_link_from_the_command_line(arq_msg: dict,
     got.pop("seconds"), want.pop("seconds")
     assert got == want  # J, the other integrals, the links' counts
     assert got["links"]["ca"]["sent"] > 0
+
+
+# --------------------------------------------------- the message conformance charts, alone
+MSG_CHARTS = ("V36", "V39_RELAY", "TIES", "FORWARD", "V41", "WITH_EVENTS")
+
+
+def _message_steps(model: ChartModel, seed: int, lanes: int = 3, ticks: int = 14
+                   ) -> list[list[Step]]:
+    """Random scalar inputs, input events and 0-3 input messages per tick, per lane."""
+    rng = np.random.default_rng(seed)
+    out: list[list[Step]] = []
+    for _ in range(lanes):
+        steps = []
+        for k in range(ticks):
+            inputs: dict[str, object] = {}
+            msgs: dict[str, list[object]] = {}
+            for d in model.inputs:
+                if d.message is not None:
+                    n = int(rng.integers(0, 4))
+                    msgs[d.name] = [(float(rng.integers(-4, 9)), k * 1.0, int(rng.integers(50)),
+                                     True) if d.dtype == "packet" else
+                                    int(rng.integers(-2, 8)) for _ in range(n)]
+                elif not (d.is_array or d.dtype in ("packet", "enum")):
+                    kind = d.kind_of(d.name)
+                    inputs[d.name] = (bool(rng.integers(2)) if kind == "bool" else
+                                      int(rng.integers(-1, 4)) if kind == "int" else
+                                      float(rng.integers(-4, 8)) / 2)
+            events = tuple(e for e in model.events if rng.random() < 0.4)
+            steps.append(Step(inputs, events, messages=msgs))
+        out.append(steps)
+    return out
+
+
+@pytest.mark.parametrize("name", [k for k, v in vars(conformance).items() if isinstance(v, str)
+                                  and v.lstrip().startswith("chart:")]
+                         if os.environ.get("NCS_FSM_JIT_CONFORMANCE") == "all" else MSG_CHARTS)
+def test_message_conformance_chart_compiled_equals_ir_scalar_and_batch(name: str) -> None:
+    """tests/test_statechart_messages_conformance.py's charts (every queue kind, capacity and
+    drops, triggers, forward, an output message, messages with events) on the compiled chart
+    harness with random input messages: every storage key (the queues' contents and lengths
+    included) after every tick is the IR-scalar path's, the outputs the batch engine's. Each
+    compiles one small chart; ``NCS_FSM_JIT_CONFORMANCE=all`` runs all nine."""
+    model = chart_load(getattr(conformance, name))
+    check_compiled(model, _message_steps(model, 11), [1, 2, 3])
+
+
+def test_nan_priority_into_a_full_queue_compiled_is_the_batch_error() -> None:
+    """A send of a nan priority is refused before the queue's capacity is looked at
+    (tests/test_statechart_messages_conformance.py, ``NAN_PRIORITY``: capacity 1): compiled
+    code faults in the lanes that send it, full (lane 1) or not (lane 2), at the IR-scalar
+    path's tick, and the batch engine's re-run names the first such lane. Before the batch
+    engine refused it in full queues too, it named lane 2 here, and with only the full lane
+    it ran through (the harness's ``RuntimeError``). Compiles one small chart (about 4 s)."""
+    nan = float("nan")
+    ok = [Step(), Step({"p": 1.0}), Step({"p": 2.0}), Step({"p": 1.0})]
+    full = [Step(), Step({"p": 1.0}), Step({"p": nan}), Step({"p": 1.0})]
+    empty = [Step(), Step(), Step({"p": nan}), Step({"p": 1.0})]
+    model = chart_load(conformance.NAN_PRIORITY)
+    for lanes, lane in (([ok, full, empty], 1), ([ok, full], 1), ([empty, ok], 0)):
+        run = check_compiled(model, lanes, list(range(1, len(lanes) + 1)))
+        assert run.faults.tolist() == [2 if s[2].inputs["p"] != s[2].inputs["p"] else -1
+                                       for s in lanes]
+        assert run.error is not None
+        assert f"send(Q): the priority is nan in lane {lane} " in run.error
+        assert "tick 2" in run.error
