@@ -126,6 +126,21 @@ def test_grid_value_errors_are_located():
         sweep(None, (parse_axis("p_drop=0,0.1"),), runs=2, horizon=H, p_drop=0.2)
 
 
+def test_grid_values_the_diagram_rejects_name_the_grid(capsys):
+    """A value the diagram's loader rejects (LoadError, located in the diagram file) is still
+    attributed to ``--grid NAME=VALUE``: one line per bad value, all of them, exit 2."""
+    assert main(["sweep", "--grid", "p_drop=-1,0,2", "--no-cache", "--horizon", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert [e.split(":", 1)[0].removeprefix("error: ") for e in err] == [
+        "--grid p_drop=-1", "--grid p_drop=2"], err
+    assert all("outside its declared range [0, 1]" in e for e in err)
+    assert main(["sweep", "--grid", "plant.dead_time=0,-1", "--no-cache", "--horizon",
+                 "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("--grid plant.dead_time=0: ") and "algebraic loop" in err[0]
+    assert err[1].startswith("--grid plant.dead_time=-1: ") and len(err) == 2, err
+
+
 def test_cli_json_csv_figures(tmp_path, capsys):
     out = tmp_path / "out"
     rc = main(["sweep", "--grid", "p_drop=0,0.3", "--grid", "kp=0.1563,8", "--runs", "3",

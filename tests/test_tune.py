@@ -9,6 +9,7 @@ import pytest
 
 from ncs_fsm.analysis.export import read_csv
 from ncs_fsm.cli import main
+from ncs_fsm.errors import ParameterError
 from ncs_fsm.simulate import load, simulate
 from ncs_fsm.tune.ga import (
     Generation,
@@ -212,3 +213,19 @@ def test_one_validation_run_prints_no_nan_interval() -> None:
     text = r.summary()
     assert "nan" not in text and "no interval from one run" in text
     assert f"E[J] on 1 fresh seeds = {r.J_mean:.4f}" in text
+
+
+def test_population_is_bounded_by_max_pop(capsys) -> None:  # type: ignore[no-untyped-def]
+    """``--pop 100000`` used to crash in pymoo's O(pop^2) duplicate check (74.5 GiB): it is the
+    named limit max_pop, one line, exit 2, for ``tune`` and for ``sweep --tune``."""
+    from ncs_fsm.tune.ga import MAX_POP, check_settings
+
+    check_settings(BOUNDS, MAX_POP, 1, 1, 1)  # the bound itself is allowed
+    with pytest.raises(ParameterError, match=rf"pop_size: limit max_pop \({MAX_POP}\)"):
+        check_settings(BOUNDS, MAX_POP + 1, 1, 1, 1)
+    for argv in (["tune", "--pop", "100000"],
+                 ["sweep", "--grid", "p_drop=0,0.1", "--tune", "--tune-pop", "100000",
+                  "--no-cache"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "limit max_pop (5000) exceeded" in err[0], err

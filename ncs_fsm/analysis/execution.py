@@ -12,10 +12,14 @@ An executor keeps its workers between calls of :meth:`Executor.run` (a tuning ru
 per generation): open one with :func:`open_executor` and close it (it is a context manager), or
 call :func:`run_jobs`, which opens one for a single batch of jobs.
 
-A worker process that dies (killed, out of memory, a crash in native code) costs only the jobs
-it and the other workers had in hand: the pool is started again and those jobs run again; the
-results already handed to ``done`` are kept. A job that is in hand at :data:`MAX_ATTEMPTS`
-deaths is reported (ParameterError ``limit max_job_attempts ...``), not retried forever.
+A worker process that dies (killed, out of memory, a crash in native code) costs the jobs in
+hand: the pool is started again and those jobs run again; the results already handed to
+``done`` are kept. "In hand" is what a local pool has been given and not yet returned: at most
+``2 x workers`` jobs, those running and those queued behind them (the standard pool does not say
+which of them had started, so they are not told apart). A job that is in hand at
+:data:`MAX_ATTEMPTS` deaths is reported (ParameterError ``limit max_job_attempts ...``), not
+retried forever; a job queued next to one that kills its worker each time is in hand at those
+deaths too, so the job named is one of the jobs in hand then, not necessarily the culprit.
 
 Workers build what a job needs once: :func:`worker_memo` keeps a few built values (diagrams) per
 process and thread, keyed by content, so a job carries a small description (the diagram spec)
@@ -133,8 +137,8 @@ class LocalExecutor(Executor):
                 attempts[i] += 1
                 if attempts[i] >= MAX_ATTEMPTS:
                     raise ParameterError(limit_exceeded(
-                        "max_job_attempts", MAX_ATTEMPTS, f"job {i} was running each time a "
-                        "worker process died"))
+                        "max_job_attempts", MAX_ATTEMPTS, f"job {i} was in hand (running or "
+                        "queued) each time a worker process died"))
             queue.extend(sorted(lost, reverse=True))
 
     def _run_pool(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any],
@@ -148,7 +152,11 @@ class LocalExecutor(Executor):
             while queue or index:
                 while queue and len(index) < 2 * self.workers:  # a few ahead, not all at once
                     i = queue.pop()
-                    index[pool.submit(fn, jobs[i])] = i
+                    try:
+                        index[pool.submit(fn, jobs[i])] = i
+                    except BrokenProcessPool:  # it broke since the last wait()
+                        self.close()
+                        return sorted([*index.values(), i])
                 finished, _ = wait(index, return_when=FIRST_COMPLETED)
                 for f in finished:
                     try:

@@ -157,16 +157,20 @@ def _located(where: Where, name: str, msg: str) -> LoadError:
     return LoadError([Diagnostic(file, line, place, msg)])
 
 
-def _grid_error(axis: str, value: Any, exc: ParameterError, where: Where) -> NcsError:
-    """``--grid NAME=VALUE: ...``, or located at the axis of a study file."""
-    msg = str(exc)
+def _grid_error(axis: str, value: Any, exc: NcsError, where: Where) -> Diagnostic:
+    """One line for a bad grid value: ``--grid NAME=VALUE: ...``, or located at the axis of a
+    study file; a diagram's own located error (LoadError) is kept after that prefix."""
+    if isinstance(exc, LoadError) and exc.diagnostics:
+        more = len(exc.diagnostics) - 1
+        msg = str(exc.diagnostics[0]) + (f" (and {more} more)" if more else "")
+    else:
+        msg = str(exc)
     head = f"--set {axis}="
+    inner = msg.split(": ", 1)[1] if msg.startswith(head) and ": " in msg else msg
     if axis in where:
-        inner = msg.split(": ", 1)[1] if msg.startswith(head) and ": " in msg else msg
-        return _located(where, axis, f"value {value}: {inner}")
-    if msg.startswith(head):
-        return ParameterError("--grid " + msg[len("--set "):])
-    return ParameterError(f"--grid {axis}={value}: {msg}")
+        file, line, place = where[axis]
+        return Diagnostic(file, line, place, f"value {value}: {inner}")
+    return Diagnostic(f"--grid {axis}={value}", 0, "", inner)
 
 
 def _fixed_error(exc: ParameterError, where: Where) -> NcsError:
@@ -215,7 +219,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     takes them; a grid axis may not also be fixed. Every grid value is checked (by building the
     diagram with it) before anything is simulated; a bad one raises ParameterError naming
     ``--grid NAME=VALUE`` (LoadError at ``where[NAME]``, a study file's line of the axis or
-    fixed override, when given).
+    fixed override, when given; LoadError of one line per value when several are bad).
     ``chunk``: realisations per job (default: a whole point).
     ``workers`` local processes, or Dask: ``scheduler`` (``tcp://HOST:PORT``) or
     ``dask_workers`` (a local cluster), see :mod:`ncs_fsm.analysis.execution_dask`, or an
@@ -257,12 +261,17 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         d = check(fixed)  # the fixed overrides' own errors first
     except ParameterError as exc:
         raise _fixed_error(exc, where) from None
+    bad = []  # one line per bad value, all of them in one pass
     for a in axes:
         for v in a.values:
             try:
                 check({**fixed, a.name: v})
-            except ParameterError as exc:
-                raise _grid_error(a.name, v, exc, where) from None
+            except (ParameterError, LoadError) as exc:
+                bad.append(_grid_error(a.name, v, exc, where))
+    if len(bad) == 1 and bad[0].line == 0:
+        raise ParameterError(str(bad[0]))
+    if bad:
+        raise LoadError(bad)
     if tune is not None and tune.seed is None:
         tune = dataclasses.replace(tune, seed=seed + 1)  # search seeds apart from the runs'
     pi = _check_tune(tune, fixed, axes, base_step, chunk, d) if tune is not None else ""

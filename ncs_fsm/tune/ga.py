@@ -30,6 +30,9 @@ from .objective import PENALTY, Evaluator, LaneEvaluator, Scenario
 
 Bounds = tuple[tuple[float, float], tuple[float, float]]
 MAX_LANDSCAPE = 201  # grid points per axis of the landscape
+# candidates of one generation: pymoo's duplicate elimination compares every pair (an
+# O(pop^2) float64 distance matrix), 5000^2 x 8 bytes = 200 MB at this bound (74.5 GiB at 100000)
+MAX_POP = 5000
 
 
 @dataclass(frozen=True)
@@ -283,6 +286,10 @@ def check_settings(bounds: Bounds, pop_size: int, generations: int, runs: int,
             raise ParameterError(f"{name} must be a whole number >= 1, got {v!r}")
         if v > MAX_RUNS:
             raise ParameterError(f"{name}: " + limit_exceeded("max_runs", MAX_RUNS, f"{v}"))
+    if pop_size > MAX_POP:
+        raise ParameterError("pop_size: " + limit_exceeded(
+            "max_pop", MAX_POP, f"{pop_size} candidates per generation (pymoo compares every "
+            "pair of them)"))
     for (lo, hi), name in zip(bounds, ("kp", "ki"), strict=True):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ParameterError(f"bounds of {name}: need finite min < max, got ({lo}, {hi})")
