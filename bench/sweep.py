@@ -7,7 +7,8 @@ workers (issue #16's goal: under 10 %). Every backend must give the same rows (c
                           [--engine compiled|batch] [--rounds K]
 
 Start-up and sweep are timed apart, in wall time and in CPU seconds of this process and its
-children (the pool's or the cluster's workers: ``psutil``), the latter less sensitive to
+children (the pool's or the cluster's workers: with ``psutil`` when it is importable, as it is
+with Dask; without it, this process only, and the line says so), the latter less sensitive to
 other load on the machine. Start-up: the executor (the forked pool, or the Dask
 cluster: scheduler, worker processes, their imports) and a warm-up that loads the diagram's
 engine code in every worker (for the compiled engine numba's on-disk cache: the time printed per
@@ -52,10 +53,22 @@ def _jit_state() -> tuple[float, str]:
     return STATS.compile_s, str(cache_dir())
 
 
-def _cpu() -> float:
-    """CPU seconds of this process and its children (the pool or the cluster's workers)."""
-    import psutil
+try:
+    import psutil  # not a dependency of ncs_fsm: it comes with distributed (ncs_fsm[dask])
+except ImportError:
+    psutil = None
+CPU_HOW = ("parent + workers (psutil)" if psutil is not None else
+           "parent only: install psutil to count the workers")
 
+
+def _cpu() -> float:
+    """CPU seconds of this process and, with psutil, its children (the pool or the cluster's
+    workers, alive through a round). Without psutil only this process is counted:
+    ``os.times()`` counts children only once they have exited, and the workers outlive a
+    round."""
+    if psutil is None:
+        t = os.times()
+        return t.user + t.system
     me = psutil.Process()
     total = sum(me.cpu_times()[:2])
     for child in me.children(recursive=True):
@@ -107,6 +120,7 @@ def main() -> None:
         print("(Dask not installed: pip install 'ncs_fsm[dask]' to time it too)")
     rates: dict[str, float] = {}
     cpu_rates: dict[str, float] = {}
+    startups: dict[str, float] = {}
     ref = None
     for name in backends:
         workers = 1 if name == "serial" else args.workers
@@ -132,17 +146,20 @@ def main() -> None:
         cpu = statistics.median(cpus)
         rates[name] = n / dt
         cpu_rates[name] = n / cpu
+        startups[name] = startup
         eff = rates[name] / rates["serial"] / min(workers, cores)
         print(f"{name:>9}: start-up {startup:5.1f} s ({note}); sweep {dt:6.2f} s (median of "
               f"{', '.join(f'{w:.2f}' for w in walls)}) = {rates[name]:7.1f} runs/s, scaling "
               f"efficiency {eff:5.1%} of {min(workers, cores)} core(s); CPU {cpu:.1f} s "
-              f"(parent + workers) = {n / cpu:.0f} runs per CPU-s; same rows as serial")
+              f"({CPU_HOW}) = {n / cpu:.0f} runs per CPU-s; same rows as serial")
     if len(rates) == 3:
         loc, dsk = list(rates.values())[1:]
         cloc, cdsk = list(cpu_rates.values())[1:]
-        print(f"Dask overhead against local processes, {args.workers} workers: "
-              f"{1 - dsk / loc:+.1%} in runs/s (goal < 10 %), {1 - cdsk / cloc:+.1%} in runs per "
-              "CPU-s (the wall figure needs a quiet machine: compare the load averages)")
+        sl, sd = list(startups.values())[1:]
+        print(f"Dask overhead against local processes, {args.workers} workers, sweep only "
+              f"(start-up excluded: local {sl:.1f} s, Dask {sd:.1f} s): {1 - dsk / loc:+.1%} in "
+              f"runs/s (goal < 10 %), {1 - cdsk / cloc:+.1%} in runs per CPU-s (the wall figure "
+              "needs a quiet machine: compare the load averages)")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 

@@ -69,3 +69,14 @@ def test_unreachable_scheduler_is_one_line_within_the_timeout(command, capsys,
                              "(limit connect_timeout)"), err
     with pytest.raises(ParameterError, match="limit connect_timeout"):
         simulate(horizon=2.0, runs=2, scheduler=addr)
+
+
+@pytest.mark.parametrize("value", ["ten", "0.1", "601", "nan"])
+def test_bad_connect_timeout_is_one_line_before_any_work(value, capsys, monkeypatch) -> None:
+    """An invalid $NCS_FSM_CONNECT_TIMEOUT is an error naming it and its range (it used to
+    fall back to 10 s silently); checked with the backend options, before connecting."""
+    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", value)
+    assert main(["simulate", "--horizon", "2", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: NCS_FSM_CONNECT_TIMEOUT={value!r}: expected seconds from 0.5 to "
+                   "600 (limit connect_timeout)"], err

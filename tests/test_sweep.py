@@ -208,6 +208,13 @@ def test_figures_mark_the_stability_boundary():
     assert "stability boundary" in labels
     assert [ln.get_xdata()[0] for ln in ax.lines if ln.get_label() == "stability boundary"] \
         == [2.5]
+    fig = fig_lines(Axis("kp", (1, 2, 3, 4, 5)), [_row(9.0, True), _row(1.0, False),
+                                                  _row(2.0, False), _row(9.0, True),
+                                                  _row(3.0, False)])
+    lines = [ln for ln in fig.axes[0].lines if ln.get_color() == "r" and ln.get_ls() == "--"]
+    assert [ln.get_xdata()[0] for ln in lines] == [1.5, 3.5, 4.5]  # every change of status
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()].count(
+        "stability boundary") == 1
     bad = np.array([[False, False, True], [False, True, True]])
     assert sorted(_boundary(bad)) == [((0.5, 0.5), (0.5, 1.5)), ((0.5, 1.5), (0.5, 0.5)),
                                       ((1.5, 1.5), (-0.5, 0.5))]
@@ -291,3 +298,43 @@ def test_cli_backends_exclude_each_other_and_need_dask(monkeypatch, capsys):
     assert len(err.strip().splitlines()) == 1
     with pytest.raises(ParameterError, match="Dask is not installed"):
         ed.run_jobs_dask(abs, [1], lambda i, r: None, workers=1)
+
+
+def test_cli_progress_lines(monkeypatch, capsys):
+    """Progress goes to stderr with the points done and a rate; the last line once."""
+    monkeypatch.setenv("NCS_FSM_PROGRESS_INTERVAL", "0")
+    monkeypatch.setenv("NCS_FSM_PROGRESS", "1")
+    assert main(["sweep", "--grid", "p_drop=0,0.1,0.2", "--runs", "2", "--horizon", "1",
+                 "--engine", "batch", "--no-cache", "--json"]) == 0
+    err = [e for e in capsys.readouterr().err.splitlines() if e.startswith("sweep:")]
+    assert any("1/3 points" in e for e in err) and "3/3 points" in err[-1], err
+    assert err[-1].startswith("sweep: 100 % (6/6 runs)") and " runs/s" in err[-1]
+    assert sum(e.startswith("sweep: 100 %") for e in err) == 1, err
+
+
+def test_progress_rate_has_significant_digits(monkeypatch):
+    """A slow rate is not printed as '0 runs/s'; under --tune the rate is in points/s."""
+    import time
+
+    from ncs_fsm.cli.sweep import _SweepProgress
+
+    class Bar:
+        total = 10.0
+        notes: list[str] = []
+
+        def note(self, text):
+            self.notes.append(text)
+
+        def callback(self, done, total):
+            pass
+
+    clock = iter([0.0, 100.0, 0.0, 100.0])
+    monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
+    p = _SweepProgress(Bar())  # type: ignore[arg-type]
+    p(0, 10, 0, 5)
+    p(3, 10, 1, 5)
+    t = _SweepProgress(Bar(), tuned=True)  # type: ignore[arg-type]
+    t(0, 10, 1, 5)  # one point read from the cache
+    t(4, 10, 3, 5)
+    assert Bar.notes[1] == "1/5 points, 0.03 runs/s"
+    assert Bar.notes[3] == "3/5 points, 0.02 points/s"

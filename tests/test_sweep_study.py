@@ -49,6 +49,9 @@ def test_tuned_point_is_tune_at_that_point(tuned, capsys):
     assert (row["kp"], row["ki"]) == (doc["kp"], doc["ki"])
     assert row["tune_J_in_sample"] == doc["J_in_sample"]
     assert row["tune_candidates"] == doc["evaluated_candidates"]
+    # every candidate ran on the M = 2 search seeds, within the bound the sweep checks
+    assert row["tune_realisations"] == 2 * row["tune_candidates"] > 0
+    assert row["tune_realisations"] <= TINY.search_realisations()
     sm = simulate(kp=row["kp"], ki=row["ki"], p_drop=0.3, runs=3, seed=0, horizon=H,
                   engine="batch").stats()
     assert row["J_mean"] == sm.J_mean and row["J_ci95"] == list(sm.J_ci95)

@@ -77,11 +77,13 @@ def check_backend(workers: int = 1, scheduler: str | None = None,
             raise ParameterError(f"--scheduler {scheduler!r}: expected tcp://HOST:PORT, e.g. "
                                  "tcp://127.0.0.1:8786")
     if scheduler is not None or dask_workers is not None:
-        from .execution_dask import available
+        from .execution_dask import available, connect_timeout
 
         if not available():
             raise ParameterError(f"{given[0]}: Dask is not installed (pip install "
                                  "'ncs_fsm[dask]')")
+        if scheduler is not None:
+            connect_timeout()  # a bad $NCS_FSM_CONNECT_TIMEOUT before any work
 
 
 class Executor:

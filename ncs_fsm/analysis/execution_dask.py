@@ -18,6 +18,7 @@ imports the simulation modules once (the cost counts as the cluster's start-up, 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import uuid
 from collections.abc import Callable, Sequence
@@ -64,12 +65,19 @@ def available() -> bool:
 
 
 def connect_timeout() -> float:
-    """:data:`CONNECT_TIMEOUT`, or ``$NCS_FSM_CONNECT_TIMEOUT`` seconds within 0.5 .. 600."""
-    try:
-        v = float(os.environ.get("NCS_FSM_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
-    except ValueError:
+    """:data:`CONNECT_TIMEOUT`, or ``$NCS_FSM_CONNECT_TIMEOUT`` seconds within 0.5 .. 600
+    (ParameterError naming the variable for anything else)."""
+    text = os.environ.get("NCS_FSM_CONNECT_TIMEOUT")
+    if text is None:
         return CONNECT_TIMEOUT
-    return min(max(v, 0.5), 600.0)
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not 0.5 <= v <= 600.0:  # also NaN
+        raise ParameterError(f"NCS_FSM_CONNECT_TIMEOUT={text!r}: expected seconds from 0.5 to "
+                             "600 (limit connect_timeout)")
+    return v
 
 
 def _preload() -> str:

@@ -27,7 +27,8 @@ from typing import Any, TextIO
 
 from tqdm import tqdm
 
-__all__ = ["ProgressBar", "RateProgress", "Throughput", "progress_interval", "progress_enabled"]
+__all__ = ["ProgressBar", "RateProgress", "Throughput", "progress_enabled", "progress_interval",
+           "rate_text"]
 
 TTY_DELAY = 1.0  # s before a terminal bar appears
 TTY_REFRESH = 0.5  # s between redraws of a terminal bar
@@ -91,7 +92,7 @@ class ProgressBar:
                  enabled: bool | None = None):
         stream = file if file is not None else sys.stderr
         self.label, self.total, self.unit = label, float(total), unit
-        tty = bool(getattr(stream, "isatty", lambda: False)())
+        tty = self._tty = bool(getattr(stream, "isatty", lambda: False)())
         on = progress_enabled() if enabled is None else enabled
         counts = "{n:.0f}/{total:.0f}" + (f" {unit}" if unit else "")
         if tty:
@@ -121,7 +122,10 @@ class ProgressBar:
         self._bar.set_postfix_str(text, refresh=False)
 
     def close(self) -> None:
-        self._bar.close()
+        bar = self._bar
+        if not self._tty and getattr(bar, "last_print_n", None) == bar.n and bar.n > 0:
+            bar.leave = False  # off a terminal the last state is already a line: not twice
+        bar.close()
 
     def __enter__(self) -> ProgressBar:
         return self
@@ -148,8 +152,12 @@ class Throughput:
 
     def text(self) -> str:
         dt = time.perf_counter() - self.started
-        rate = self.count / dt if dt > 0 else 0.0
-        return f"{rate:.3g} {self.unit}/s" if rate < 100 else f"{rate:.0f} {self.unit}/s"
+        return rate_text(self.count / dt if dt > 0 else 0.0, self.unit)
+
+
+def rate_text(rate: float, unit: str) -> str:
+    """``0.0417 points/s``, ``12.5 runs/s``, ``1180 runs/s``: three significant digits."""
+    return f"{rate:.3g} {unit}/s" if rate < 100 else f"{rate:.0f} {unit}/s"
 
 
 class RateProgress:

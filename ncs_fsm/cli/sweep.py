@@ -25,27 +25,33 @@ from .common import (
 )
 from .link_notes import noting_links
 from .outputs import check_out_dir, write_failure
-from .progress import ProgressBar
+from .progress import ProgressBar, rate_text
 from .sim import _add_link_option, add_search_options
 
 __all__ = ["add_commands", "cmd_sweep"]
 
 
 class _SweepProgress:
-    """Points done, realisations per second and an ETA, on one ProgressBar over the runs."""
+    """Points done, realisations per second (points per second under ``--tune``: a tuned
+    point's search simulates far more than its runs) and an ETA, on one ProgressBar over the
+    runs."""
 
-    def __init__(self, bar: ProgressBar):
+    def __init__(self, bar: ProgressBar, tuned: bool = False):
         self.bar = bar
+        self.tuned = tuned
         self.started: float | None = None
+        self.first_points = 0
 
     def __call__(self, runs: int, total: int, points: int, n_points: int) -> None:
         import time
 
         now = time.perf_counter()
         if self.started is None:
-            self.started = now
-        rate = runs / (now - self.started) if now > self.started else 0.0
-        self.bar.note(f"{points}/{n_points} points, {rate:.0f} runs/s")
+            self.started, self.first_points = now, points  # cached points are not a rate
+        dt = now - self.started
+        done, unit = (points - self.first_points, "points") if self.tuned else (runs, "runs")
+        rate = rate_text(done / dt if dt > 0 else 0.0, unit)
+        self.bar.note(f"{points}/{n_points} points, {rate}")
         self.bar.callback(runs, total) if total else self.bar.update_to(self.bar.total)
 
 
@@ -98,9 +104,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         check_out_dir(cache_dir, "--cache")
     runs = pl.kwargs["runs"]
     n_points = math.prod(len(a.values) for a in pl.axes)
+    tuned = pl.kwargs.get("tune") is not None
     with ProgressBar("sweep", n_points * runs, "runs") as bar:
         res = sweep(pl.diagram, pl.axes, base_step=args.base_step, workers=args.workers,
-                    chunk=args.chunk, cache_dir=cache_dir, progress=_SweepProgress(bar),
+                    chunk=args.chunk, cache_dir=cache_dir, progress=_SweepProgress(bar, tuned),
                     scheduler=args.scheduler, dask_workers=args.dask_workers, where=pl.where,
                     **pl.kwargs)
     for w in res.warnings():

@@ -1,9 +1,10 @@
 """Figures of a sweep: lines with 95 % bands over one parameter, a heatmap over two.
 
-The stability boundary is where runs start to diverge: on the lines, the points with diverging
-runs are marked and a dashed line stands between the last point without and the first with
-any; on the heatmap, cells with diverging runs are hatched grey (their E[J] is not coloured,
-it would swamp the scale) and the boundary of that region is drawn in red.
+The stability boundary is where runs start (or stop) diverging: on the lines, the points with
+diverging runs are marked and a dashed line stands between every two neighbouring points of
+which one has diverging runs and the other none; on the heatmap, cells with diverging runs are
+hatched grey (their E[J] is not coloured, it would swamp the scale) and the boundary of that
+region is drawn in red.
 """
 
 from __future__ import annotations
@@ -49,10 +50,9 @@ def fig_lines(axis: Axis, rows: Sequence[dict[str, Any]], title: str = "") -> Fi
     if bad.any():
         ax.plot(x[bad], np.full(bad.sum(), np.nanmax(j[ok]) if ok.any() else 1.0), "rx",
                 ms=9, label="runs diverge (E[J] not shown)")
-        first = int(np.argmax(bad))
-        if first > 0 and ok[:first].all():
-            ax.axvline(0.5 * (x[first - 1] + x[first]), color="r", ls="--",
-                       label="stability boundary")
+        for n, k in enumerate(np.flatnonzero(bad[1:] != bad[:-1])):  # each change of status
+            ax.axvline(0.5 * (x[k] + x[k + 1]), color="r", ls="--",
+                       label="_nolegend_" if n else "stability boundary")
     ax.set_xticks(x, labels) if len(x) <= 12 else None
     ax.set_xlabel(axis.name)
     ax.set_ylabel("E[J]")

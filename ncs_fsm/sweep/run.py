@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
-from ..analysis.execution import Executor, run_jobs
+from ..analysis.execution import Executor, check_backend, run_jobs
 from ..analysis.montecarlo import DIVERGENCE_BOUND, finite_means, mean_interval, run_warnings
 from ..diagram.build import Diagram, build
 from ..diagram.file import DiagramSpec
@@ -234,6 +234,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
                          p_drop=p_drop, delay_max=delay_max, horizon=horizon,
                          base_step=base_step, divergence_bound=divergence_bound,
                          delay_law=delay_law))
+    if executor is None:
+        check_backend(workers, scheduler, dask_workers)  # before the grid builds
     if not axes:
         raise ParameterError("--grid: give at least one axis (NAME=START:STOP:COUNT)")
     points = grid_points(axes)

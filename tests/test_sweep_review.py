@@ -1,0 +1,195 @@
+"""Review of issue #16 (sweep and execution layer): tests that fail when a piece of the sweep
+is dropped or changed (the cache key's version and chart contents, the ``unstable`` rule, the
+bound on job attempts, chunking and the reassembly of chunks in seed order, the count of a
+tuned point's realisations, the backend options checked before the grid, resuming after an
+interrupted sweep). Small: the batch engine, 2 s horizons, 4 runs."""
+
+from __future__ import annotations
+
+import shutil
+from concurrent.futures import Future
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import ncs_fsm.analysis.execution as ex
+import ncs_fsm.sweep.run as sweep_run
+from ncs_fsm.analysis.execution import MAX_ATTEMPTS, Executor, LocalExecutor
+from ncs_fsm.cli import main
+from ncs_fsm.errors import ParameterError
+from ncs_fsm.sweep import parse_axis, sweep
+from ncs_fsm.sweep.run import ChunkResult, point_row
+
+ROOT = Path(__file__).resolve().parent.parent
+H = 2.0  # (at 1 s every run of the paper loop has the same J: its order would not show)
+AX = (parse_axis("p_drop=0,0.2,0.4"),)
+KW: dict[str, Any] = dict(runs=4, seed=3, horizon=H, engine="batch")
+
+
+# ------------------------------------------------------------------ the cache key
+
+
+def test_cache_key_holds_the_version(tmp_path, monkeypatch):
+    kw = {**KW, "cache_dir": str(tmp_path)}
+    assert sweep(None, AX[:1], **kw).computed == 3
+    assert sweep(None, AX[:1], **kw).cached == 3
+    monkeypatch.setattr(sweep_run, "__version__", "0.0.0-other")
+    assert sweep(None, AX[:1], **kw).computed == 3  # another version computes again
+
+
+def test_cache_key_holds_the_charts_content(tmp_path):
+    """A chart file edited under an unchanged diagram file is another content."""
+    charts = tmp_path / "charts"
+    shutil.copytree(ROOT / "charts", charts)
+    kw = {**KW, "cache_dir": str(tmp_path / "cache")}
+    diagram = str(charts / "paper_loop.yaml")
+    assert sweep(diagram, AX[:1], **kw).computed == 3
+    assert sweep(diagram, AX[:1], **kw).cached == 3
+    chart = charts / "packet_drop.yaml"
+    text = chart.read_text()
+    assert "min: 0, max: 1, description: drop probability" in text
+    chart.write_text(text.replace("description: drop probability", "description: drops"))
+    assert sweep(diagram, AX[:1], **kw).computed == 3
+
+
+# ------------------------------------------------------------------ rows
+
+
+def _part(diverged: list[bool]) -> ChunkResult:
+    j = np.array([np.inf if d else 1.0 + i for i, d in enumerate(diverged)])
+    return ChunkResult({"J": j}, np.array(diverged), {}, {}, (0.1, 0.2), "batch")
+
+
+def test_one_diverging_run_makes_the_point_unstable():
+    """Any run diverged -> unstable (a point where exactly one of several runs diverges)."""
+    row = point_row({"kp": 1.0}, [_part([False, False]), _part([True, False])], 1e6)
+    assert row["unstable"] is True and row["diverged"] == 1 and row["runs"] == 4
+    assert row["diverged_fraction"] == 0.25
+    assert point_row({}, [_part([False, False, False])], 1e6)["unstable"] is False
+
+
+# ------------------------------------------------------------------ execution layer
+
+
+class _DyingPool:
+    """An in-process stand-in for ProcessPoolExecutor: job ``"die"`` breaks the pool (as a
+    worker that dies) the first ``DEATHS`` times it runs."""
+
+    DEATHS = 0
+    deaths = 0
+
+    def __init__(self, *args: object, **kw: object) -> None:
+        pass
+
+    def submit(self, fn, job):  # type: ignore[no-untyped-def]
+        f: Future[Any] = Future()
+        if job == "die" and _DyingPool.deaths < _DyingPool.DEATHS:
+            _DyingPool.deaths += 1
+            f.set_exception(BrokenProcessPool("a worker died"))
+        else:
+            f.set_result(fn(job))
+        return f
+
+    def shutdown(self, **kw: object) -> None:
+        pass
+
+
+@pytest.mark.parametrize("deaths", [MAX_ATTEMPTS - 1, MAX_ATTEMPTS])
+def test_a_job_is_reported_at_max_attempts_deaths(monkeypatch, deaths):
+    """MAX_ATTEMPTS - 1 deaths are retried; the MAX_ATTEMPTS-th is reported (not one more)."""
+    monkeypatch.setattr(ex, "ProcessPoolExecutor", _DyingPool)
+    _DyingPool.DEATHS, _DyingPool.deaths = deaths, 0
+    got: dict[int, str] = {}
+    with LocalExecutor(2) as pool:
+        if deaths < MAX_ATTEMPTS:
+            pool.run(str, ["die", "ok"], got.__setitem__)
+            assert got == {0: "die", 1: "ok"}
+        else:
+            with pytest.raises(ParameterError, match=rf"limit max_job_attempts "
+                                                     rf"\({MAX_ATTEMPTS}\) exceeded: job 0"):
+                pool.run(str, ["die", "ok"], got.__setitem__)
+    assert _DyingPool.deaths == deaths
+
+
+class _Reversed(Executor):
+    """Runs every job here and hands the results over last first (any order is allowed)."""
+
+    workers = 2
+
+    def __init__(self) -> None:
+        self.jobs = 0
+
+    def run(self, fn, jobs, done):  # type: ignore[no-untyped-def]
+        self.jobs += len(jobs)
+        results = [fn(j) for j in jobs]
+        for i in reversed(range(len(jobs))):
+            done(i, results[i])
+
+
+def test_chunks_are_jobs_put_back_in_seed_order(monkeypatch):
+    """``chunk`` cuts each point into ceil(runs / chunk) jobs; a point's per-run figures are
+    put back in seed order whatever the order of completion."""
+    seen: list[np.ndarray] = []
+    real = sweep_run.point_row
+
+    def spy(point, parts, bound):  # type: ignore[no-untyped-def]
+        seen.append(np.concatenate([p.per_run["J"] for p in parts]))
+        return real(point, parts, bound)
+
+    monkeypatch.setattr(sweep_run, "point_row", spy)
+    whole = sweep(None, AX, **KW)
+    ref = list(seen)
+    seen.clear()
+    rev = _Reversed()
+    cut = sweep(None, AX, **KW, chunk=3, executor=rev)
+    assert rev.jobs == 3 * 2  # 3 points x ceil(4 / 3) jobs
+    assert len(seen) == 3  # the points finished last first
+    assert len(set(ref[1].tolist())) == 4  # the runs differ: their order shows
+    for a, b in zip(ref, seen[::-1], strict=True):
+        assert np.array_equal(a, b)
+    assert cut.rows == whole.rows
+
+
+def test_backend_options_are_checked_before_the_grid_builds(monkeypatch, capsys):
+    """A bad backend option is reported before any grid value is built (or simulated), by the
+    API and by the command."""
+    built = []
+    real = sweep_run.build
+    monkeypatch.setattr(sweep_run, "build", lambda *a, **k: built.append(1) or real(*a, **k))
+    with pytest.raises(ParameterError, match="--workers"):
+        sweep(None, AX, **KW, workers=0)
+    with pytest.raises(ParameterError, match="exclude each other"):
+        sweep(None, AX, **KW, workers=2, dask_workers=2)
+    assert main(["sweep", "--grid", "p_drop=0,0.1", "--workers", "2", "--dask-workers", "2",
+                 "--no-cache"]) == 2
+    assert "exclude each other" in capsys.readouterr().err
+    assert built == []
+
+
+# ------------------------------------------------------------------ resume
+
+
+def test_an_interrupted_sweep_resumes_with_the_points_left(tmp_path, monkeypatch):
+    """Each finished point is cached when it finishes: a sweep stopped after two points
+    computes only the others when run again, and gives the uninterrupted rows."""
+    kw = {**KW, "cache_dir": str(tmp_path)}
+    full = sweep(None, AX, **{**KW, "cache_dir": None})
+    real = sweep_run.point_row
+    calls = []
+
+    def stop_after_two(point, parts, bound):  # type: ignore[no-untyped-def]
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(point)
+        return real(point, parts, bound)
+
+    monkeypatch.setattr(sweep_run, "point_row", stop_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        sweep(None, AX, **kw)
+    monkeypatch.setattr(sweep_run, "point_row", real)
+    again = sweep(None, AX, **kw)
+    assert (again.computed, again.cached) == (1, 2)
+    assert again.rows == full.rows
