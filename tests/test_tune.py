@@ -220,7 +220,9 @@ def test_population_is_bounded_by_max_pop(capsys) -> None:  # type: ignore[no-un
     named limit max_pop, one line, exit 2, for ``tune`` and for ``sweep --tune``."""
     from ncs_fsm.tune.ga import MAX_POP, check_settings
 
-    check_settings(BOUNDS, MAX_POP, 1, 1, 1)  # the bound itself is allowed
+    check_settings(BOUNDS, MAX_POP, 1, 200, 1)  # the bounds themselves are allowed
+    with pytest.raises(ParameterError, match=r"pop_size x runs: limit max_runs \(1000000\)"):
+        check_settings(BOUNDS, MAX_POP, 1, 201, 1)  # one generation: P*M lanes at once
     with pytest.raises(ParameterError, match=rf"pop_size: limit max_pop \({MAX_POP}\)"):
         check_settings(BOUNDS, MAX_POP + 1, 1, 1, 1)
     for argv in (["tune", "--pop", "100000"],

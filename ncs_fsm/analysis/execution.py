@@ -18,8 +18,9 @@ hand: the pool is started again and those jobs run again; the results already ha
 ``2 x workers`` jobs, those running and those queued behind them (the standard pool does not say
 which of them had started, so they are not told apart). A job that is in hand at
 :data:`MAX_ATTEMPTS` deaths is reported (ParameterError ``limit max_job_attempts ...``), not
-retried forever; a job queued next to one that kills its worker each time is in hand at those
-deaths too, so the job named is one of the jobs in hand then, not necessarily the culprit.
+retried forever; a job running or queued next to one that kills its worker each time is in
+hand at those deaths too, so the job named (the lowest number) is one of the jobs in hand then,
+not necessarily the culprit.
 
 Workers build what a job needs once: :func:`worker_memo` keeps a few built values (diagrams) per
 process and thread, keyed by content, so a job carries a small description (the diagram spec)

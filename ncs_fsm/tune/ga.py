@@ -290,6 +290,10 @@ def check_settings(bounds: Bounds, pop_size: int, generations: int, runs: int,
         raise ParameterError("pop_size: " + limit_exceeded(
             "max_pop", MAX_POP, f"{pop_size} candidates per generation (pymoo compares every "
             "pair of them)"))
+    if pop_size * runs > MAX_RUNS:  # one generation is P*M lanes, held at once
+        raise ParameterError("pop_size x runs: " + limit_exceeded(
+            "max_runs", MAX_RUNS, f"{pop_size} candidates x {runs} search seeds: the lanes "
+            "of one generation, held at once"))
     for (lo, hi), name in zip(bounds, ("kp", "ki"), strict=True):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ParameterError(f"bounds of {name}: need finite min < max, got ({lo}, {hi})")
