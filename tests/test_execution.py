@@ -124,11 +124,12 @@ class _InlinePool:
 
     made: list[_InlinePool] = []
 
-    def __init__(self, *args: object, **kw: object) -> None:
+    def __init__(self, workers, mp_context=None, initializer=None, initargs=()):  # type: ignore[no-untyped-def]
+        initializer(*initargs)  # the one worker is this process
         self.submits = 0
         _InlinePool.made.append(self)
 
-    def submit(self, fn, job):  # type: ignore[no-untyped-def]
+    def submit(self, fn, *job):  # type: ignore[no-untyped-def]
         from concurrent.futures import Future
         from concurrent.futures.process import BrokenProcessPool
 
@@ -136,7 +137,7 @@ class _InlinePool:
         if len(_InlinePool.made) == 1 and self.submits == 2:
             raise BrokenProcessPool("a worker died")
         f: Future[object] = Future()
-        f.set_result(fn(job))
+        f.set_result(fn(*job))
         return f
 
     def shutdown(self, **kw: object) -> None:

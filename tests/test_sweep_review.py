@@ -75,22 +75,35 @@ def test_one_diverging_run_makes_the_point_unstable():
 
 
 class _DyingPool:
-    """An in-process stand-in for ProcessPoolExecutor: job ``"die"`` breaks the pool (as a
-    worker that dies) the first ``DEATHS`` times it runs."""
+    """An in-process stand-in for ProcessPoolExecutor (its one worker is this process): job
+    ``"die"`` starts, then breaks the pool (as a worker that dies) the first ``DEATHS`` times
+    it runs; job ``"queued"`` never starts before that (it waits behind the others), and every
+    job in hand fails with the broken pool."""
 
     DEATHS = 0
     deaths = 0
 
-    def __init__(self, *args: object, **kw: object) -> None:
-        pass
+    def __init__(self, workers, mp_context=None, initializer=None, initargs=()):  # type: ignore[no-untyped-def]
+        initializer(*initargs)
+        self.waiting: list[tuple[Future[Any], Any]] = []
+        self.broken = False
 
-    def submit(self, fn, job):  # type: ignore[no-untyped-def]
+    def submit(self, fn, *args):  # type: ignore[no-untyped-def]
+        if self.broken:  # as a real pool, once broken
+            raise BrokenProcessPool("a worker died")
         f: Future[Any] = Future()
+        job = args[-1]
         if job == "die" and _DyingPool.deaths < _DyingPool.DEATHS:
             _DyingPool.deaths += 1
+            self.broken = True
+            ex._SLOTS[ex._SLOT] = args[1]  # the worker began the job, then died
             f.set_exception(BrokenProcessPool("a worker died"))
+            for w, _ in self.waiting:
+                w.set_exception(BrokenProcessPool("a worker died"))
+        elif job == "queued" and _DyingPool.deaths < _DyingPool.DEATHS:
+            self.waiting.append((f, args))
         else:
-            f.set_result(fn(job))
+            f.set_result(fn(*args))
         return f
 
     def shutdown(self, **kw: object) -> None:
@@ -99,18 +112,20 @@ class _DyingPool:
 
 @pytest.mark.parametrize("deaths", [MAX_ATTEMPTS - 1, MAX_ATTEMPTS])
 def test_a_job_is_reported_at_max_attempts_deaths(monkeypatch, deaths):
-    """MAX_ATTEMPTS - 1 deaths are retried; the MAX_ATTEMPTS-th is reported (not one more)."""
+    """MAX_ATTEMPTS - 1 deaths are retried; the MAX_ATTEMPTS-th is reported (not one more),
+    naming the job that was running, not the one queued before it that never started."""
     monkeypatch.setattr(ex, "ProcessPoolExecutor", _DyingPool)
     _DyingPool.DEATHS, _DyingPool.deaths = deaths, 0
     got: dict[int, str] = {}
     with LocalExecutor(2) as pool:
         if deaths < MAX_ATTEMPTS:
-            pool.run(str, ["die", "ok"], got.__setitem__)
-            assert got == {0: "die", 1: "ok"}
+            pool.run(str, ["queued", "die", "ok"], got.__setitem__)
+            assert got == {0: "queued", 1: "die", 2: "ok"}
         else:
             with pytest.raises(ParameterError, match=rf"limit max_job_attempts "
-                                                     rf"\({MAX_ATTEMPTS}\) exceeded: job 0"):
-                pool.run(str, ["die", "ok"], got.__setitem__)
+                                                     rf"\({MAX_ATTEMPTS}\) exceeded: job 1 was "
+                                                     "running"):
+                pool.run(str, ["queued", "die", "ok"], got.__setitem__)
     assert _DyingPool.deaths == deaths
 
 

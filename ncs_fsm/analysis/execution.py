@@ -15,12 +15,15 @@ call :func:`run_jobs`, which opens one for a single batch of jobs.
 A worker process that dies (killed, out of memory, a crash in native code) costs the jobs in
 hand: the pool is started again and those jobs run again; the results already handed to
 ``done`` are kept. "In hand" is what a local pool has been given and not yet returned: at most
-``2 x workers`` jobs, those running and those queued behind them (the standard pool does not say
-which of them had started, so they are not told apart). A job that is in hand at
+``2 x workers`` jobs, those running and those queued behind them. Each worker notes the job it
+is running in a small shared array, so a death counts an attempt only against the jobs that
+were running then (the one whose worker died, and those of the other workers, which the broken
+pool stops too); the queued ones run again uncounted (if none had started, every job in hand
+counts, so that a pool that dies at start-up still ends). A job that was running at
 :data:`MAX_ATTEMPTS` deaths is reported (ParameterError ``limit max_job_attempts ...``), not
-retried forever; a job running or queued next to one that kills its worker each time is in
-hand at those deaths too, so the job named (the lowest number) is one of the jobs in hand then,
-not necessarily the culprit.
+retried forever; a job that happens to run next to one that kills its worker each time is
+counted too, so the job named (the lowest number) is one that was running at those deaths, not
+necessarily the culprit.
 
 Workers build what a job needs once: :func:`worker_memo` keeps a few built values (diagrams) per
 process and thread, keyed by content, so a job carries a small description (the diagram spec)
@@ -113,6 +116,28 @@ class Executor:
         self.close()
 
 
+_SLOTS: Any = None  # in a worker: the job index each worker of the pool runs (-1: none)
+_SLOT = -1  # this worker's place in it
+
+
+def _init_worker(slots: Any, counter: Any) -> None:
+    global _SLOTS, _SLOT
+    with counter.get_lock():
+        _SLOT = counter.value % len(slots)
+        counter.value += 1
+    _SLOTS = slots
+
+
+def _tracked(fn: Callable[[J], R], i: int, job: J) -> R:
+    """``fn(job)``, noted as job ``i`` in this worker's slot while it runs (a worker that dies
+    leaves its job noted)."""
+    _SLOTS[_SLOT] = i
+    try:
+        return fn(job)
+    finally:
+        _SLOTS[_SLOT] = -1
+
+
 class LocalExecutor(Executor):
     """This process (``workers=1``) or a pool of forked worker processes, started at the first
     batch of more than one job and kept until :meth:`close` (or started again when a worker
@@ -122,6 +147,7 @@ class LocalExecutor(Executor):
         check_backend(workers)
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
+        self._slots: Any = None
 
     def runs_here(self, jobs: int) -> bool:
         return self.workers == 1 or jobs <= 1
@@ -135,38 +161,46 @@ class LocalExecutor(Executor):
         queue = list(range(len(jobs)))[::-1]  # job indices still to run, next last
         attempts = [0] * len(jobs)
         while queue:
-            lost = self._run_pool(fn, jobs, done, queue)
-            for i in lost:
+            lost, started = self._run_pool(fn, jobs, done, queue)
+            for i in [i for i in lost if i in started] or lost:
                 attempts[i] += 1
                 if attempts[i] >= MAX_ATTEMPTS:
                     raise ParameterError(limit_exceeded(
-                        "max_job_attempts", MAX_ATTEMPTS, f"job {i} was in hand (running or "
-                        "queued) each time a worker process died"))
+                        "max_job_attempts", MAX_ATTEMPTS, f"job {i} was running each time a "
+                        "worker process died"))
             queue.extend(sorted(lost, reverse=True))
 
     def _run_pool(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any],
-                  queue: list[int]) -> list[int]:
-        """Run the queued jobs on the pool; the jobs in hand when it broke (a worker died)."""
+                  queue: list[int]) -> tuple[list[int], set[int]]:
+        """Run the queued jobs on the pool; the jobs in hand when it broke (a worker died), and
+        those of them that were running."""
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"))
+            ctx = mp.get_context("fork")
+            self._slots = ctx.Array("q", [-1] * self.workers)
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
+                                             initializer=_init_worker,
+                                             initargs=(self._slots, ctx.Value("i", 0)))
         pool = self._pool
+
+        def broken(extra: list[int]) -> tuple[list[int], set[int]]:
+            started = {int(v) for v in self._slots[:] if v >= 0}
+            self.close()
+            return sorted([*index.values(), *extra]), started
         index: dict[Future[R], int] = {}
         try:
             while queue or index:
                 while queue and len(index) < 2 * self.workers:  # a few ahead, not all at once
                     i = queue.pop()
                     try:
-                        index[pool.submit(fn, jobs[i])] = i
+                        index[pool.submit(_tracked, fn, i, jobs[i])] = i
                     except BrokenProcessPool:  # it broke since the last wait()
-                        self.close()
-                        return sorted([*index.values(), i])
+                        return broken([i])
                 finished, _ = wait(index, return_when=FIRST_COMPLETED)
                 for f in finished:
                     try:
                         result = f.result()
                     except BrokenProcessPool:
-                        self.close()
-                        return sorted(index.values())
+                        return broken([])
                     done(index.pop(f), result)
         except BaseException:
             for f in index:
@@ -174,7 +208,7 @@ class LocalExecutor(Executor):
             if index:  # jobs still running: do not leave them behind for the next batch
                 self.close()
             raise
-        return []
+        return [], set()
 
     def close(self) -> None:
         if self._pool is not None:
