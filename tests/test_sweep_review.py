@@ -208,3 +208,22 @@ def test_an_interrupted_sweep_resumes_with_the_points_left(tmp_path, monkeypatch
     again = sweep(None, AX, **kw)
     assert (again.computed, again.cached) == (1, 2)
     assert again.rows == full.rows
+
+
+def test_cli_chunk_cuts_the_jobs(monkeypatch, capsys):
+    """``ncs-fsm sweep --chunk`` reaches the sweep: 2 points x ceil(4 / 3) jobs."""
+    counts = []
+    real = sweep_run.run_jobs
+
+    def spy(fn, jobs, done, **kw):  # type: ignore[no-untyped-def]
+        counts.append(len(jobs))
+        return real(fn, jobs, done, **kw)
+
+    monkeypatch.setattr(sweep_run, "run_jobs", spy)
+    assert main(["sweep", "--grid", "p_drop=0,0.1", "--runs", "4", "--chunk", "3",
+                 "--horizon", "1", "--engine", "batch", "--no-cache", "--json"]) == 0
+    assert counts == [4]
+    assert main(["sweep", "--grid", "p_drop=0,0.1", "--runs", "4", "--horizon", "1",
+                 "--engine", "batch", "--no-cache", "--json"]) == 0
+    assert counts == [4, 2]
+    capsys.readouterr()
