@@ -37,7 +37,7 @@ from .blocks.probe import LinkCounts, PacketTrace
 from .diagram.build import Diagram, build
 from .diagram.file import DiagramSpec, load_diagram_spec
 from .diagram.links import Chain, replace_links
-from .diagram.values import MAX_HORIZON_STEPS
+from .diagram.values import MAX_HORIZON_STEPS, chart_sources
 from .engine.random import derive_seeds
 from .errors import ParameterError, limit_exceeded
 from .resources import CHARTS_DIR  # the shipped charts: installed package data or charts/
@@ -355,8 +355,9 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
         spec = replace_links(spec, links)
     overrides = scenario_overrides(spec, sets or {}, {
         "kp": kp, "ki": ki, "p_drop": p_drop, "delay_max": delay_max, "delay_law": delay_law})
-    d = build(spec, overrides, network=network, engine=engine, base_step=base_step,
-              horizon=horizon)
+    with chart_sources() as texts:  # shipped with the jobs: workers need no chart files
+        d = build(spec, overrides, network=network, engine=engine, base_step=base_step,
+                  horizon=horizon)
     logged = [n for n, _, _ in d.log]
     full = tuple(n for n in ENVELOPE_SIGNALS if n in logged)
     if "y" in logged and "y" not in full:
@@ -365,7 +366,8 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     seeds = derive_seeds(seed, runs) if run_seeds is None else [int(x) for x in run_seeds]
     started = time.perf_counter()
     parts = run_parts(d, spec, overrides, seeds, SimOptions(
-        network, engine, base_step, horizon, divergence_bound, full, min(keep, runs), chunk),
+        network, engine, base_step, horizon, divergence_bound, full, min(keep, runs), chunk,
+        tuple(sorted(texts.items()))),
         progress, workers, scheduler, dask_workers, executor)
     per = {k: [p.per_run[k] for p in parts] for k in parts[0].per_run}
     counts_all = {k: [c for p in parts for c in p.counts[k]] for k in d.probes}

@@ -29,6 +29,7 @@ from .blocks.probe import LinkCounts, PacketTrace
 from .diagram.build import Diagram, build
 from .diagram.file import DiagramSpec
 from .diagram.schedule import run
+from .diagram.values import chart_sources
 
 PER_RUN = ("J", "IAE", "ISE", "ITAE", "ISCO", "overshoot_pct", "rise_time", "settling_time")
 MAX_BLOCK = 256  # runs of one envelope block
@@ -58,6 +59,7 @@ class SimOptions:
     full: tuple[str, ...]
     keep: int  # runs 0 .. keep-1 are kept whole
     chunk: int
+    texts: tuple[tuple[str, str], ...] = ()  # path -> text of the charts the build read
 
 
 @dataclass(frozen=True)
@@ -77,10 +79,13 @@ class SimPart:
     keep: int  # the first ``keep`` runs of this part are kept whole
     chunk: int  # runs simulated side by side at most
     block: int  # runs per envelope block (parts start on a block boundary)
+    texts: tuple[tuple[str, str], ...] = ()  # the charts' texts, read by the caller
 
     def build(self) -> Diagram:
-        return build(self.spec, dict(self.overrides), network=self.network, engine=self.engine,
-                     base_step=self.base_step, horizon=self.horizon)
+        """The diagram, its charts built from :attr:`texts` (not read from the disk)."""
+        with chart_sources(dict(self.texts)):
+            return build(self.spec, dict(self.overrides), network=self.network,
+                         engine=self.engine, base_step=self.base_step, horizon=self.horizon)
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,7 +144,8 @@ def run_part(job: SimPart, d: Diagram | None = None,
     counts run-steps of this part."""
     if d is None:
         d = worker_memo(content_digest("simulate", job.spec, job.overrides, job.network,
-                                       job.engine, job.base_step, job.horizon), job.build)
+                                       job.engine, job.base_step, job.horizon, job.texts),
+                        job.build)
     runs = len(job.seeds)
     per: dict[str, list[np.ndarray]] = {k: [] for k in PER_RUN}
     counts: dict[str, list[LinkCounts]] = {k: [] for k in d.probes}
@@ -223,7 +229,7 @@ def run_parts(d: Diagram, spec: DiagramSpec, overrides: dict[str, Any], seeds: l
         jobs = [SimPart(spec, tuple(overrides.items()), opts.network, opts.engine,
                         opts.base_step, opts.horizon, opts.divergence_bound, opts.full,
                         tuple(seeds[lo:lo + size]), lo, max(0, min(opts.keep - lo, size)),
-                        opts.chunk, block) for lo in range(0, runs, size)]
+                        opts.chunk, block, opts.texts) for lo in range(0, runs, size)]
         if ex is None or ex.runs_here(len(jobs)):  # one part: here, on ``d``, with progress
             return [run_part(jobs[0], d, progress)]
         out: dict[int, PartResult] = {}

@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 from execution_helpers import BOUNDS, SCENARIO, SIM, TUNE, same_simulation
 
-from ncs_fsm.analysis.execution import LocalExecutor, check_backend, open_executor
+from ncs_fsm.analysis.execution import Executor, LocalExecutor, check_backend, open_executor
 from ncs_fsm.cli import main
 from ncs_fsm.errors import ParameterError
-from ncs_fsm.simulate import SimulationResult, simulate
+from ncs_fsm.simulate import SimulationResult, load, simulate
 from ncs_fsm.simulate_parts import envelope_block
 from ncs_fsm.simulate_parts import run_part as REAL_RUN_PART
+from ncs_fsm.sweep.grid import Axis
+from ncs_fsm.sweep.run import sweep
 from ncs_fsm.tune.ga import tune
 from ncs_fsm.tune.objective import LaneEvaluator, scenario_from
 
@@ -155,3 +157,73 @@ def test_a_pool_broken_at_submit_retries_the_jobs(monkeypatch) -> None:
     with ex.LocalExecutor(2) as pool:
         pool.run(abs, [-1, -2, -3, -4, -5], lambda i, r: got.__setitem__(i, r))
     assert got == {0: 1, 1: 2, 2: 3, 3: 4, 4: 5} and len(_InlinePool.made) == 2
+
+
+def _paper_copy(tmp_path) -> str:
+    import shutil
+
+    shutil.copytree(os.path.join(os.path.dirname(__file__), "..", "charts"),
+                    tmp_path / "charts")
+    return str(tmp_path / "charts" / "paper_loop.yaml")
+
+
+def _drop_everything(diagram: str) -> None:
+    path = os.path.join(os.path.dirname(diagram), "packet_drop.yaml")
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    assert "accept = rand() >= p" in text
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text.replace("accept = rand() >= p", "accept = rand() >= 1.0"))
+
+
+def test_a_chart_edit_reaches_the_workers_of_a_kept_pool(tmp_path, pool) -> None:
+    """A pool reused over several calls builds from the charts' texts of each call: a worker
+    that kept the diagram of the old text would give the old J."""
+    diagram = _paper_copy(tmp_path)
+    args = dict(runs=4, seed=3, horizon=2.0, engine="batch")
+    before = simulate(diagram, executor=pool, **args)  # type: ignore[arg-type]
+    _drop_everything(diagram)
+    after = simulate(diagram, executor=pool, **args)  # type: ignore[arg-type]
+    here = simulate(diagram, **args)  # type: ignore[arg-type]
+    assert not np.array_equal(before.per_run["J"], after.per_run["J"])
+    np.testing.assert_array_equal(after.per_run["J"], here.per_run["J"])
+    tuned = scenario_from(load(diagram), {}, engine="batch", horizon=2.0)
+    gains = np.array([[0.2, 0.1], [0.3, 0.05]])
+    with LaneEvaluator(tuned, [1, 2], executor=pool) as ev:
+        on_pool = ev.evaluate(gains)
+    np.testing.assert_array_equal(on_pool, LaneEvaluator(tuned, [1, 2]).evaluate(gains))
+
+
+class _Elsewhere(Executor):
+    """Runs each job, pickled and unpickled, after the chart files are gone (a worker with no
+    copy of them)."""
+
+    workers = 2
+
+    def __init__(self, gone: str):
+        self.gone = gone
+
+    def run(self, fn, jobs, done) -> None:  # type: ignore[no-untyped-def]
+        import pickle
+        import shutil
+
+        shutil.rmtree(self.gone, ignore_errors=True)
+        for i, job in enumerate(jobs):
+            done(i, fn(pickle.loads(pickle.dumps(job))))
+
+
+def test_workers_need_no_chart_files(tmp_path) -> None:
+    diagram = _paper_copy(tmp_path)
+    _drop_everything(diagram)  # a text no process built before
+    args = dict(runs=4, seed=3, horizon=2.0, engine="batch")
+    here = simulate(diagram, **args)  # type: ignore[arg-type]
+    shipped = simulate(diagram, executor=_Elsewhere(str(tmp_path / "charts")),
+                       **args)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(shipped.per_run["J"], here.per_run["J"])
+    diagram = _paper_copy(tmp_path / "sweep")
+    kw = dict(runs=2, seed=3, horizon=1.0, engine="batch")
+    axes = (Axis("p_drop", (0.0, 0.5)),)
+    ref = sweep(diagram, axes, **kw)  # type: ignore[arg-type]
+    far = sweep(diagram, axes, executor=_Elsewhere(os.path.dirname(diagram)),
+                **kw)  # type: ignore[arg-type]
+    assert [r["J_mean"] for r in far.rows] == [r["J_mean"] for r in ref.rows]

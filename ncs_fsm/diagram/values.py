@@ -13,7 +13,9 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import math
+import threading
 from collections import OrderedDict
+from collections.abc import Iterator, Mapping
 from fractions import Fraction
 from typing import Any
 
@@ -100,11 +102,41 @@ SHARED_MODELS = 64  # chart models kept per process, by path and content
 _SHARED: OrderedDict[tuple[str, str], ChartModel] = OrderedDict()
 
 
+class _Sources:
+    def __init__(self, given: Mapping[str, str]):
+        self.given = given
+        self.seen: dict[str, str] = {}
+
+
+_SOURCES = threading.local()
+
+
+@contextlib.contextmanager
+def chart_sources(given: Mapping[str, str] | None = None) -> Iterator[dict[str, str]]:
+    """Within it (in this thread), :func:`shared_chart` takes a chart's text from ``given``
+    (path -> text) instead of reading the file when the path is there, and notes every text
+    it took in the dict it yields. The caller of a parallel run builds the diagram once in
+    here and ships the texts with the jobs; a worker builds from them, never from the disk.
+    Nested, it takes the texts given to the enclosing one too."""
+    before: _Sources | None = getattr(_SOURCES, "now", None)
+    _SOURCES.now = src = _Sources({**(before.given if before is not None else {}),
+                                   **(given or {})})
+    try:
+        yield src.seen
+    finally:
+        _SOURCES.now = before
+
+
 def shared_chart(path: str) -> ChartModel:
     """:func:`~ncs_fsm.chart.loader.load_chart`, the model shared by every build of this
     process while the file's text is the same (models are frozen): a sweep or a worker builds
     many diagrams of the same charts, and parsing them again was most of a build."""
-    text = yamlio.read_text_file(path)
+    src: _Sources | None = getattr(_SOURCES, "now", None)
+    text = src.given.get(path) if src is not None else None
+    if text is None:
+        text = yamlio.read_text_file(path)
+    if src is not None:
+        src.seen[path] = text
     key = (path, hashlib.sha256(text.encode("utf-8")).hexdigest())
     got = _SHARED.get(key)
     if got is None:

@@ -24,6 +24,7 @@ from ..analysis.execution import Executor, check_backend, run_jobs
 from ..analysis.montecarlo import DIVERGENCE_BOUND, finite_means, mean_interval, run_warnings
 from ..diagram.build import Diagram, build
 from ..diagram.file import DiagramSpec
+from ..diagram.values import chart_sources
 from ..engine.random import derive_seeds
 from ..errors import Diagnostic, LoadError, NcsError, ParameterError, limit_exceeded
 from ..simulate import (
@@ -62,6 +63,7 @@ class ChunkJob:
     horizon: float | None
     base_step: float | None
     divergence_bound: float
+    texts: tuple[tuple[str, str], ...] = ()  # the charts' texts (path, text), read by sweep()
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,9 +78,10 @@ class ChunkResult:
 
 def run_chunk(job: ChunkJob) -> ChunkResult:
     """Simulate one job (module level, so that worker processes can run it)."""
-    res = simulate(job.spec, sets=dict(job.overrides), run_seeds=job.seeds, keep=0,
-                   engine=job.engine, network=job.network, horizon=job.horizon,
-                   base_step=job.base_step, divergence_bound=job.divergence_bound)
+    with chart_sources(dict(job.texts)):  # the charts as sweep() read them, not the disk
+        res = simulate(job.spec, sets=dict(job.overrides), run_seeds=job.seeds, keep=0,
+                       engine=job.engine, network=job.network, horizon=job.horizon,
+                       base_step=job.base_step, divergence_bound=job.divergence_bound)
     return ChunkResult(res.per_run, res.diverged, res.links, dict(res.overflow),
                        (res.scenario.get("kp"), res.scenario.get("ki")),
                        str(res.scenario.get("engine")))
@@ -259,17 +262,18 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         return build(spec, overrides, network=network, horizon=horizon, base_step=base_step,
                      engine="batch" if engine == "auto" else engine)
 
-    try:
-        d = check(fixed)  # the fixed overrides' own errors first
-    except ParameterError as exc:
-        raise _fixed_error(exc, where) from None
-    bad = []  # one line per bad value, all of them in one pass
-    for a in axes:
-        for v in a.values:
-            try:
-                check({**fixed, a.name: v})
-            except (ParameterError, LoadError) as exc:
-                bad.append(_grid_error(a.name, v, exc, where))
+    with chart_sources() as texts:  # every chart a point reads: shipped with the jobs
+        try:
+            d = check(fixed)  # the fixed overrides' own errors first
+        except ParameterError as exc:
+            raise _fixed_error(exc, where) from None
+        bad = []  # one line per bad value, all of them in one pass
+        for a in axes:
+            for v in a.values:
+                try:
+                    check({**fixed, a.name: v})
+                except (ParameterError, LoadError) as exc:
+                    bad.append(_grid_error(a.name, v, exc, where))
     if len(bad) == 1 and bad[0].line == 0:
         raise ParameterError(str(bad[0]))
     if bad:
@@ -295,7 +299,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     size = runs if chunk is None or tune is not None else chunk
     jobs: list[Any] = [ChunkJob(i, spec, tuple({**fixed, **points[i]}.items()),
                                 seeds[lo:lo + size], engine, network, horizon, base_step,
-                                divergence_bound)
+                                divergence_bound, tuple(sorted(texts.items())))
                        for i in todo for lo in range(0, runs, size)]
     if tune is not None:
         jobs = [TuneJob(j.point, j, tune, pi) for j in jobs]

@@ -15,7 +15,7 @@ worker processes or Dask), and another engine can be plugged in by implementing 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -26,6 +26,7 @@ from ..blocks.control import PIBlock
 from ..diagram.build import Diagram, build
 from ..diagram.file import DiagramSpec
 from ..diagram.schedule import run
+from ..diagram.values import chart_sources
 from ..errors import ParameterError
 
 PENALTY = DIVERGENCE_BOUND  # the score of a diverging run (1e6)
@@ -50,10 +51,17 @@ class Scenario:
     network: bool = True
     horizon: float | None = None
     chunk: int = 4000
+    texts: tuple[tuple[str, str], ...] = ()  # charts' texts shipped to workers (path, text)
 
     def build(self) -> Diagram:
-        return build(self.spec, dict(self.overrides), network=self.network, engine=self.engine,
-                     horizon=self.horizon)
+        return self.build_noting()[0]
+
+    def build_noting(self) -> tuple[Diagram, dict[str, str]]:
+        """The diagram, its charts from :attr:`texts` where given (else from the disk), and
+        the texts of every chart it read."""
+        with chart_sources(dict(self.texts)) as seen:
+            return build(self.spec, dict(self.overrides), network=self.network,
+                         engine=self.engine, horizon=self.horizon), seen
 
 
 def pi_block(d: Diagram) -> PIBlock:
@@ -165,9 +173,10 @@ class LaneEvaluator:
         self.calls += 1
         kp, ki, seeds = _lanes(gains, self.seeds)
         ex = self.executor
+        if self._diagram is None:  # built here once: the texts it read travel with the jobs
+            self._diagram, texts = self.scenario.build_noting()
+            self.scenario = replace(self.scenario, texts=tuple(sorted(texts.items())))
         if ex is None or ex.runs_here(min(p * m, ex.workers)):
-            if self._diagram is None:
-                self._diagram = self.scenario.build()
             return lane_J(self._diagram, kp, ki, seeds, self.scenario.chunk,
                           self.progress).reshape(p, m)
         size = min(self.scenario.chunk, -(-p * m // ex.workers))
