@@ -80,3 +80,25 @@ def test_bad_connect_timeout_is_one_line_before_any_work(value, capsys, monkeypa
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: NCS_FSM_CONNECT_TIMEOUT={value!r}: expected seconds from 0.5 to "
                    "600 (limit connect_timeout)"], err
+
+
+def test_a_scheduler_without_workers_is_one_line_within_the_timeout(capsys,
+                                                                   monkeypatch) -> None:
+    """A scheduler that no worker joins took the jobs and waited for ever; now the wait for a
+    worker is bounded by connect_timeout (1 s here) and ends in one line naming it."""
+    import logging
+
+    from distributed import LocalCluster
+
+    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "1")
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1",
+                      scheduler_port=0, dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as bare:
+        addr = bare.scheduler_address
+        t0 = time.monotonic()
+        assert main(["simulate", "--horizon", "1", "--runs", "4", "--engine", "batch",
+                     "--scheduler", addr]) == 2
+        assert time.monotonic() - t0 < 20
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: --scheduler {addr}: no Dask worker joined the scheduler within 1 s "
+                   f"(limit connect_timeout); start some with `dask worker {addr}`"], err

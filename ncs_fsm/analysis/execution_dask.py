@@ -11,7 +11,8 @@ as the limit ``max_job_attempts`` (for a local cluster; an existing scheduler ap
 
 Reaching a scheduler is bounded by :data:`CONNECT_TIMEOUT` seconds (the limit
 ``connect_timeout``; ``$NCS_FSM_CONNECT_TIMEOUT`` changes it, 0.5 to 600 s): an address where no
-scheduler answers is one ParameterError after that time, not a hang. On start, every worker
+scheduler answers is one ParameterError after that time, not a hang, and so is a scheduler that
+has no worker within that time once reached. On start, every worker
 imports the simulation modules once (the cost counts as the cluster's start-up, not as a job's).
 """
 
@@ -119,6 +120,8 @@ class DaskExecutor(Executor):
                                              silence_logs=logging.CRITICAL)
             self._client = Client(self._cluster, set_as_default=False)
         try:
+            if scheduler is not None:
+                self._wait_for_a_worker(scheduler, timeout)
             self._client.run(_preload)
         except BaseException:
             self.close()
@@ -126,6 +129,17 @@ class DaskExecutor(Executor):
         info = self._client.scheduler_info()
         self.workers = max(1, sum(int(w.get("nthreads", 1))
                                   for w in info.get("workers", {}).values()))
+
+    def _wait_for_a_worker(self, scheduler: str, timeout: float) -> None:
+        """A scheduler with no worker would take jobs and never run them: wait for one at
+        most ``timeout`` s (the limit connect_timeout), then one line."""
+        try:
+            self._client.wait_for_workers(1, timeout=timeout)
+        except (OSError, TimeoutError):
+            raise ParameterError(
+                f"--scheduler {scheduler}: no Dask worker joined the scheduler within "
+                f"{timeout:g} s (limit connect_timeout); start some with `dask worker "
+                f"{scheduler}`") from None
 
     def on_every_worker(self, fn: Callable[[], R]) -> dict[str, R]:
         """``fn()`` run once on every worker (by worker address), e.g. to time a warm-up."""
