@@ -95,6 +95,7 @@ def test_a_scheduler_without_workers_is_one_line_within_the_timeout(capsys,
                       scheduler_port=0, dashboard_address=None,
                       silence_logs=logging.CRITICAL) as bare:
         addr = bare.scheduler_address
+        capsys.readouterr()  # what the bare scheduler's start wrote
         t0 = time.monotonic()
         assert main(["simulate", "--horizon", "1", "--runs", "4", "--engine", "batch",
                      "--scheduler", addr]) == 2
@@ -102,3 +103,20 @@ def test_a_scheduler_without_workers_is_one_line_within_the_timeout(capsys,
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: --scheduler {addr}: no Dask worker joined the scheduler within 1 s "
                    f"(limit connect_timeout); start some with `dask worker {addr}`"], err
+
+
+def test_a_worker_of_another_version_is_one_line_naming_it(cluster, monkeypatch) -> None:
+    """Every worker reports its ncs_fsm version on connecting; one that differs from this
+    process's (here: this process claims another) is one ParameterError naming the worker."""
+    import ncs_fsm
+    from ncs_fsm.analysis.execution_dask import DaskExecutor
+
+    theirs = ncs_fsm.__version__
+    monkeypatch.setattr(ncs_fsm, "__version__", "0.0.0-other")
+    with pytest.raises(ParameterError) as err:
+        DaskExecutor(scheduler=cluster.address)
+    text = str(err.value)
+    assert "\n" not in text
+    assert text.startswith(f"--scheduler {cluster.address}: Dask worker tcp://127.0.0.1:")
+    assert text.endswith(f"runs ncs_fsm {theirs}, this process 0.0.0-other; install the same "
+                         "version on every worker"), text

@@ -13,7 +13,10 @@ Reaching a scheduler is bounded by :data:`CONNECT_TIMEOUT` seconds (the limit
 ``connect_timeout``; ``$NCS_FSM_CONNECT_TIMEOUT`` changes it, 0.5 to 600 s): an address where no
 scheduler answers is one ParameterError after that time, not a hang, and so is a scheduler that
 has no worker within that time once reached. On start, every worker
-imports the simulation modules once (the cost counts as the cluster's start-up, not as a job's).
+imports the simulation modules once (the cost counts as the cluster's start-up, not as a job's)
+and reports its ncs_fsm version: one that differs from this process's, or a worker that cannot
+import ncs_fsm, is one ParameterError naming the worker. A scheduler lost during a run is one
+ParameterError too.
 """
 
 from __future__ import annotations
@@ -82,11 +85,28 @@ def connect_timeout() -> float:
 
 
 def _preload() -> str:
-    """Run on every worker at start: the imports a job needs, done once."""
+    """Run on every worker at start: the imports a job needs, done once; the worker's version
+    of ncs_fsm (compared with this one's: :func:`_check_workers`)."""
+    import ncs_fsm
     import ncs_fsm.simulate  # noqa: F401
     import ncs_fsm.tune.objective  # noqa: F401
 
-    return os.environ.get("NCS_FSM_CACHE_DIR", "")
+    return str(ncs_fsm.__version__)
+
+
+def _check_workers(where: str, got: dict[str, Any]) -> None:
+    """One ParameterError naming the first worker that could not import ncs_fsm or runs
+    another version of it than this process (its jobs could not give the same bits)."""
+    import ncs_fsm
+
+    for addr, v in sorted(got.items()):
+        if isinstance(v, BaseException):
+            raise ParameterError(f"{where}: Dask worker {addr} cannot run ncs_fsm jobs: "
+                                 f"{type(v).__name__}: {_first_line(v)}")
+        if v != ncs_fsm.__version__:
+            raise ParameterError(f"{where}: Dask worker {addr} runs ncs_fsm {v}, this process "
+                                 f"{ncs_fsm.__version__}; install the same version on every "
+                                 "worker")
 
 
 class DaskExecutor(Executor):
@@ -101,6 +121,7 @@ class DaskExecutor(Executor):
         from distributed import Client, LocalCluster
 
         self._cluster: Any = None
+        self._scheduler = scheduler or "of the local cluster"
         timeout = connect_timeout()
         if scheduler is not None:
             try:
@@ -122,7 +143,8 @@ class DaskExecutor(Executor):
         try:
             if scheduler is not None:
                 self._wait_for_a_worker(scheduler, timeout)
-            self._client.run(_preload)
+            _check_workers(f"--scheduler {scheduler}" if scheduler is not None else
+                           "local Dask cluster", self._client.run(_preload, on_error="return"))
         except BaseException:
             self.close()
             raise
@@ -152,7 +174,10 @@ class DaskExecutor(Executor):
 
     def run(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any]
             ) -> None:
+        from concurrent.futures import CancelledError
+
         from distributed import as_completed
+        from distributed.comm import CommClosedError
         from distributed.scheduler import KilledWorker
 
         tag = uuid.uuid4().hex
@@ -169,6 +194,10 @@ class DaskExecutor(Executor):
                         "each time a Dask worker died")) from None
                 done(index[f.key], result)
                 f.release()
+        except (CommClosedError, CancelledError) as exc:  # the scheduler went away
+            self._client.cancel(futures)
+            raise ParameterError(f"Dask scheduler {self._scheduler}: connection lost during "
+                                 f"the run ({type(exc).__name__}: {_first_line(exc)})") from None
         except BaseException:
             self._client.cancel(futures)
             raise
