@@ -12,6 +12,7 @@ diverged (:mod:`ncs_fsm.analysis.montecarlo`).
 
 from __future__ import annotations
 
+import inspect
 import math
 import numbers
 import os
@@ -59,7 +60,7 @@ ENVELOPE_SIGNALS = ("r", "y", "u")  # logged for every run, for the mean and ban
 
 __all__ = ["MAX_HORIZON_STEPS", "MAX_LOG_VALUES", "MAX_RUNS", "METRICS", "PAPER_GAINS",
            "PAPER_J", "PAPER_LOOP", "LinkStats", "SimulationResult", "Summary", "link_stats",
-           "load", "simulate"]
+           "check_simulation", "load", "simulate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -342,22 +343,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     ``executor`` the caller opened. The result is the same bits on any of them, with any
     number of workers and any ``chunk`` (:mod:`ncs_fsm.simulate_parts`).
     """
-    if run_seeds is not None:
-        runs = len(run_seeds)
-    check_arguments(dict(runs=runs, keep=keep, chunk=chunk, seed=seed, kp=kp, ki=ki,
-                         p_drop=p_drop, delay_max=delay_max, horizon=horizon,
-                         base_step=base_step, divergence_bound=divergence_bound,
-                         delay_law=delay_law))
-    check_backend(workers, scheduler, dask_workers)
-    engine = resolve_engine(engine, runs)
-    spec = load(diagram)
-    if links:
-        spec = replace_links(spec, links)
-    overrides = scenario_overrides(spec, sets or {}, {
-        "kp": kp, "ki": ki, "p_drop": p_drop, "delay_max": delay_max, "delay_law": delay_law})
-    with chart_sources() as texts:  # shipped with the jobs: workers need no chart files
-        d = build(spec, overrides, network=network, engine=engine, base_step=base_step,
-                  horizon=horizon)
+    runs, engine, spec, overrides, d, texts = _checked_build(dict(locals()))
     logged = [n for n, _, _ in d.log]
     full = tuple(n for n in ENVELOPE_SIGNALS if n in logged)
     if "y" in logged and "y" not in full:
@@ -402,3 +388,33 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
                             tuple(seeds), scenario, d, time.perf_counter() - started, overflow,
                             np.concatenate(bad_parts), {k: s.result() for k, s in sums.items()},
                             overrides, _link_params(d) if network else {}, divergence_bound)
+
+
+def check_simulation(diagram: str | DiagramSpec | None = None, **kw: Any) -> Diagram:
+    """What :func:`simulate` (same arguments) checks before it runs a realisation: the
+    arguments, the backend keywords and the diagram's build with the overrides, raising as it
+    would; the diagram built. The CLI calls it before it starts a backend."""
+    bound = inspect.signature(simulate).bind(diagram, **kw)
+    bound.apply_defaults()
+    return _checked_build(dict(bound.arguments))[4]
+
+
+def _checked_build(a: dict[str, Any]) -> tuple[int, str, DiagramSpec, dict[str, Any], Diagram,
+                                               dict[str, str]]:
+    """The checks and the build of simulate (its arguments ``a``): runs, engine, spec,
+    overrides, diagram, and the texts of the charts it read (path -> text)."""
+    runs = len(a["run_seeds"]) if a["run_seeds"] is not None else a["runs"]
+    check_arguments({"runs": runs, **{k: a[k] for k in (
+        "keep", "chunk", "seed", "kp", "ki", "p_drop", "delay_max", "horizon", "base_step",
+        "divergence_bound", "delay_law")}})
+    check_backend(a["workers"], a["scheduler"], a["dask_workers"])
+    engine = resolve_engine(a["engine"], runs)
+    spec = load(a["diagram"])
+    if a["links"]:
+        spec = replace_links(spec, a["links"])
+    overrides = scenario_overrides(spec, a["sets"] or {}, {
+        k: a[k] for k in ("kp", "ki", "p_drop", "delay_max", "delay_law")})
+    with chart_sources() as texts:  # shipped with the jobs: workers need no chart files
+        d = build(spec, overrides, network=a["network"], engine=engine,
+                  base_step=a["base_step"], horizon=a["horizon"])
+    return runs, engine, spec, overrides, d, texts

@@ -227,3 +227,19 @@ def test_workers_need_no_chart_files(tmp_path) -> None:
     far = sweep(diagram, axes, executor=_Elsewhere(os.path.dirname(diagram)),
                 **kw)  # type: ignore[arg-type]
     assert [r["J_mean"] for r in far.rows] == [r["J_mean"] for r in ref.rows]
+
+
+@pytest.mark.parametrize("bad", [["--set", "no_such_param=1"], ["--set", "p_drop=2"]])
+def test_simulate_checks_its_input_before_starting_a_backend(bad, capsys, monkeypatch) -> None:
+    """A bad override with --dask-workers 2 is its error lines, and no cluster was started for it
+    (simulate started the backend first, then built the diagram)."""
+    import ncs_fsm.analysis.execution as execution
+
+    def started(*a: object, **k: object) -> None:
+        raise AssertionError("a backend was started before the input was checked")
+
+    monkeypatch.setattr(execution, "open_executor", started)
+    assert main(["simulate", "--horizon", "1", "--engine", "batch", "--dask-workers", "2",
+                 *bad]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and all("Traceback" not in line for line in err), err

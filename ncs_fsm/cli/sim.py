@@ -121,17 +121,18 @@ def _with_links(args: argparse.Namespace) -> Any:
 
 @noting_links
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from ..simulate import simulate
+    from ..simulate import check_simulation, simulate
 
     kw = _scenario_kwargs(args)
     backend = backend_of(args)
     diagram = _with_links(args)
+    kw.update(runs=args.runs, network=not args.no_network, engine=args.engine,
+              base_step=args.base_step, chunk=args.chunk)
+    check_simulation(diagram, **kw)  # bad input fails here, before a backend starts
     if args.out:
         check_out_dir(args.out)
     with open_backend(backend) as ex, ProgressBar("simulate", args.runs, "runs") as bar:
-        res = simulate(diagram, runs=args.runs, network=not args.no_network,
-                       engine=args.engine, base_step=args.base_step, chunk=args.chunk,
-                       progress=RateProgress(bar), executor=ex, **kw)
+        res = simulate(diagram, progress=RateProgress(bar), executor=ex, **kw)
     for w in res.warnings():
         print(f"ncs-fsm simulate: warning: {w}", file=sys.stderr)
     if args.json:
