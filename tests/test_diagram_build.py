@@ -517,3 +517,39 @@ def test_a_plant_that_cannot_be_discretised_is_located(tmp_path: Path,
     text = small_text().replace("num: [5.0]", "num: [1.0, 2.0, 3.0]")  # improper
     d = only(build_errors(tmp_path, text)[1])
     assert d.place == "blocks.plant" and "transfer function is improper" in d.message
+
+
+def test_shared_chart_models_are_thread_safe(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Threads of one process (a Dask worker's) share the chart models: a hit that another
+    thread evicts between the lookup and the move to the end was a KeyError. The store below
+    yields the GIL inside its lookup, so that the eviction lands there without the lock."""
+    import threading
+    import time
+    from collections import OrderedDict
+
+    import ncs_fsm.diagram.values as values
+
+    class Slow(OrderedDict):  # type: ignore[type-arg]
+        def get(self, key: Any, default: Any = None) -> Any:
+            got = super().get(key, default)
+            time.sleep(0.002)
+            return got
+
+    monkeypatch.setattr(values, "_SHARED", Slow())
+    monkeypatch.setattr(values, "SHARED_MODELS", 1)
+    charts = [str(PAPER.parent / n) for n in ("packet_drop.yaml", "random_delay.yaml")]
+    errors: list[BaseException] = []
+
+    def work(k: int) -> None:
+        try:
+            for i in range(12):
+                values.shared_chart(charts[(i + k) % 2])
+        except BaseException as exc:  # noqa: BLE001 - the test reports it
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors

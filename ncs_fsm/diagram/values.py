@@ -100,6 +100,7 @@ def param_kind(block_type: str, key: str) -> str:
 
 SHARED_MODELS = 64  # chart models kept per process, by path and content
 _SHARED: OrderedDict[tuple[str, str], ChartModel] = OrderedDict()
+_SHARED_LOCK = threading.Lock()
 
 
 class _Sources:
@@ -138,13 +139,16 @@ def shared_chart(path: str) -> ChartModel:
     if src is not None:
         src.seen[path] = text
     key = (path, hashlib.sha256(text.encode("utf-8")).hexdigest())
-    got = _SHARED.get(key)
-    if got is None:
-        got = _SHARED[key] = load_chart_node(yamlio.read_yaml(text, path), path)
+    with _SHARED_LOCK:  # threads of one process (a Dask worker's) share the models
+        got = _SHARED.get(key)
+        if got is not None:
+            _SHARED.move_to_end(key)
+            return got
+    got = load_chart_node(yamlio.read_yaml(text, path), path)  # not under the lock: slow
+    with _SHARED_LOCK:
+        _SHARED[key] = got
         while len(_SHARED) > SHARED_MODELS:
             _SHARED.popitem(last=False)
-    else:
-        _SHARED.move_to_end(key)
     return got
 
 
