@@ -407,7 +407,7 @@ def _checked_build(a: dict[str, Any]) -> tuple[int, str, DiagramSpec, dict[str, 
     check_arguments({"runs": runs, **{k: a[k] for k in (
         "keep", "chunk", "seed", "kp", "ki", "p_drop", "delay_max", "horizon", "base_step",
         "divergence_bound", "delay_law")}})
-    check_backend(a["workers"], a["scheduler"], a["dask_workers"])
+    check_backend(a["workers"], a["scheduler"], a["dask_workers"], a["executor"])
     engine = resolve_engine(a["engine"], runs)
     spec = load(a["diagram"])
     if a["links"]:

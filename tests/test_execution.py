@@ -243,3 +243,18 @@ def test_simulate_checks_its_input_before_starting_a_backend(bad, capsys, monkey
                  *bad]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err and all("Traceback" not in line for line in err), err
+
+
+def test_an_executor_and_another_backend_keyword_is_an_error(pool) -> None:
+    """docs/api.md: one backend keyword at most; executor= with workers=2 was silently run on
+    the executor."""
+    sweep_axes = (Axis("p_drop", (0.0,)),)
+    calls = [lambda: simulate(runs=2, horizon=1.0, engine="batch", workers=2, executor=pool),
+             lambda: sweep(None, sweep_axes, runs=2, horizon=1.0, engine="batch",
+                           dask_workers=2, executor=pool),
+             lambda: tune(SCENARIO, BOUNDS, **TUNE, workers=2, executor=pool),
+             lambda: LaneEvaluator(SCENARIO, [1], scheduler="tcp://127.0.0.1:1", executor=pool)]
+    for call in calls:
+        with pytest.raises(ParameterError, match="^executor and --(workers|dask-workers|"
+                           "scheduler) exclude each other; give one$"):
+            call()

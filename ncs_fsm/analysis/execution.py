@@ -60,11 +60,13 @@ __all__ = ["MAX_ATTEMPTS", "MAX_WORKERS", "Executor", "LocalExecutor", "check_ba
 
 
 def check_backend(workers: int = 1, scheduler: str | None = None,
-                  dask_workers: int | None = None) -> None:
+                  dask_workers: int | None = None, executor: object = None) -> None:
     """The backend options checked before any work (ParameterError named as the options):
-    one backend, a well-formed address, counts within :data:`MAX_WORKERS`, Dask installed."""
-    given = [o for o, v in (("--workers", workers != 1), ("--dask-workers",
-             dask_workers is not None), ("--scheduler", scheduler is not None)) if v]
+    one backend (an open ``executor`` is one too), a well-formed address, counts within
+    :data:`MAX_WORKERS`, Dask installed."""
+    given = [o for o, v in (("executor", executor is not None), ("--workers", workers != 1),
+                            ("--dask-workers", dask_workers is not None),
+                            ("--scheduler", scheduler is not None)) if v]
     if len(given) > 1:
         raise ParameterError(f"{' and '.join(given)} exclude each other; give one")
     for name, n in (("--workers", workers), ("--dask-workers", dask_workers)):
@@ -231,10 +233,10 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], A
              workers: int = 1, scheduler: str | None = None,
              dask_workers: int | None = None, executor: Executor | None = None) -> None:
     """Run one batch of jobs on ``executor``, or on an executor opened (and closed) for it."""
+    check_backend(workers, scheduler, dask_workers, executor)
     if executor is not None:
         executor.run(fn, jobs, done)
         return
-    check_backend(workers, scheduler, dask_workers)
     if not jobs:
         return
     with open_executor(workers, scheduler, dask_workers) as ex:

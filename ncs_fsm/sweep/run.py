@@ -237,8 +237,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
                          p_drop=p_drop, delay_max=delay_max, horizon=horizon,
                          base_step=base_step, divergence_bound=divergence_bound,
                          delay_law=delay_law))
-    if executor is None:
-        check_backend(workers, scheduler, dask_workers)  # before the grid builds
+    check_backend(workers, scheduler, dask_workers, executor)  # before the grid builds
     if not axes:
         raise ParameterError("--grid: give at least one axis (NAME=START:STOP:COUNT)")
     points = grid_points(axes)

@@ -327,7 +327,7 @@ def tune(make_evaluator: Callable[[list[int]], Evaluator] | Scenario, bounds: Bo
         return _tune(make_evaluator, bounds, optimizer, pop_size, generations, runs,
                      validation_runs, seed, penalty, progress, validation_progress)
     scenario = make_evaluator
-    check_backend(workers, scheduler, dask_workers)
+    check_backend(workers, scheduler, dask_workers, executor)
     with contextlib.ExitStack() as stack:
         if executor is None:
             executor = stack.enter_context(open_executor(workers, scheduler, dask_workers))

@@ -148,7 +148,7 @@ class LaneEvaluator:
     def __init__(self, scenario: Scenario, seeds: Sequence[int], workers: int = 1,
                  progress: ProgressFn | None = None, *, scheduler: str | None = None,
                  dask_workers: int | None = None, executor: Executor | None = None):
-        check_backend(workers, scheduler, dask_workers)
+        check_backend(workers, scheduler, dask_workers, executor)
         self.scenario = scenario
         self.seeds = tuple(int(s) for s in seeds)
         self.evaluations = 0  # realisations simulated
