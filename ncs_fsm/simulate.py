@@ -390,11 +390,14 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
                             overrides, _link_params(d) if network else {}, divergence_bound)
 
 
+_SIMULATE = inspect.signature(simulate)  # the arguments check_simulation takes
+
+
 def check_simulation(diagram: str | DiagramSpec | None = None, **kw: Any) -> Diagram:
     """What :func:`simulate` (same arguments) checks before it runs a realisation: the
     arguments, the backend keywords and the diagram's build with the overrides, raising as it
     would; the diagram built. The CLI calls it before it starts a backend."""
-    bound = inspect.signature(simulate).bind(diagram, **kw)
+    bound = _SIMULATE.bind(diagram, **kw)
     bound.apply_defaults()
     return _checked_build(dict(bound.arguments))[4]
 
