@@ -276,3 +276,15 @@ def test_no_eta_from_the_first_sliver_of_work() -> None:
     early = [ln for ln in lines if "(0/100" in ln or "(1/100" in ln]
     assert early and all(ln.endswith("ETA ?") for ln in early), lines
     assert any("(50/100 runs)" in ln and "ETA 00:0" in ln for ln in lines), lines
+
+
+def test_late_sweep_write_failure_is_the_same_one_line(capsys: pytest.CaptureFixture[str],
+                                                       tmp_path: Path) -> None:
+    """sweep writes its outputs through the same helper as simulate and tune (cli/outputs)."""
+    (tmp_path / "sweep.csv").mkdir()
+    code, out, err = run_cli(capsys, "sweep", "--grid", "p_drop=0,0.1", "--runs", "2",
+                             "--horizon", "1", "--engine", "batch", "--no-cache", "--out",
+                             str(tmp_path))
+    assert code == 1 and "p_drop" in out and "written to" not in out
+    assert err == [f"error: --out {tmp_path}: writing {tmp_path}/sweep.csv failed: is a "
+                   "directory (the result above is complete; only the files are missing)"]

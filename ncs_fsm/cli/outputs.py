@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import errno
 import os
+import sys
 import tempfile
+from collections.abc import Callable
 from typing import TextIO
 
-from .common import UsageError
+from .common import EXIT_FAIL, EXIT_OK, UsageError
 
-__all__ = ["check_out_dir", "open_out_file", "write_failure", "reason"]
+__all__ = ["check_out_dir", "open_out_file", "write_failure", "reason", "written"]
 
 _REASONS = {
     errno.EROFS: "read-only file system",
@@ -86,3 +88,16 @@ def write_failure(option: str, path: str, exc: OSError) -> str:
     where = getattr(exc, "filename", None) or path
     return (f"error: {option} {path}: writing {where} failed: {reason(exc)} (the result above is "
             "complete; only the files are missing)")
+
+
+def written(out: str, write: Callable[[], object], what: str, quiet: bool = False) -> int:
+    """Write ``--out`` (after the result was printed): exit code 1 and the one line of
+    :func:`write_failure` on failure; else ``what written to OUT`` (unless ``quiet``: --json)."""
+    try:
+        write()
+    except OSError as exc:
+        print(write_failure("--out", out, exc), file=sys.stderr)
+        return EXIT_FAIL
+    if not quiet:
+        print(f"{what} written to {out}")
+    return EXIT_OK

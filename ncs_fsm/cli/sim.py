@@ -18,7 +18,6 @@ import numpy as np
 
 from .backend import add_backend_options, backend_of, open_backend
 from .common import (
-    EXIT_FAIL,
     EXIT_OK,
     UsageError,
     _positive,
@@ -29,7 +28,7 @@ from .common import (
     json_clean,
 )
 from .link_notes import noting_links, split_link
-from .outputs import check_out_dir, write_failure
+from .outputs import check_out_dir, written
 from .progress import ProgressBar, RateProgress
 
 
@@ -148,14 +147,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def _written(args: argparse.Namespace, write: Callable[[], object], what: str) -> int:
     """Write ``--out`` (after the result was printed): exit code 1 and one line on failure."""
-    try:
-        write()
-    except OSError as exc:
-        print(write_failure("--out", args.out, exc), file=sys.stderr)
-        return EXIT_FAIL
-    if not args.json:
-        print(f"{what} written to {args.out}")
-    return EXIT_OK
+    return written(args.out, write, what, quiet=args.json)
 
 
 def _bounds(text: str) -> tuple[tuple[float, float], tuple[float, float]]:

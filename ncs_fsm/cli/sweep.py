@@ -15,7 +15,6 @@ from typing import Any
 
 from .backend import add_backend_options, backend_of
 from .common import (
-    EXIT_FAIL,
     EXIT_OK,
     _positive,
     _positive_int,
@@ -24,7 +23,7 @@ from .common import (
     json_clean,
 )
 from .link_notes import noting_links
-from .outputs import check_out_dir, write_failure
+from .outputs import check_out_dir, written
 from .progress import ProgressBar, rate_text
 from .sim import _add_link_option, add_search_options
 
@@ -120,14 +119,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from ..sweep.export import write_tables
         from ..sweep.figures import sweep_figures
 
-        try:
-            write_tables(pl.out, res.rows, pl.stem)
-            sweep_figures(pl.out, res.axes, res.rows, pl.title, pl.stem)
-        except OSError as exc:
-            print(write_failure("--out", pl.out, exc), file=sys.stderr)
-            return EXIT_FAIL
-        if not args.json:
-            print(f"{pl.stem}.csv, {pl.stem}.jsonl and figures written to {pl.out}")
+        out = pl.out
+
+        def write() -> None:
+            write_tables(out, res.rows, pl.stem)
+            sweep_figures(out, res.axes, res.rows, pl.title, pl.stem)
+
+        return written(out, write, f"{pl.stem}.csv, {pl.stem}.jsonl and figures",
+                       quiet=args.json)
     return EXIT_OK
 
 
