@@ -7,8 +7,11 @@ own):
 * the batch engine at 1, 100, 1000 and 10,000 lanes;
 * the compiled engine (``engine="compiled"``, numba) at the same lane counts, on one core, and
   with its lanes in parallel over 2 threads (``NCS_FSM_THREADS=2``) at 1000 lanes and above;
-  its compile time is printed apart: cold (a fresh, empty cache directory) and cached (the
-  warm-up's load of the machine code from the cache);
+  its compile time is printed apart, as two figures: cold (a compile into a fresh, empty cache
+  directory) and cached (a fresh process loading the machine code from the cache). The cache is
+  warmed in a step of its own first (a process that compiles the diagram's code into the cache
+  if it is not there yet, e.g. after a change of the engine), so that no measurement after it
+  compiles; that step's time is printed too;
 * ``bench/handwritten.py`` (the paper loop written directly in numpy, the practical limit) at the
   same lane counts and on the same run seeds (the mean J column shows they agree);
 * ``bench/handwritten_tick.py``: the same by hand, but with the network stepped at every tick as
@@ -71,7 +74,7 @@ class Measurement:
     peak_rss_mib: float
     build_s: float
     mean_j: float
-    warm_s: float = 0.0  # the one-lane warm-up (the compiled engine: loading its cached code)
+    warm_s: float = 0.0  # the one-lane warm-up (the compiled engine: compile or cached load)
 
     @property
     def median_s(self) -> float:
@@ -196,6 +199,10 @@ def main(argv: list[str] | None = None) -> int:
     base = measure("baseline", 1, 0, HORIZON)
     interp = measure("interpreted", 1, n_interp, HORIZON)
     cold = None if args.no_cold else measure("cold", 1, 0, HORIZON)
+    # the compiled engine's code into the shared cache (compiles it where the engine changed),
+    # then a fresh process's load of it from the cache: no later measurement compiles
+    warm = measure("compiled", 1, 0, HORIZON)
+    cached = measure("compiled", 1, 0, HORIZON)
     rows: list[tuple[Measurement, Measurement]] = []
     comp: dict[int, tuple[Measurement, Measurement | None]] = {}
     ticked: list[tuple[Measurement, Measurement]] = []
@@ -239,11 +246,12 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("compiled engine (numba; the blocks and the charts' ticks of a lane in one compiled "
           "loop):")
-    if cold is not None:
-        print(f"compile time: {cold.seconds[0]:.1f} s cold (empty cache; the diagram timed "
-              "here), "
-              f"{comp[lanes_list[0]][0].warm_s:.2f} s to load it cached (one-lane warm-up, "
-              "includes the first lane)")
+    cold_s = f"{cold.seconds[0]:.1f} s" if cold is not None else "not measured (--no-cold)"
+    print(f"compile time, cold (a fresh process, empty cache): {cold_s}")
+    print(f"compile time, cached (a fresh process loading the code from the warmed cache; "
+          f"includes its one-lane first run): {cached.warm_s:.2f} s")
+    print(f"(the warm-up step before them, which fills the cache where the code is not in it "
+          f"yet: {warm.warm_s:.2f} s)")
     print(f"{'lanes':>6} | {'real/s':>10} {'s/run':>8} {'RSS MiB':>8} {'reps':>4} | "
           f"{'2 threads':>10} {'speed-up':>8} | {'comp/hand':>9} {'comp/batch':>10} | "
           f"{'mean J compiled':>15}")
