@@ -34,6 +34,7 @@ from .layout import Names, generic_names, layout_of
 from .names import DBL_OPS as _DBL_OPS
 from .names import INT_OPS as _INT_OPS
 from .names import MATH as _MATH
+from .names import MAX_NEST
 from .names import TO_INT as _TO_INT
 from .names import conv as _conv
 from .names import lit as _lit
@@ -75,9 +76,6 @@ class _Unit:
     ret: str = "0"
     flag: str | None = None
     loops: int = 0
-
-
-MAX_NEST = 14  # loops a generated line may sit in (CPython allows 20 nested blocks)
 
 
 def _has_return(stmts: tuple[ir.Stmt, ...]) -> bool:

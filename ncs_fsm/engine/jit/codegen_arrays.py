@@ -7,44 +7,20 @@ evaluation; otherwise it is a helper function called where the expression stands
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from ...chart.lang import ir
+from .codegen_part import CodePart
 from .names import DBL_OPS, INT_OPS, MATH, TO_INT, conv, lit, simple
 
 if TYPE_CHECKING:
-    from .layout import Layout, Names
+    pass
 
 __all__ = ["ArrayCode"]
 
 
-class ArrayCode:
+class ArrayCode(CodePart):
     """The array part of the generator; the chart generator provides the rest."""
-
-    lay: Layout
-    nm: Names
-    generic: Names
-    pure: bool
-    called: bool
-    funcs: list[str]
-
-    def tmp(self) -> str:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def fname(self, kind: str) -> str:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def emit(self, line: str) -> None:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def ex(self, e: Any) -> str:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def arr(self, key: str) -> str:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def _unsupported(self, what: str) -> Exception:  # pragma: no cover - ChartSource
-        raise NotImplementedError
 
     _RED_OUT = {"first": "int", "count": "int", "any": "bool", "all": "bool", "argmax": "int",
                 "argmin": "int"}

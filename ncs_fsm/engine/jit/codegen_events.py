@@ -34,11 +34,11 @@ from typing import TYPE_CHECKING, Any
 from ...chart.lang import ir
 from ...chart.lower_events import EV_KEY, NB_KEY
 from ..failures import MAX_BROADCAST_DEPTH, MAX_TICK_BROADCASTS
+from .codegen_part import CodePart
+from .names import MAX_NEST
 
 if TYPE_CHECKING:
-    from ...chart.lower import TickProgram
-    from ...chart.model import ChartModel
-    from .layout import Layout, Names
+    from .layout import Layout
 
 __all__ = ["UNCACHED", "EventCode", "event_flag_lines"]
 
@@ -56,40 +56,8 @@ def event_flag_lines(lay: Layout, ints: str, present: dict[str, str]) -> list[st
     return [f"{ints}[{lay.events[e]}] = 1 if {present[e]} else 0" for e in lay.events]
 
 
-class EventCode:
+class EventCode(CodePart):
     """The event part of the generator; the chart generator provides the rest."""
-
-    lay: Layout
-    nm: Names
-    generic: Names
-    model: ChartModel
-    prog: TickProgram
-    funcs: list[str]
-    units: list[Any]
-    buf: Any
-    active: set[object]
-    nest: int
-    pure: bool
-    cond: int
-    called: bool
-
-    def tmp(self) -> str:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def fname(self, kind: str) -> str:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def emit(self, line: str) -> None:  # pragma: no cover - provided by ChartSource
-        raise NotImplementedError
-
-    def _body(self, stmts: tuple[ir.Stmt, ...]) -> None:  # pragma: no cover - ChartSource
-        raise NotImplementedError
-
-    def _flat(self, stmts: tuple[ir.Stmt, ...]) -> None:  # pragma: no cover - ChartSource
-        raise NotImplementedError
-
-    def _unsupported(self, what: str) -> Exception:  # pragma: no cover - ChartSource
-        raise NotImplementedError
 
     # ------------------------------------------------------------------ setup
     def events_setup(self) -> None:
@@ -167,7 +135,8 @@ class EventCode:
 
     def dispatch(self, x: ir.Dispatch) -> None:
         if not self.units[0].inline and self.units is not self.bc_units:
-            raise self._unsupported(f"{x.label} inside loops nested more than a dozen deep")
+            raise self._unsupported(f"{x.label} inside loops nested more than {MAX_NEST - 2} "
+                                    "deep (MAX_NEST)")
         name = self.broadcaster()
         d = self.bc_depth
         self.emit(f"if {d} >= {MAX_BROADCAST_DEPTH}:")

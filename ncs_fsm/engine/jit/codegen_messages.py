@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING
 
 from ...chart.lang import ir
 from ...chart.messages import MsgInfo, message_infos
-from ...chart.model import ChartModel
+from .codegen_part import CodePart
+from .names import MAX_NEST
 
 if TYPE_CHECKING:
     from .layout import Layout, Names
@@ -144,25 +145,8 @@ class MsgLines:
         return [f"{self.slot(m.valid_key)} = 0" for m in self.infos.values() if not m.output]
 
 
-class MessageCode:
+class MessageCode(CodePart):
     """The message part of the generator; the chart generator provides the rest."""
-
-    model: ChartModel
-    lay: Layout
-    nm: Names
-    generic: Names
-    pure: bool
-    cond: int
-    called: bool
-    nest: int
-    funcs: list[str]
-    names: dict[object, str]
-
-    # provided by ChartSource
-    tmp: Callable[[], str]
-    fname: Callable[[str], str]
-    emit: Callable[[str], None]
-    fresh: Callable[[], None]
 
     def msg_lines(self, nm: Names | None = None) -> MsgLines:
         infos = {m.name: m for m in message_infos(self.model)}
@@ -179,7 +163,7 @@ class MessageCode:
         return name
 
     def msg_stmt(self, x: ir.Stmt) -> None:
-        if self.nest + 2 > 14:  # too deep for the loops of an insert: a helper function
+        if self.nest + 2 > MAX_NEST:  # too deep for the loops of an insert: a helper function
             name = self._in_helper(("msg", id(x)), self.msg_lines(self.generic).stmt(x), "0")
             self.emit(f"{name}({self.nm.args})")
             return
@@ -188,7 +172,7 @@ class MessageCode:
 
     def _Receive(self, e: ir.Receive) -> str:
         m = self.msg_lines().infos[e.msg]
-        if self.pure and self.cond == 0 and self.nest + 1 <= 14:  # nothing read before it
+        if self.pure and self.cond == 0 and self.nest + 1 <= MAX_NEST:  # nothing read before
             r = self.tmp()
             for line in self.msg_lines().receive(m, r):
                 self.emit(line)

@@ -7,7 +7,11 @@ from typing import Any
 
 from ...chart.lang import ir
 
-__all__ = ["DBL_OPS", "INT_OPS", "MATH", "TO_INT", "conv", "lit", "simple"]
+__all__ = ["DBL_OPS", "INT_OPS", "MATH", "MAX_NEST", "TO_INT", "conv", "lit", "simple"]
+
+# Loops a generated line may sit in (CPython allows 20 nested blocks): deeper code is a call of
+# a module-level helper function (its own nesting starts again at 1).
+MAX_NEST = 14
 
 
 def lit(v: Any, kind: str) -> str:
