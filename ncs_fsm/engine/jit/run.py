@@ -4,7 +4,8 @@ hand the results back in the scheduler's :class:`~ncs_fsm.diagram.schedule.RawRu
 A chart's run-time error inside compiled code (:class:`~.runtime.LaneFault`) re-runs the same
 lanes with the batch engine, which stops with the error every engine reports (same message,
 tick and lane): the compiled code only detects that an error happens, the batch engine says
-which. ``threads`` > 1 runs the lanes in numba's parallel loop over that many threads.
+which. ``threads`` > 1 (``$NCS_FSM_THREADS``) splits the lanes into that many blocks, run by
+as many Python threads at once on the one compiled lane function (it releases the GIL).
 """
 
 from __future__ import annotations
