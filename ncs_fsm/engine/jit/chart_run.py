@@ -41,17 +41,13 @@ from ..compiled import CompiledChart
 from ..failures import ChartRuntimeError
 from .blocks import initial_rows
 from .cache import load_module
+from .chart_module import HEADER
 from .chart_run_messages import message_arrays, message_lines
 from .codegen import ChartSource
 from .layout import Layout
 
 __all__ = ["ChartRun", "chart_source", "run_chart"]
 
-_HEADER = """import numpy as np
-from numba import njit
-
-from ncs_fsm.engine.jit.runtime import *  # noqa: F403
-"""
 _NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
@@ -136,7 +132,7 @@ def chart_source(model: ChartModel) -> tuple[str, Layout, list[tuple[str, str, i
     body += [f"            RD[ln, k, :] = {nm.D}", f"            RI[ln, k, :] = {nm.I}"]
     body += [f"            RA{i}[ln, k, :] = {a}" for i, a in enumerate(nm.A)]
     body += ["            DONE[ln] = k + 1", "    return 0"]
-    text = (_HEADER + "\n\n" + cs.source() + "\n\n@njit(**JIT)\ndef run_chart(" + params
+    text = (HEADER + "\n\n" + cs.source() + "\n\n@njit(**JIT)\ndef run_chart(" + params
             + "):\n" + "\n".join(body) + "\n")
     return text, lay, ins
 
