@@ -27,6 +27,7 @@ from ..compiled import CompiledChart
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
 from .blocks_messages import declare_hits, extra_arrays, message_inputs, stamp_outputs
+from .cache import remember
 from .chart_module import chart_module
 from .codegen import ChartSource, JitUnsupported
 from .codegen_events import event_flag_lines
@@ -334,17 +335,13 @@ def chart_storage(b: ChartBlock, lay: Layout, ctx: RunContext) -> list[np.ndarra
     offset = b.sample.offset * ctx.base_step
     lanes = ctx.lanes
     memo = (id(b.model), repr(sorted(b.params.items())), b.name, offset)
-    hit = _ROWS.get(memo)
-    if hit is None or hit[0] is not b.model:
-        hit = _ROWS[memo] = (b.model, _initial_rows(b, lay, offset))
-        while len(_ROWS) > 64:
-            _ROWS.pop(next(iter(_ROWS)))
-    out = [np.tile(row, (lanes, 1)) for row in hit[1]]
+    rows = remember(_ROWS, memo, b.model, lambda: _initial_rows(b, lay, offset))
+    out = [np.tile(row, (lanes, 1)) for row in rows]
     out.append(np.array([stream_key(seed, b.name) for seed in ctx.seeds], dtype=np.uint64))
     return out
 
 
-_ROWS: dict[tuple[Any, ...], tuple[Any, list[np.ndarray]]] = {}
+_ROWS: dict[tuple[Any, ...], tuple[object, list[np.ndarray]]] = {}
 
 
 def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]:
@@ -396,21 +393,18 @@ def charts_inline() -> bool:
     return os.environ.get("NCS_FSM_JIT_CHARTS", "inline") != "module"
 
 
-_INLINE: dict[tuple[Any, ...], tuple[Any, ChartSource]] = {}
+_INLINE: dict[tuple[Any, ...], tuple[object, ChartSource]] = {}
 
 
 def _tick_lines(ks: KernelSource, b: ChartBlock, names: Names) -> list[str]:
     """The lines of the lane function that tick chart block ``b`` on its storage ``names``."""
     if not charts_inline():
         return [f"{ks.chart(chart_module(b.model))}({names.args})"]
-    memo = (id(b.model), len(ks.chart_funcs), names)
-    got = _INLINE.get(memo)
-    if got is None or got[0] is not b.model:  # generated once per model, position and names
-        got = _INLINE[memo] = (b.model, ChartSource(b.model, f"q{len(ks.chart_funcs)}_", names))
-        while len(_INLINE) > 64:
-            _INLINE.pop(next(iter(_INLINE)))
-    ks.chart_funcs.append(got[1].source())
-    return got[1].lines
+    at = len(ks.chart_funcs)  # generated once per model, position and names
+    cs = remember(_INLINE, (id(b.model), at, names), b.model,
+                  lambda: ChartSource(b.model, f"q{at}_", names))
+    ks.chart_funcs.append(cs.source())
+    return cs.lines
 
 
 def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str], Finish | None]:

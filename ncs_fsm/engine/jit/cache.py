@@ -22,10 +22,29 @@ import importlib.util
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
+from typing import Any, TypeVar
 
 _DIR: Path | None = None
+_T = TypeVar("_T")
+
+# The in-process memos of generated pieces (chart modules, inline chart sources, initial storage
+# rows) each keep at most this many entries, the oldest dropped first.
+MEMO_SIZE = 64
+
+
+def remember(table: dict[Any, tuple[object, _T]], key: Any, owner: object,
+             make: Callable[[], _T]) -> _T:
+    """``table[key]`` made by ``make()`` once: ``key`` starts with ``id(owner)``, and an entry
+    whose owner is another object (an id reused after the first was freed) is made again."""
+    hit = table.get(key)
+    if hit is None or hit[0] is not owner:
+        hit = table[key] = (owner, make())
+        while len(table) > MEMO_SIZE:
+            table.pop(next(iter(table)))
+    return hit[1]
 _LOADED: dict[str, ModuleType] = {}
 
 

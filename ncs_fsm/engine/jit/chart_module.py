@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ...chart.model import ChartModel
-from .cache import module_name
+from .cache import module_name, remember
 from .codegen import ChartSource
 from .layout import generic_names
 
@@ -60,15 +60,13 @@ def module_text(cs: ChartSource) -> str:
             "    return 0\n")
 
 
-_MEMO: dict[int, tuple[ChartModel, ChartModule]] = {}
+_MEMO: dict[int, tuple[object, ChartModule]] = {}
 
 
 def chart_module(model: ChartModel) -> ChartModule:
     """The module of ``model`` (generated once per model object in a process)."""
-    hit = _MEMO.get(id(model))
-    if hit is None or hit[0] is not model:
+    def make() -> ChartModule:
         text = module_text(ChartSource(model, "q_"))
-        hit = _MEMO[id(model)] = (model, ChartModule(text, module_name(text)))
-        while len(_MEMO) > 64:
-            _MEMO.pop(next(iter(_MEMO)))
-    return hit[1]
+        return ChartModule(text, module_name(text))
+
+    return remember(_MEMO, id(model), model, make)
