@@ -158,3 +158,32 @@ def check_compiled(model: ChartModel, lanes: Sequence[Sequence[Step]],
             for i in range(len(lanes)):
                 assert _item(v, i) == run.value(name)[i, k], f"batch lane {i} tick {k}: {name}"
     return run
+
+
+def seeded_steps(model: ChartModel, seed: int, lanes: int = 3, ticks: int = 14,
+                 messages: bool = False) -> list[list[Step]]:
+    """Random values of every scalar input and random input events per lane and tick (numpy
+    seed ``seed``), and with ``messages`` 0-3 messages per input message and tick."""
+    rng = np.random.default_rng(seed)
+    out: list[list[Step]] = []
+    for _ in range(lanes):
+        steps = []
+        for k in range(ticks):
+            inputs: dict[str, object] = {}
+            msgs: dict[str, list[object]] = {}
+            for d in model.inputs:
+                if d.message is not None:
+                    if messages:
+                        n = int(rng.integers(0, 4))
+                        msgs[d.name] = [(float(rng.integers(-4, 9)), k * 1.0,
+                                         int(rng.integers(50)), True) if d.dtype == "packet"
+                                        else int(rng.integers(-2, 8)) for _ in range(n)]
+                elif not (d.is_array or d.dtype in ("packet", "enum")):
+                    kind = d.kind_of(d.name)
+                    inputs[d.name] = (bool(rng.integers(2)) if kind == "bool" else
+                                      int(rng.integers(-1, 4)) if kind == "int" else
+                                      float(rng.integers(-4, 8)) / 2)
+            events = tuple(e for e in model.events if rng.random() < 0.4)
+            steps.append(Step(inputs, events, messages=msgs))
+        out.append(steps)
+    return out

@@ -32,7 +32,7 @@ import chartgen_messages  # noqa: E402
 import chartgen_tree  # noqa: E402
 from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-from jit_chart_helpers import EXAMPLES, MAX_STATES, check_compiled  # noqa: E402
+from jit_chart_helpers import EXAMPLES, MAX_STATES, check_compiled, seeded_steps  # noqa: E402
 from statechart_helpers import Step, load, random_lane_steps  # noqa: E402
 from test_statechart_messages_properties import _with_messages  # noqa: E402
 
@@ -71,26 +71,6 @@ def _all_charts() -> list[tuple[str, str]]:
     return out
 
 
-def _random_steps(model: ChartModel, seed: int) -> list[list[Step]]:
-    """Random values of every scalar input and random input events, per lane and tick."""
-    rng = np.random.default_rng(seed)
-    lanes: list[list[Step]] = []
-    for _ in range(LANES):
-        steps = []
-        for _k in range(TICKS):
-            inputs: dict[str, object] = {}
-            for d in model.inputs:
-                if d.is_array or d.dtype in ("packet", "enum") or d.message is not None:
-                    continue
-                kind = d.kind_of(d.name)
-                inputs[d.name] = (bool(rng.integers(2)) if kind == "bool" else
-                                  int(rng.integers(-1, 4)) if kind == "int" else
-                                  float(rng.integers(-4, 8)) / 2)
-            steps.append(Step(inputs, tuple(e for e in model.events if rng.random() < 0.4)))
-        lanes.append(steps)
-    return lanes
-
-
 @pytest.mark.parametrize("file, name", _all_charts() if os.environ.get("NCS_FSM_JIT_CONFORMANCE")
                          == "all" else CHARTS)
 def test_conformance_chart_compiled_equals_ir_scalar_and_batch(file: str, name: str) -> None:
@@ -98,7 +78,7 @@ def test_conformance_chart_compiled_equals_ir_scalar_and_batch(file: str, name: 
     IR-scalar path holds after every tick (every key, the draws), with the batch engine's
     outputs and errors."""
     model = load(getattr(importlib.import_module(file), name))
-    check_compiled(model, _random_steps(model, 7), [1, 2, 3])
+    check_compiled(model, seeded_steps(model, 7, LANES, TICKS), [1, 2, 3])
 
 
 def test_limits_reached_in_compiled_code_are_the_batch_engine_errors() -> None:

@@ -42,12 +42,11 @@ import pytest
 pytest.importorskip("numba")
 
 import test_statechart_messages_conformance as conformance  # noqa: E402
-from jit_chart_helpers import check_compiled  # noqa: E402
+from jit_chart_helpers import check_compiled, seeded_steps  # noqa: E402
 from statechart_helpers import Step  # noqa: E402
 from statechart_helpers import load as chart_load  # noqa: E402
 from test_engine_jit import _same_run  # noqa: E402
 
-from ncs_fsm.chart.model import ChartModel  # noqa: E402
 from ncs_fsm.cli import main  # noqa: E402
 from ncs_fsm.diagram.build import build  # noqa: E402
 from ncs_fsm.diagram.links import replace_links  # noqa: E402
@@ -274,33 +273,6 @@ def test_netem_link_from_the_command_line(arq_msg: dict,
 MSG_CHARTS = ("V36", "V39_RELAY", "TIES", "FORWARD", "V41", "WITH_EVENTS")
 
 
-def _message_steps(model: ChartModel, seed: int, lanes: int = 3, ticks: int = 14
-                   ) -> list[list[Step]]:
-    """Random scalar inputs, input events and 0-3 input messages per tick, per lane."""
-    rng = np.random.default_rng(seed)
-    out: list[list[Step]] = []
-    for _ in range(lanes):
-        steps = []
-        for k in range(ticks):
-            inputs: dict[str, object] = {}
-            msgs: dict[str, list[object]] = {}
-            for d in model.inputs:
-                if d.message is not None:
-                    n = int(rng.integers(0, 4))
-                    msgs[d.name] = [(float(rng.integers(-4, 9)), k * 1.0, int(rng.integers(50)),
-                                     True) if d.dtype == "packet" else
-                                    int(rng.integers(-2, 8)) for _ in range(n)]
-                elif not (d.is_array or d.dtype in ("packet", "enum")):
-                    kind = d.kind_of(d.name)
-                    inputs[d.name] = (bool(rng.integers(2)) if kind == "bool" else
-                                      int(rng.integers(-1, 4)) if kind == "int" else
-                                      float(rng.integers(-4, 8)) / 2)
-            events = tuple(e for e in model.events if rng.random() < 0.4)
-            steps.append(Step(inputs, events, messages=msgs))
-        out.append(steps)
-    return out
-
-
 @pytest.mark.parametrize("name", [k for k, v in vars(conformance).items() if isinstance(v, str)
                                   and v.lstrip().startswith("chart:")]
                          if os.environ.get("NCS_FSM_JIT_CONFORMANCE") == "all" else MSG_CHARTS)
@@ -311,7 +283,7 @@ def test_message_conformance_chart_compiled_equals_ir_scalar_and_batch(name: str
     included) after every tick is the IR-scalar path's, the outputs the batch engine's. Each
     compiles one small chart; ``NCS_FSM_JIT_CONFORMANCE=all`` runs all nine."""
     model = chart_load(getattr(conformance, name))
-    check_compiled(model, _message_steps(model, 11), [1, 2, 3])
+    check_compiled(model, seeded_steps(model, 11, messages=True), [1, 2, 3])
 
 
 def test_nan_priority_into_a_full_queue_compiled_is_the_batch_error() -> None:
