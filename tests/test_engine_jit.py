@@ -189,6 +189,88 @@ def test_same_chart_is_one_module(paper: dict, monkeypatch: pytest.MonkeyPatch) 
 
 
 # ------------------------------------------------------------------ what it refuses
+
+# Every name of this chart (chart, states, events, data, messages, an enum and its members, a
+# function, its arguments and loop variable, a parameter) and its one string literal carry the
+# marker "Zq_"; its constructs cover events (input, local with a broadcast, output), messages
+# (an input FIFO, a local priority queue), a parallel top level, a function with a loop, a draw
+# and temporal logic.
+_NAMED = """\
+chart: Zq_chart
+sample_time: 1
+decomposition: parallel
+events:
+  Zq_go: {scope: input}
+  Zq_loc: {scope: local}
+  Zq_out: {scope: output}
+data:
+  Zq_u: {scope: input, type: double}
+  Zq_M: {scope: input, type: packet, message: {queue: fifo, capacity: 3}}
+  Zq_N: {scope: local, type: int, message: {queue: priority, capacity: 2, priority: {type: int, order: ascending}}}
+  Zq_mode: {scope: local, type: enum, values: [Zq_fast, Zq_slow], initial: Zq_slow}
+  Zq_arr: {scope: local, type: double, size: 3, initial: 0.5}
+  Zq_y: {scope: output, type: double}
+  Zq_k: {scope: parameter, type: int, initial: 2}
+functions:
+  Zq_f:
+    inputs: [Zq_a]
+    outputs: [Zq_r]
+    body: |
+      Zq_r = 0.0
+      for Zq_i in range(Zq_k):
+          Zq_r = Zq_r + Zq_a * Zq_arr[Zq_i]
+states:
+  Zq_R1:
+    default: Zq_A
+    states:
+      Zq_A:
+        during: 'Zq_y = Zq_f(Zq_u) + uniform(0.0, 1.0)'
+        on:
+          - {when: Zq_go, do: 'send(Zq_loc); send(Zq_out)'}
+        transitions:
+          - {to: Zq_B, event: Zq_M, condition: "Zq_M.data.seq > 2 and Zq_mode == 'Zq_slow'"}
+      Zq_B:
+        entry: 'send(Zq_N); Zq_N.data = 3'
+        transitions:
+          - {to: Zq_A, condition: 'after(2, tick)'}
+  Zq_R2:
+    default: Zq_C
+    states:
+      Zq_C:
+        on:
+          - {when: Zq_loc, do: 'Zq_y = Zq_y + 1'}
+"""
+
+
+def test_no_chart_text_reaches_the_generated_source(tmp_path: Path) -> None:
+    """The generator makes every identifier of its output: none of the chart's names or strings
+    (nor the diagram's block and log names) appear in the chart's code (inline, as a module of
+    its own, in the chart harness) or in the lane function. Only source is generated here."""
+    from ncs_fsm.blocks.base import RunContext
+    from ncs_fsm.chart.loader import load_chart_text
+    from ncs_fsm.engine.jit.chart_module import module_text
+    from ncs_fsm.engine.jit.chart_run import chart_source
+    from ncs_fsm.engine.jit.codegen_events import UNCACHED
+    from ncs_fsm.engine.jit.run import _source
+
+    model = load_chart_text(_NAMED)
+    cs = ChartSource(model, "q0_")
+    texts = ["\n".join(cs.lines), cs.source(), module_text(ChartSource(model, "q_")),
+             chart_source(model)[0]]
+    (tmp_path / "zq.yaml").write_text(_NAMED)
+    (tmp_path / "d.yaml").write_text(
+        "diagram: Zq_d\nhorizon: 3.0\nblocks:\n  Zq_ref: {type: step, time: 0.0}\n"
+        "  Zq_tx: {type: packetize, period: 1.0}\n  Zq_g: {type: chart, file: zq.yaml}\n"
+        "wires:\n  - Zq_ref.out -> Zq_g.Zq_u\n  - Zq_ref.out -> Zq_g.Zq_go\n"
+        "  - Zq_ref.out -> Zq_tx.in\n  - Zq_tx.out -> Zq_g.Zq_M\nlog:\n  Zq_log: Zq_g.Zq_y\n")
+    d = build(load(str(tmp_path / "d.yaml")), engine="compiled")
+    texts.append(_source(d, RunContext(d.base_step, 2, (1, 2), d.ticks, 1), True, ())[0])
+    for text in texts:
+        assert "zq" not in text.lower()
+    every = "\n".join(texts)  # the code of the broadcast, a message queue, a draw, a check
+    assert UNCACHED in every and "q0__bc" in every and "for " in every and "r_uniform(" in every
+    assert "fault_int()" in every
+
 def test_unknown_ir_is_refused_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
     """IR the generator does not know (a statement added to the IR later) is refused by the
     name of its node; the events of events_fuzz.yaml compile."""
