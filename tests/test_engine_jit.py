@@ -206,7 +206,8 @@ events:
 data:
   Zq_u: {scope: input, type: double}
   Zq_M: {scope: input, type: packet, message: {queue: fifo, capacity: 3}}
-  Zq_N: {scope: local, type: int, message: {queue: priority, capacity: 2, priority: {type: int, order: ascending}}}
+  Zq_N: {scope: local, type: int,
+         message: {queue: priority, capacity: 2, priority: {type: int, order: ascending}}}
   Zq_mode: {scope: local, type: enum, values: [Zq_fast, Zq_slow], initial: Zq_slow}
   Zq_arr: {scope: local, type: double, size: 3, initial: 0.5}
   Zq_y: {scope: output, type: double}
