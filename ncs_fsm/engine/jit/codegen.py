@@ -305,19 +305,7 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
         self.emit(f"{b} = {self.ex(x.stop)}")
         self.fresh()
         self.emit(f"{c} = check_step({self.ex(x.step)})")
-        self.emit(f"for {i} in range({a}, {b}, {c}):")
-        u = self.units[-1]
-        self.buf.depth += 1
-        self.emit(f"{self.store(x.var)} = {i}")
-        self.buf.depth -= 1
-        u.loops += 1
-        self.nest += 1
-        self._body(x.body)
-        self.nest -= 1
-        u.loops -= 1
-        if u.inline and u.flag is not None:
-            self.emit(f"if {u.flag}:")
-            self.emit("    break")
+        self._loop(f"for {i} in range({a}, {b}, {c}):", [f"{self.store(x.var)} = {i}", x.body])
 
     def select(self, x: ir.Select) -> None:
         done = self.tmp()

@@ -186,7 +186,8 @@ class EventCode(CodePart):
 
     def _loop(self, head: str, body: list[tuple[ir.Stmt, ...] | str],
               shared: bool = False) -> None:
-        """A loop ``head`` around ``body`` (statements, or lines given as text)."""
+        """A loop ``head`` around ``body`` (statements, or lines given as text): a ``return``
+        inside breaks out of it (also the loop of a ``for`` statement)."""
         u = self.units[-1]
         self.emit(head)
         u.loops += 1
