@@ -32,10 +32,9 @@ from .chart_module import chart_module
 from .codegen import ChartSource, JitUnsupported
 from .codegen_events import event_flag_lines
 from .kernel import KernelSource, _hit
-from .layout import Layout, Names, layout_of
+from .layout import NP_KIND, Layout, Names, layout_of
 
 Finish = Callable[[], None]
-_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
 def declare_outputs(ks: KernelSource, b: Block) -> None:
@@ -47,7 +46,7 @@ def declare_outputs(ks: KernelSource, b: Block) -> None:
             dtype: Any = np.float64
             if isinstance(b, ChartBlock):
                 kind = b.model.datum(port.name).kind_of(port.name)
-                dtype, initial = _NP[kind], 0
+                dtype, initial = NP_KIND[kind], 0
             ks.value(sid, initial, dtype)
         elif port.kind == "packet":
             ks.packet(sid)
@@ -370,9 +369,10 @@ def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, 
         got, base = extra.get(key), key.rsplit("::", 1)[0]
         v = s[slots[key]] if key in slots.index else None  # (queues: not IR-scalar keys)
         if v is not None and np.ndim(v) == 0 and base in lay.arrays:  # a snapshot of an array
-            got = np.full(np.shape(s[slots[base]]), v, dtype=_NP[lay.array_kinds[i]])  # (its size)
+            kind = NP_KIND[lay.array_kinds[i]]
+            got = np.full(np.shape(s[slots[base]]), v, dtype=kind)  # (of its size)
         out.append(got if got is not None else
-                   np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy())
+                   np.asarray(v, dtype=NP_KIND[lay.array_kinds[i]]).copy())
     return out
 
 

@@ -26,6 +26,7 @@ from ...chart.messages import message_infos
 from ..batch_messages import queue_keys
 from .codegen import JitUnsupported
 from .codegen_messages import MsgLines
+from .layout import NP_KIND
 
 if TYPE_CHECKING:
     from ...blocks.base import Block
@@ -36,7 +37,6 @@ if TYPE_CHECKING:
 
 __all__ = ["declare_hits", "extra_arrays", "message_inputs", "stamp_outputs"]
 
-_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
 def _local_sizes(prog: TickProgram, data_size: dict[str, int], name: str) -> dict[str, int]:
@@ -65,13 +65,13 @@ def extra_arrays(one: IRScalarChart, lay: Layout) -> dict[str, np.ndarray]:
     s, slots, model = one.s, one.slots, one.model
     out: dict[str, np.ndarray] = {}
     for key, kind, m in queue_keys(model):
-        out[key] = np.zeros(m.cap(one.params), _NP[kind])
+        out[key] = np.zeros(m.cap(one.params), NP_KIND[kind])
     data_size = {k: len(s[slots[k]]) for d in model.data if d.is_array for k in d.keys()}
     sizes = _local_sizes(one.program, data_size, model.name)
     for f in one.program.functions:
         for key, kind, arr in f.local_kinds:
             if arr:
-                out[key] = np.zeros(sizes.get(key, 1), _NP[kind])
+                out[key] = np.zeros(sizes.get(key, 1), NP_KIND[kind])
     return out
 
 

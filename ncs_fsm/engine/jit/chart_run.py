@@ -44,11 +44,10 @@ from .cache import load_module
 from .chart_module import HEADER
 from .chart_run_messages import message_arrays, message_lines
 from .codegen import ChartSource
-from .layout import Layout
+from .layout import NP_KIND, Layout
 
 __all__ = ["ChartRun", "chart_source", "run_chart"]
 
-_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
 @dataclass(frozen=True)
@@ -200,7 +199,7 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
     xi = np.stack(xi_cols, axis=2) if xi_cols else np.zeros((lanes, ticks, 0), dtype=np.int64)
     rd = np.zeros((lanes, ticks, lay.n_dbl))
     ri = np.zeros((lanes, ticks, lay.n_ints), dtype=np.int64)
-    ra: list[np.ndarray] = [np.zeros((lanes, ticks, len(rows[2 + i])), dtype=_NP[kind])
+    ra: list[np.ndarray] = [np.zeros((lanes, ticks, len(rows[2 + i])), dtype=NP_KIND[kind])
           for i, kind in enumerate(lay.array_kinds)]
     done = np.zeros(lanes, dtype=np.int64)
     fn = load_module(text).run_chart

@@ -8,11 +8,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ...chart.lower import TickProgram
 from ...chart.model import ChartModel
 from ..batch_messages import queue_keys
 
-__all__ = ["Layout", "Names", "generic_names", "layout_of"]
+__all__ = ["NP_KIND", "Layout", "Names", "generic_names", "layout_of"]
+
+# the numpy type of a storage kind (of an array, a queue field)
+NP_KIND = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
 @dataclass
