@@ -18,6 +18,7 @@ import pytest
 
 pytest.importorskip("numba")
 
+from ncs_fsm.chart.loader import load_chart_text  # noqa: E402
 from ncs_fsm.diagram.build import build  # noqa: E402
 from ncs_fsm.diagram.schedule import RawRun, run  # noqa: E402
 from ncs_fsm.engine.jit import runtime as rt  # noqa: E402
@@ -248,7 +249,6 @@ def test_no_chart_text_reaches_the_generated_source(tmp_path: Path) -> None:
     (nor the diagram's block and log names) appear in the chart's code (inline, as a module of
     its own, in the chart harness) or in the lane function. Only source is generated here."""
     from ncs_fsm.blocks.base import RunContext
-    from ncs_fsm.chart.loader import load_chart_text
     from ncs_fsm.engine.jit.chart_module import module_text
     from ncs_fsm.engine.jit.chart_run import chart_source
     from ncs_fsm.engine.jit.codegen_events import UNCACHED
@@ -295,6 +295,21 @@ def test_unknown_ir_is_refused_by_name(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(codegen, "lower", novel)
     with pytest.raises(JitUnsupported, match="does not support the IR construct Novel"):
         ChartSource(model, "q0_")
+
+
+def test_a_comparison_outside_the_fixed_operators_is_refused_not_written() -> None:
+    """The generator writes a comparison's operator only from its own set: a Cmp node holding
+    anything else (the parser makes none) is refused by name."""
+    import dataclasses
+
+    from ncs_fsm.chart.lang import ir
+
+    cs = ChartSource(load_chart_text(_NAMED), "q0_")
+    cmp = next(n for n in ir.nodes((cs.prog.step, tuple(cs.prog.subs.values())))
+               if isinstance(n, ir.Cmp))
+    assert cs.ex(cmp).startswith("(")
+    with pytest.raises(JitUnsupported, match="comparison"):
+        cs.ex(dataclasses.replace(cmp, op="< __import__('os').getpid() <"))
 
 
 def test_chart_error_reported_as_the_batch_engine_words_it(tmp_path: Path) -> None:
