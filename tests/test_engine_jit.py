@@ -10,6 +10,7 @@ generated code (random stream, 64-bit integer checks, conversions) are checked o
 from __future__ import annotations
 
 import math
+import os
 import random
 from pathlib import Path
 
@@ -157,10 +158,15 @@ def test_simulate_engine_option(paper: dict) -> None:
         simulate(runs=2, engine="fast")
 
 
+@pytest.mark.skipif(os.environ.get("NCS_FSM_JIT_CONFORMANCE") != "all",
+                    reason="compiles the paper loop a second time (about 40 s of CPU); module "
+                    "mode is checked in the suite by the ARQ/message/netem diagram of "
+                    "test_engine_jit_messages.py; NCS_FSM_JIT_CONFORMANCE=all runs this too")
 def test_chart_modules_equal_batch(paper: dict, monkeypatch: pytest.MonkeyPatch) -> None:
     """NCS_FSM_JIT_CHARTS=module (each chart's tick a function in a module of its own) gives
-    the same bits as the batch engine. Compiles the paper loop a second time (about 40 s of CPU
-    from an empty cache: the three chart modules and the lane function calling them)."""
+    the same bits as the batch engine on the paper loop. Compiles the paper loop a second time
+    (about 40 s of CPU from an empty cache: the three chart modules and the lane function
+    calling them), so the suite leaves it to ``NCS_FSM_JIT_CONFORMANCE=all``."""
     monkeypatch.setenv("NCS_FSM_JIT_CHARTS", "module")
     seeds = derive_seeds(5, 4)
     _same_run(run(paper["compiled"], seeds, keep=2, full=("y",)),
