@@ -27,14 +27,14 @@ from ..compiled import CompiledChart
 from ..ir_scalar import IRScalarChart
 from ..random import stream_key
 from .blocks_messages import declare_hits, extra_arrays, message_inputs, stamp_outputs
+from .cache import remember
 from .chart_module import chart_module
 from .codegen import ChartSource, JitUnsupported
 from .codegen_events import event_flag_lines
 from .kernel import KernelSource, _hit
-from .layout import Layout, Names, layout_of
+from .layout import NP_KIND, Layout, Names, layout_of
 
 Finish = Callable[[], None]
-_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
 def declare_outputs(ks: KernelSource, b: Block) -> None:
@@ -46,7 +46,7 @@ def declare_outputs(ks: KernelSource, b: Block) -> None:
             dtype: Any = np.float64
             if isinstance(b, ChartBlock):
                 kind = b.model.datum(port.name).kind_of(port.name)
-                dtype, initial = _NP[kind], 0
+                dtype, initial = NP_KIND[kind], 0
             ks.value(sid, initial, dtype)
         elif port.kind == "packet":
             ks.packet(sid)
@@ -334,17 +334,13 @@ def chart_storage(b: ChartBlock, lay: Layout, ctx: RunContext) -> list[np.ndarra
     offset = b.sample.offset * ctx.base_step
     lanes = ctx.lanes
     memo = (id(b.model), repr(sorted(b.params.items())), b.name, offset)
-    hit = _ROWS.get(memo)
-    if hit is None or hit[0] is not b.model:
-        hit = _ROWS[memo] = (b.model, _initial_rows(b, lay, offset))
-        while len(_ROWS) > 64:
-            _ROWS.pop(next(iter(_ROWS)))
-    out = [np.tile(row, (lanes, 1)) for row in hit[1]]
+    rows = remember(_ROWS, memo, b.model, lambda: _initial_rows(b, lay, offset))
+    out = [np.tile(row, (lanes, 1)) for row in rows]
     out.append(np.array([stream_key(seed, b.name) for seed in ctx.seeds], dtype=np.uint64))
     return out
 
 
-_ROWS: dict[tuple[Any, ...], tuple[Any, list[np.ndarray]]] = {}
+_ROWS: dict[tuple[Any, ...], tuple[object, list[np.ndarray]]] = {}
 
 
 def _initial_rows(b: ChartBlock, lay: Layout, offset: float) -> list[np.ndarray]:
@@ -373,9 +369,10 @@ def initial_rows(compiled: CompiledChart, params: Mapping[str, Any], name: str, 
         got, base = extra.get(key), key.rsplit("::", 1)[0]
         v = s[slots[key]] if key in slots.index else None  # (queues: not IR-scalar keys)
         if v is not None and np.ndim(v) == 0 and base in lay.arrays:  # a snapshot of an array
-            got = np.full(np.shape(s[slots[base]]), v, dtype=_NP[lay.array_kinds[i]])  # (its size)
+            kind = NP_KIND[lay.array_kinds[i]]
+            got = np.full(np.shape(s[slots[base]]), v, dtype=kind)  # (of its size)
         out.append(got if got is not None else
-                   np.asarray(v, dtype=_NP[lay.array_kinds[i]]).copy())
+                   np.asarray(v, dtype=NP_KIND[lay.array_kinds[i]]).copy())
     return out
 
 
@@ -396,21 +393,18 @@ def charts_inline() -> bool:
     return os.environ.get("NCS_FSM_JIT_CHARTS", "inline") != "module"
 
 
-_INLINE: dict[tuple[Any, ...], tuple[Any, ChartSource]] = {}
+_INLINE: dict[tuple[Any, ...], tuple[object, ChartSource]] = {}
 
 
 def _tick_lines(ks: KernelSource, b: ChartBlock, names: Names) -> list[str]:
     """The lines of the lane function that tick chart block ``b`` on its storage ``names``."""
     if not charts_inline():
         return [f"{ks.chart(chart_module(b.model))}({names.args})"]
-    memo = (id(b.model), len(ks.chart_funcs), names)
-    got = _INLINE.get(memo)
-    if got is None or got[0] is not b.model:  # generated once per model, position and names
-        got = _INLINE[memo] = (b.model, ChartSource(b.model, f"q{len(ks.chart_funcs)}_", names))
-        while len(_INLINE) > 64:
-            _INLINE.pop(next(iter(_INLINE)))
-    ks.chart_funcs.append(got[1].source())
-    return got[1].lines
+    at = len(ks.chart_funcs)  # generated once per model, position and names
+    cs = remember(_INLINE, (id(b.model), at, names), b.model,
+                  lambda: ChartSource(b.model, f"q{at}_", names))
+    ks.chart_funcs.append(cs.source())
+    return cs.lines
 
 
 def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str], Finish | None]:

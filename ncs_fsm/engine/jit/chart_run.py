@@ -41,18 +41,13 @@ from ..compiled import CompiledChart
 from ..failures import ChartRuntimeError
 from .blocks import initial_rows
 from .cache import load_module
+from .chart_module import HEADER
 from .chart_run_messages import message_arrays, message_lines
 from .codegen import ChartSource
-from .layout import Layout
+from .layout import NP_KIND, Layout
 
 __all__ = ["ChartRun", "chart_source", "run_chart"]
 
-_HEADER = """import numpy as np
-from numba import njit
-
-from ncs_fsm.engine.jit.runtime import *  # noqa: F403
-"""
-_NP = {"double": np.float64, "int": np.int64, "bool": np.bool_}
 
 
 @dataclass(frozen=True)
@@ -136,7 +131,7 @@ def chart_source(model: ChartModel) -> tuple[str, Layout, list[tuple[str, str, i
     body += [f"            RD[ln, k, :] = {nm.D}", f"            RI[ln, k, :] = {nm.I}"]
     body += [f"            RA{i}[ln, k, :] = {a}" for i, a in enumerate(nm.A)]
     body += ["            DONE[ln] = k + 1", "    return 0"]
-    text = (_HEADER + "\n\n" + cs.source() + "\n\n@njit(**JIT)\ndef run_chart(" + params
+    text = (HEADER + "\n\n" + cs.source() + "\n\n@njit(**JIT)\ndef run_chart(" + params
             + "):\n" + "\n".join(body) + "\n")
     return text, lay, ins
 
@@ -204,7 +199,7 @@ def run_chart(model: ChartModel, ticks: int, lanes: int = 1,
     xi = np.stack(xi_cols, axis=2) if xi_cols else np.zeros((lanes, ticks, 0), dtype=np.int64)
     rd = np.zeros((lanes, ticks, lay.n_dbl))
     ri = np.zeros((lanes, ticks, lay.n_ints), dtype=np.int64)
-    ra: list[np.ndarray] = [np.zeros((lanes, ticks, len(rows[2 + i])), dtype=_NP[kind])
+    ra: list[np.ndarray] = [np.zeros((lanes, ticks, len(rows[2 + i])), dtype=NP_KIND[kind])
           for i, kind in enumerate(lay.array_kinds)]
     done = np.zeros(lanes, dtype=np.int64)
     fn = load_module(text).run_chart
