@@ -40,6 +40,7 @@ def test_parse_axis_range_and_list():
     ("p_drop=0:1:5000", "limit max_axis_values (1000) exceeded"),
     ("p_drop=0.1,,0.2", "empty value"),
     ("p_drop=0.1,0.1", "listed twice"),
+    ("p_drop=1,1.0", "a value is listed twice (1 and 1.0 are one value)"),  # one cache key
     ("p_drop=0,nan", "finite"),
 ])
 def test_parse_axis_errors(text, part):

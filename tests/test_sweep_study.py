@@ -198,6 +198,11 @@ BAD = [  # (file text, the one error line after "study.yaml:")
     ("axes:\n  p_drop: [0, .nan]\n", "2: axes.p_drop: value [1]: expected a finite number, got "
                                      "nan"),
     ("axes:\n  p_drop: [0.1, 0.1]\n", "2: axes.p_drop: a value is listed twice"),
+    ("axes:\n  p_drop: [1, 1.0]\n",
+     "2: axes.p_drop: a value is listed twice (1 and 1.0 are one value)"),
+    ("axes:\n  n: [1, 9223372036854775809]\n",  # as --grid n=1,9223372036854775809
+     "2: axes.n: value [1]: expected a finite number of at most 2**63, got "
+     "9223372036854775809..."),
     ("axes:\n  p_drop: 0:1:5000\n",
      "2: axes.p_drop: limit max_axis_values (1000) exceeded: 5000 values"),
     ("axes:\n" + "".join(f"  a{i}: [1]\n" for i in range(MAX_STUDY_AXES + 1)),

@@ -18,8 +18,8 @@ from ..errors import ParameterError, limit_exceeded
 MAX_POINTS = 10_000
 MAX_AXIS_VALUES = 1_000
 
-__all__ = ["MAX_AXIS_VALUES", "MAX_POINTS", "Axis", "check_count", "check_distinct", "grid_points",
-           "parse_axis", "parse_values"]
+__all__ = ["MAX_AXIS_VALUES", "MAX_POINTS", "Axis", "check_count", "check_distinct", "check_int",
+           "grid_points", "parse_axis", "parse_values"]
 
 
 @dataclass(frozen=True)
@@ -38,9 +38,7 @@ def _value(text: str) -> Any:
     except ValueError:
         pass
     else:
-        if abs(n) > 2 ** 63:
-            raise ParameterError(f"expected a finite number of at most 2**63, got {t[:20]}...")
-        return n
+        return check_int(n, t)
     try:
         v = float(t)
     except ValueError:
@@ -48,6 +46,13 @@ def _value(text: str) -> Any:
     if not math.isfinite(v):
         raise ParameterError(f"expected a finite number, got {t!r}")
     return v
+
+
+def check_int(n: int, text: str) -> int:
+    """A whole number of a grid: at most 2**63 in size (as --grid and a study file read it)."""
+    if abs(n) > 2 ** 63:
+        raise ParameterError(f"expected a finite number of at most 2**63, got {text[:20]}...")
+    return n
 
 
 def _tidy(v: float) -> float:
@@ -84,8 +89,15 @@ def check_count(count: int) -> None:
 
 
 def check_distinct(values: tuple[Any, ...]) -> tuple[Any, ...]:
-    if len(set(map(repr, values))) != len(values):
-        raise ParameterError("a value is listed twice")
+    """``values``, none of them twice; numbers are compared as the sweep's cache keys them (1
+    and 1.0 are the same parameter value)."""
+    seen: dict[str, Any] = {}
+    for v in values:
+        key = repr(float(v)) if isinstance(v, int | float) and not isinstance(v, bool) else repr(v)
+        if key in seen:
+            same = "" if repr(seen[key]) == repr(v) else f" ({seen[key]!r} and {v!r} are one value)"
+            raise ParameterError("a value is listed twice" + same)
+        seen[key] = v
     return values
 
 

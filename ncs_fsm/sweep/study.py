@@ -25,7 +25,7 @@ from typing import Any
 from ..chart.spec import Key
 from ..chart.yamlio import Node, read_yaml_file
 from ..errors import Diagnostic, LoadError, ParameterError, did_you_mean, limit_exceeded
-from .grid import Axis, check_count, check_distinct, grid_points, parse_values
+from .grid import Axis, check_count, check_distinct, check_int, grid_points, parse_values
 
 __all__ = ["MAX_STUDY_AXES", "STUDY_KEYS", "TUNE_KEYS", "Study", "json_schema", "load_study"]
 
@@ -211,6 +211,11 @@ class _StudyLoader:
                 raise ParameterError(f"value [{i}]: expected a number or a name, got {_kind(x)}")
             if _is_num(x) and not _finite(x):
                 raise ParameterError(f"value [{i}]: expected a finite number, got {x!r}")
+            if isinstance(x, int) and not isinstance(x, bool):
+                try:
+                    check_int(x, str(x))
+                except ParameterError as exc:
+                    raise ParameterError(f"value [{i}]: {exc}") from None
             values.append(x)
         return check_distinct(tuple(values))
 
