@@ -258,3 +258,19 @@ def test_an_executor_and_another_backend_keyword_is_an_error(pool) -> None:
         with pytest.raises(ParameterError, match="^executor and --(workers|dask-workers|"
                            "scheduler) exclude each other; give one$"):
             call()
+
+
+def test_ctrl_c_in_the_local_pool_stops_the_running_jobs() -> None:
+    """A KeyboardInterrupt while jobs run (here raised by ``done`` of the first one) ends the
+    workers at once; the pool used to wait for the running jobs (20 s sleeps here)."""
+    import time
+
+    def interrupted(i: int, _: object) -> None:
+        raise KeyboardInterrupt
+
+    ex = LocalExecutor(2)
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        ex.run(time.sleep, [0.0, 20.0, 20.0], interrupted)
+    assert time.monotonic() - t0 < 10
+    ex.close()

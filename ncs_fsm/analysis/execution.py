@@ -204,6 +204,9 @@ class LocalExecutor(Executor):
                     except BrokenProcessPool:
                         return broken([])
                     done(index.pop(f), result)
+        except KeyboardInterrupt:  # Ctrl-C: stop the running jobs too, not wait for them
+            self._terminate()
+            raise
         except BaseException:
             for f in index:
                 f.cancel()
@@ -211,6 +214,15 @@ class LocalExecutor(Executor):
                 self.close()
             raise
         return [], set()
+
+    def _terminate(self) -> None:
+        """Kill the worker processes (their running jobs are lost), then close the pool."""
+        pool = self._pool
+        if pool is not None:
+            procs: dict[int, Any] = getattr(pool, "_processes", None) or {}
+            for proc in list(procs.values()):
+                proc.terminate()
+        self.close()
 
     def close(self) -> None:
         if self._pool is not None:
