@@ -343,7 +343,12 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     ``executor`` the caller opened. The result is the same bits on any of them, with any
     number of workers and any ``chunk`` (:mod:`ncs_fsm.simulate_parts`).
     """
-    runs, engine, spec, overrides, d, texts = _checked_build(dict(locals()))
+    runs, engine, spec, overrides, d, texts = _checked_build(dict(
+        diagram=diagram, kp=kp, ki=ki, p_drop=p_drop, delay_max=delay_max,
+        delay_law=delay_law, horizon=horizon, runs=runs, seed=seed, sets=sets,
+        network=network, engine=engine, base_step=base_step, keep=keep, chunk=chunk,
+        divergence_bound=divergence_bound, links=links, run_seeds=run_seeds,
+        workers=workers, scheduler=scheduler, dask_workers=dask_workers, executor=executor))
     logged = [n for n, _, _ in d.log]
     full = tuple(n for n in ENVELOPE_SIGNALS if n in logged)
     if "y" in logged and "y" not in full:
