@@ -54,9 +54,10 @@ def module_text(cs: ChartSource) -> str:
     """The module of chart source ``cs`` (generated with the generic storage names)."""
     args = generic_names(cs.lay).args
     body = "\n".join("    " + x for x in cs.lines) or "    pass"
-    nrt = any(a in body or a in cs.source() for a in _ALLOCATES)
+    funcs = cs.source()
+    nrt = any(a in body or a in funcs for a in _ALLOCATES)
     opts = "**JIT" if nrt else "_nrt=False, **JIT"
-    return (f"{HEADER}\n\n{cs.source()}\n\n@njit({opts})\ndef tick({args}):\n{body}\n"
+    return (f"{HEADER}\n\n{funcs}\n\n@njit({opts})\ndef tick({args}):\n{body}\n"
             "    return 0\n")
 
 
