@@ -343,7 +343,6 @@ class ProgramCompiler:
                 body(S, run)
         return repeat
 
-
     def walk(self, x: ir.Walk) -> Prog:
         """A junction search through a loop (design events 9.4): rounds on the lanes still
         inside the network (``key`` != 0), at most ``limit``; all lanes enter together, so the
