@@ -96,8 +96,9 @@ def run_tune_point(job: TuneJob) -> TunedResult:
     """Tune, then simulate (module level, so that worker processes can run it)."""
     c, st = job.chunk, job.settings
     assert st.seed is not None  # sweep() resolves it
-    scenario = scenario_from(c.spec, dict(c.overrides), engine=c.engine, network=c.network,
-                             horizon=c.horizon)
+    scenario = dataclasses.replace(  # the charts as sweep() read them, as run_chunk builds
+        scenario_from(c.spec, dict(c.overrides), engine=c.engine, network=c.network,
+                      horizon=c.horizon), texts=c.texts)
     ev = LaneEvaluator(scenario, search_seeds(st.seed, st.runs))
     search = run_ga if st.optimizer == "ga" else run_de
     try:
