@@ -1,6 +1,7 @@
 """The execution layer under simulate and tune (issue #16): on two local worker processes they
-give the same bits as in one process, whatever the chunking; a worker that dies costs the jobs
-in hand; the backend options are checked before any work. (Dask: tests/test_execution_dask.py.)"""
+give the same bits as in one process, whatever the chunking; a worker that dies costs only its
+job (the pool itself: tests/test_execution_pool.py); the backend options are checked before any
+work. (Dask: tests/test_execution_dask.py.)"""
 
 from __future__ import annotations
 
@@ -118,45 +119,6 @@ def test_cli_bad_scheduler_is_one_line_before_any_work(command, capsys, monkeypa
         assert main([command, *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("error: ") and msg in err[0], err
-
-
-class _InlinePool:
-    """A stand-in for ProcessPoolExecutor that runs jobs at submit; the first pool breaks at
-    its second submit (as a pool does when a worker dies between wait() and submit())."""
-
-    made: list[_InlinePool] = []
-
-    def __init__(self, workers, mp_context=None, initializer=None, initargs=()):  # type: ignore[no-untyped-def]
-        initializer(*initargs)  # the one worker is this process
-        self.submits = 0
-        _InlinePool.made.append(self)
-
-    def submit(self, fn, *job):  # type: ignore[no-untyped-def]
-        from concurrent.futures import Future
-        from concurrent.futures.process import BrokenProcessPool
-
-        self.submits += 1
-        if len(_InlinePool.made) == 1 and self.submits == 2:
-            raise BrokenProcessPool("a worker died")
-        f: Future[object] = Future()
-        f.set_result(fn(*job))
-        return f
-
-    def shutdown(self, **kw: object) -> None:
-        pass
-
-
-def test_a_pool_broken_at_submit_retries_the_jobs(monkeypatch) -> None:
-    """BrokenProcessPool raised by submit() (not only by a result) restarts the pool and runs
-    the jobs in hand and the one being submitted again; every job's result arrives once."""
-    import ncs_fsm.analysis.execution as ex
-
-    _InlinePool.made = []
-    monkeypatch.setattr(ex, "ProcessPoolExecutor", _InlinePool)
-    got: dict[int, int] = {}
-    with ex.LocalExecutor(2) as pool:
-        pool.run(abs, [-1, -2, -3, -4, -5], lambda i, r: got.__setitem__(i, r))
-    assert got == {0: 1, 1: 2, 2: 3, 3: 4, 4: 5} and len(_InlinePool.made) == 2
 
 
 def _paper_copy(tmp_path) -> str:

@@ -1,23 +1,20 @@
 """Review of issue #16 (sweep and execution layer): tests that fail when a piece of the sweep
-is dropped or changed (the cache key's version and chart contents, the ``unstable`` rule, the
-bound on job attempts, chunking and the reassembly of chunks in seed order, the count of a
+is dropped or changed (the cache key's version and chart contents, the ``unstable`` rule,
+chunking and the reassembly of chunks in seed order, the count of a
 tuned point's realisations, the backend options checked before the grid, resuming after an
 interrupted sweep). Small: the batch engine, 2 s horizons, 4 runs."""
 
 from __future__ import annotations
 
 import shutil
-from concurrent.futures import Future
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-import ncs_fsm.analysis.execution as ex
 import ncs_fsm.sweep.run as sweep_run
-from ncs_fsm.analysis.execution import MAX_ATTEMPTS, Executor, LocalExecutor
+from ncs_fsm.analysis.execution import Executor
 from ncs_fsm.cli import main
 from ncs_fsm.errors import ParameterError
 from ncs_fsm.sweep import parse_axis, sweep
@@ -72,61 +69,6 @@ def test_one_diverging_run_makes_the_point_unstable():
 
 
 # ------------------------------------------------------------------ execution layer
-
-
-class _DyingPool:
-    """An in-process stand-in for ProcessPoolExecutor (its one worker is this process): job
-    ``"die"`` starts, then breaks the pool (as a worker that dies) the first ``DEATHS`` times
-    it runs; job ``"queued"`` never starts before that (it waits behind the others), and every
-    job in hand fails with the broken pool."""
-
-    DEATHS = 0
-    deaths = 0
-
-    def __init__(self, workers, mp_context=None, initializer=None, initargs=()):  # type: ignore[no-untyped-def]
-        initializer(*initargs)
-        self.waiting: list[tuple[Future[Any], Any]] = []
-        self.broken = False
-
-    def submit(self, fn, *args):  # type: ignore[no-untyped-def]
-        if self.broken:  # as a real pool, once broken
-            raise BrokenProcessPool("a worker died")
-        f: Future[Any] = Future()
-        job = args[-1]
-        if job == "die" and _DyingPool.deaths < _DyingPool.DEATHS:
-            _DyingPool.deaths += 1
-            self.broken = True
-            ex._SLOTS[ex._SLOT] = args[1]  # the worker began the job, then died
-            f.set_exception(BrokenProcessPool("a worker died"))
-            for w, _ in self.waiting:
-                w.set_exception(BrokenProcessPool("a worker died"))
-        elif job == "queued" and _DyingPool.deaths < _DyingPool.DEATHS:
-            self.waiting.append((f, args))
-        else:
-            f.set_result(fn(*args))
-        return f
-
-    def shutdown(self, **kw: object) -> None:
-        pass
-
-
-@pytest.mark.parametrize("deaths", [MAX_ATTEMPTS - 1, MAX_ATTEMPTS])
-def test_a_job_is_reported_at_max_attempts_deaths(monkeypatch, deaths):
-    """MAX_ATTEMPTS - 1 deaths are retried; the MAX_ATTEMPTS-th is reported (not one more),
-    naming the job that was running, not the one queued before it that never started."""
-    monkeypatch.setattr(ex, "ProcessPoolExecutor", _DyingPool)
-    _DyingPool.DEATHS, _DyingPool.deaths = deaths, 0
-    got: dict[int, str] = {}
-    with LocalExecutor(2) as pool:
-        if deaths < MAX_ATTEMPTS:
-            pool.run(str, ["queued", "die", "ok"], got.__setitem__)
-            assert got == {0: "queued", 1: "die", 2: "ok"}
-        else:
-            with pytest.raises(ParameterError, match=rf"limit max_job_attempts "
-                                                     rf"\({MAX_ATTEMPTS}\) exceeded: job 1 was "
-                                                     "running"):
-                pool.run(str, ["queued", "die", "ok"], got.__setitem__)
-    assert _DyingPool.deaths == deaths
 
 
 class _Reversed(Executor):

@@ -1,7 +1,7 @@
 """The execution layer of simulate, sweep and tune: independent jobs, results by job index.
 
 A job is a picklable value and ``fn`` a module-level function of it. An :class:`Executor` runs
-them in this process (``workers=1``), on a pool of ``workers`` forked processes, or on Dask
+them in this process (``workers=1``), on ``workers`` forked worker processes, or on Dask
 (:mod:`.execution_dask`: ``scheduler="tcp://HOST:PORT"`` or a local cluster of
 ``dask_workers`` processes), and hands each result to ``done(index, result)`` as it arrives, in
 any order. Callers key their results by job index, so what they compute does not depend on the
@@ -12,18 +12,12 @@ An executor keeps its workers between calls of :meth:`Executor.run` (a tuning ru
 per generation): open one with :func:`open_executor` and close it (it is a context manager), or
 call :func:`run_jobs`, which opens one for a single batch of jobs.
 
-A worker process that dies (killed, out of memory, a crash in native code) costs the jobs in
-hand: the pool is started again and those jobs run again; the results already handed to
-``done`` are kept. "In hand" is what a local pool has been given and not yet returned: at most
-``2 x workers`` jobs, those running and those queued behind them. Each worker notes the job it
-is running in a small shared array, so a death counts an attempt only against the jobs that
-were running then (the one whose worker died, and those of the other workers, which the broken
-pool stops too); the queued ones run again uncounted (if none had started, every job in hand
-counts, so that a pool that dies at start-up still ends). A job that was running at
-:data:`MAX_ATTEMPTS` deaths is reported (ParameterError ``limit max_job_attempts ...``), not
-retried forever; a job that happens to run next to one that kills its worker each time is
-counted too, so the job named (the lowest number) is one that was running at those deaths, not
-necessarily the culprit.
+A local worker process that dies (killed, out of memory, a crash in native code) costs only the
+job it was running: that job runs again on a fresh worker, the other workers' jobs go on
+undisturbed, and the results already handed to ``done`` are kept (:mod:`.execution_pool`); a
+job whose worker died :data:`MAX_ATTEMPTS` times is reported (ParameterError ``limit
+max_job_attempts ...``), not retried forever. On Dask the scheduler runs a dead worker's jobs
+again (:mod:`.execution_dask`).
 
 Workers build what a job needs once: :func:`worker_memo` keeps a few built values (diagrams) per
 process and thread, keyed by content, so a job carries a small description (the diagram spec)
@@ -33,24 +27,21 @@ and not a built diagram, and the next job with the same description reuses it.
 from __future__ import annotations
 
 import hashlib
-import multiprocessing as mp
 import pickle
 import re
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from ..errors import ParameterError, limit_exceeded
+from .execution_pool import MAX_ATTEMPTS, WorkerPool
 
 J = TypeVar("J")
 R = TypeVar("R")
 T = TypeVar("T")
 
 MAX_WORKERS = 256  # worker processes of one executor (local or a local Dask cluster)
-MAX_ATTEMPTS = 3  # times a job may be in hand when a worker dies
 MEMO_SIZE = 8  # built values kept per worker process and thread
 
 _ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})")
@@ -118,38 +109,15 @@ class Executor:
         self.close()
 
 
-_SLOTS: Any = None  # in a worker: the job index each worker of the pool runs (-1: none)
-_SLOT = -1  # this worker's place in it
-
-
-def _init_worker(slots: Any, counter: Any) -> None:
-    global _SLOTS, _SLOT
-    with counter.get_lock():
-        _SLOT = counter.value % len(slots)
-        counter.value += 1
-    _SLOTS = slots
-
-
-def _tracked(fn: Callable[[J], R], i: int, job: J) -> R:
-    """``fn(job)``, noted as job ``i`` in this worker's slot while it runs (a worker that dies
-    leaves its job noted)."""
-    _SLOTS[_SLOT] = i
-    try:
-        return fn(job)
-    finally:
-        _SLOTS[_SLOT] = -1
-
-
 class LocalExecutor(Executor):
-    """This process (``workers=1``) or a pool of forked worker processes, started at the first
-    batch of more than one job and kept until :meth:`close` (or started again when a worker
-    died)."""
+    """This process (``workers=1``) or a :class:`~.execution_pool.WorkerPool` of forked worker
+    processes, started at the first batch of more than one job and kept until :meth:`close`
+    (a worker that died is replaced, the others kept)."""
 
     def __init__(self, workers: int = 1):
         check_backend(workers)
         self.workers = workers
-        self._pool: ProcessPoolExecutor | None = None
-        self._slots: Any = None
+        self._pool: WorkerPool | None = None
 
     def runs_here(self, jobs: int) -> bool:
         return self.workers == 1 or jobs <= 1
@@ -160,74 +128,14 @@ class LocalExecutor(Executor):
             for i, job in enumerate(jobs):
                 done(i, fn(job))
             return
-        queue = list(range(len(jobs)))[::-1]  # job indices still to run, next last
-        attempts = [0] * len(jobs)
-        while queue:
-            lost, started = self._run_pool(fn, jobs, done, queue)
-            for i in [i for i in lost if i in started] or lost:
-                attempts[i] += 1
-                if attempts[i] >= MAX_ATTEMPTS:
-                    raise ParameterError(limit_exceeded(
-                        "max_job_attempts", MAX_ATTEMPTS, f"job {i} was running each time a "
-                        "worker process died"))
-            queue.extend(sorted(lost, reverse=True))
-
-    def _run_pool(self, fn: Callable[[J], R], jobs: Sequence[J], done: Callable[[int, R], Any],
-                  queue: list[int]) -> tuple[list[int], set[int]]:
-        """Run the queued jobs on the pool; the jobs in hand when it broke (a worker died), and
-        those of them that were running."""
         if self._pool is None:
-            ctx = mp.get_context("fork")
-            self._slots = ctx.Array("q", [-1] * self.workers)
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
-                                             initializer=_init_worker,
-                                             initargs=(self._slots, ctx.Value("i", 0)))
-        pool = self._pool
-
-        def broken(extra: list[int]) -> tuple[list[int], set[int]]:
-            started = {int(v) for v in self._slots[:] if v >= 0}
-            self.close()
-            return sorted([*index.values(), *extra]), started
-        index: dict[Future[R], int] = {}
-        try:
-            while queue or index:
-                while queue and len(index) < 2 * self.workers:  # a few ahead, not all at once
-                    i = queue.pop()
-                    try:
-                        index[pool.submit(_tracked, fn, i, jobs[i])] = i
-                    except BrokenProcessPool:  # it broke since the last wait()
-                        return broken([i])
-                finished, _ = wait(index, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    try:
-                        result = f.result()
-                    except BrokenProcessPool:
-                        return broken([])
-                    done(index.pop(f), result)
-        except KeyboardInterrupt:  # Ctrl-C: stop the running jobs too, not wait for them
-            self._terminate()
-            raise
-        except BaseException:
-            for f in index:
-                f.cancel()
-            if index:  # jobs still running: do not leave them behind for the next batch
-                self.close()
-            raise
-        return [], set()
-
-    def _terminate(self) -> None:
-        """Kill the worker processes (their running jobs are lost), then close the pool."""
-        pool = self._pool
-        if pool is not None:
-            procs: dict[int, Any] = getattr(pool, "_processes", None) or {}
-            for proc in list(procs.values()):
-                proc.terminate()
-        self.close()
+            self._pool = WorkerPool(self.workers)
+        self._pool.run(fn, jobs, done)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.close()
 
 
 def open_executor(workers: int = 1, scheduler: str | None = None,
