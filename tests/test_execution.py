@@ -9,14 +9,13 @@ import os
 
 import numpy as np
 import pytest
-from execution_helpers import BOUNDS, SCENARIO, SIM, TUNE, same_simulation
+from execution_helpers import BOUNDS, SCENARIO, SIM, TUNE, DiesOnce, later_part, same_simulation
 
 from ncs_fsm.analysis.execution import Executor, LocalExecutor, check_backend, open_executor
 from ncs_fsm.cli import main
 from ncs_fsm.errors import ParameterError
 from ncs_fsm.simulate import SimulationResult, load, simulate
 from ncs_fsm.simulate_parts import envelope_block
-from ncs_fsm.simulate_parts import run_part as REAL_RUN_PART
 from ncs_fsm.sweep.grid import Axis
 from ncs_fsm.sweep.run import sweep
 from ncs_fsm.tune.ga import tune
@@ -49,21 +48,11 @@ def test_simulate_workers_keyword_opens_its_own_pool(serial) -> None:
     same_simulation(serial, simulate(**SIM, workers=2, chunk=5))  # type: ignore[arg-type]
 
 
-def _part_dying_once(job):
-    marker = os.environ["NCS_FSM_TEST_DIE_MARKER"]
-    if job.first > 0 and not os.path.exists(marker):
-        with open(marker, "w"):
-            pass
-        os._exit(1)
-    return REAL_RUN_PART(job)
-
-
 def test_simulate_survives_a_dead_worker(serial, tmp_path, monkeypatch) -> None:
     import ncs_fsm.simulate_parts as parts
 
     marker = str(tmp_path / "died")
-    monkeypatch.setenv("NCS_FSM_TEST_DIE_MARKER", marker)
-    monkeypatch.setattr(parts, "run_part", _part_dying_once)
+    monkeypatch.setattr(parts, "run_part", DiesOnce("run_part", marker, later_part))
     res = simulate(**SIM, workers=2, chunk=3)  # type: ignore[arg-type]
     assert os.path.exists(marker)  # a worker did die
     same_simulation(serial, res)

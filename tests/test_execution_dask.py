@@ -6,6 +6,7 @@ whole module. Skipped when Dask (``distributed``) is not installed (the extra ``
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 
@@ -14,7 +15,16 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from execution_helpers import BOUNDS, SCENARIO, SIM, TUNE, same_simulation  # noqa: E402
+from execution_helpers import (  # noqa: E402
+    BOUNDS,
+    SCENARIO,
+    SIM,
+    TUNE,
+    DiesOnce,
+    dask_commands,
+    later_part,
+    same_simulation,
+)
 
 from ncs_fsm.analysis.execution import open_executor  # noqa: E402
 from ncs_fsm.cli import main  # noqa: E402
@@ -31,21 +41,92 @@ def cluster():
         yield ex
 
 
-def test_simulate_on_a_local_dask_cluster_is_the_serial_result(cluster) -> None:
-    serial = simulate(**SIM)  # type: ignore[arg-type]
+@pytest.fixture(scope="module")
+def serial():
+    return simulate(**SIM)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def serial_tune():
+    return tune(SCENARIO, BOUNDS, **TUNE).as_dict() | {"seconds": 0}  # type: ignore[arg-type]
+
+
+def test_simulate_on_a_local_dask_cluster_is_the_serial_result(cluster, serial) -> None:
     same_simulation(serial, simulate(**SIM, chunk=4, executor=cluster))  # type: ignore
     # the same cluster through its address, as --scheduler reaches one
     same_simulation(serial, simulate(**SIM, scheduler=cluster.address))  # type: ignore
 
 
-def test_tune_on_a_local_dask_cluster_is_the_serial_result(cluster) -> None:
-    a = tune(SCENARIO, BOUNDS, **TUNE)  # type: ignore[arg-type]
+def test_tune_on_a_local_dask_cluster_is_the_serial_result(cluster, serial_tune) -> None:
     b = tune(SCENARIO, BOUNDS, executor=cluster, **TUNE)  # type: ignore[arg-type]
-    assert a.as_dict() | {"seconds": 0} == b.as_dict() | {"seconds": 0}
+    assert serial_tune == b.as_dict() | {"seconds": 0}
     gains = np.array([[0.1563, 0.0939], [0.3, 0.1]])
     with LaneEvaluator(SCENARIO, [7, 8, 9], scheduler=cluster.address) as ev:
         np.testing.assert_array_equal(ev.evaluate(gains),
                                       LaneEvaluator(SCENARIO, [7, 8, 9]).evaluate(gains))
+
+
+def test_a_dask_worker_dying_in_simulate_is_recomputed(cluster, serial, tmp_path,
+                                                      monkeypatch) -> None:
+    """A worker of the local cluster dies running a part (not the first): the scheduler runs
+    the part again and the result is the serial one, bit for bit."""
+    import ncs_fsm.simulate_parts as parts
+
+    marker = str(tmp_path / "died")
+    monkeypatch.setattr(parts, "run_part", DiesOnce("run_part", marker, later_part))
+    res = simulate(**SIM, chunk=4, executor=cluster)  # type: ignore[arg-type]
+    assert os.path.exists(marker)  # a worker did die
+    same_simulation(serial, res)
+
+
+def test_a_dask_worker_dying_in_tune_is_recomputed(cluster, serial_tune, tmp_path,
+                                                  monkeypatch) -> None:
+    """A worker dies running the first lane job of the search: the tuning result (gains,
+    every J, the validation) is the serial one."""
+    import ncs_fsm.tune.objective as objective
+
+    marker = str(tmp_path / "died")
+    monkeypatch.setattr(objective, "run_lanes", DiesOnce("run_lanes", marker))
+    res = tune(SCENARIO, BOUNDS, executor=cluster, **TUNE)  # type: ignore[arg-type]
+    assert os.path.exists(marker)
+    assert res.as_dict() | {"seconds": 0} == serial_tune
+
+
+_LOSE_SCHEDULER = """
+import sys
+import execution_helpers as h
+import ncs_fsm.simulate_parts as parts
+from ncs_fsm.cli import main
+parts.run_part = h.KillsProcess("run_part", int(sys.argv[1]))
+sys.exit(main(["simulate", "--horizon", "1", "--runs", "4", "--engine", "batch",
+               "--scheduler", sys.argv[2]]))
+"""
+
+
+def test_a_scheduler_lost_mid_run_is_one_line() -> None:
+    """``dask scheduler`` killed (SIGKILL) by the job its worker runs: ``ncs-fsm simulate
+    --scheduler`` (a process of its own, whose whole stderr is read: Dask's log lines too) ends
+    with the one line of docs/studies.md and exit code 2, not a traceback; the client gives up
+    reconnecting after connect_timeout (2 s here)."""
+    import subprocess
+    import sys
+
+    with dask_commands("--nworkers", "1", "--nthreads", "1", "--no-nanny") as (addr, procs):
+        sched, worker = procs
+        env = dict(os.environ, NCS_FSM_CONNECT_TIMEOUT="2",
+                   PYTHONPATH=os.pathsep.join([os.path.dirname(__file__),
+                                               os.environ.get("PYTHONPATH", "")]))
+        t0 = time.monotonic()
+        cli = subprocess.run([sys.executable, "-c", _LOSE_SCHEDULER, str(sched.pid), addr],
+                             env=env, capture_output=True, text=True, timeout=120)
+        took = time.monotonic() - t0
+        assert sched.poll() is not None  # the job did kill it
+        worker.kill()  # its job sleeps on; the worker has no scheduler to go back to
+    err = cli.stderr.strip().splitlines()
+    assert cli.returncode == 2 and len(err) == 1, cli.stderr
+    assert err[0].startswith(f"error: Dask scheduler {addr}: connection lost during the run ("
+                             ), err
+    assert took < 60
 
 
 def _closed_port() -> int:

@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 import pytest
+from execution_helpers import AtPoint, DiesOnce
 
 from ncs_fsm.analysis.execution import run_jobs
 from ncs_fsm.cli import main
@@ -17,8 +18,6 @@ from ncs_fsm.simulate import simulate
 from ncs_fsm.sweep import Axis, grid_points, parse_axis, sweep
 from ncs_fsm.sweep.export import flat_row
 from ncs_fsm.sweep.figures import _boundary, fig_heatmap, fig_lines
-from ncs_fsm.sweep.run import ChunkJob
-from ncs_fsm.sweep.run import run_chunk as REAL_RUN_CHUNK
 
 H = 1.0  # horizon (s) of every sweep here
 AXES = (parse_axis("p_drop=0:0.4:3"), parse_axis("delay_max=0,0.2"))
@@ -264,25 +263,13 @@ def test_job_that_always_kills_its_worker_is_reported():
         run_jobs(_always_die, [1, 2], lambda i, r: None, workers=2)
 
 
-DIE_MARKER: list[str] = []
-
-
-def _chunk_dying_once(job):
-    assert isinstance(job, ChunkJob)
-    if job.point == 4 and not os.path.exists(DIE_MARKER[0]):
-        with open(DIE_MARKER[0], "w"):
-            pass
-        os._exit(1)
-    return REAL_RUN_CHUNK(job)
-
-
 def test_sweep_survives_a_dead_worker(tmp_path, monkeypatch, serial):
     import ncs_fsm.sweep.run as sweep_run
 
-    DIE_MARKER[:] = [str(tmp_path / "died")]
-    monkeypatch.setattr(sweep_run, "run_chunk", _chunk_dying_once)
+    marker = str(tmp_path / "died")
+    monkeypatch.setattr(sweep_run, "run_chunk", DiesOnce("run_chunk", marker, AtPoint(4)))
     res = sweep(None, AXES, runs=5, seed=3, horizon=H, engine="batch", workers=2, chunk=3)
-    assert os.path.exists(DIE_MARKER[0])  # a worker did die
+    assert os.path.exists(marker)  # a worker did die
     assert _rows(res) == _rows(serial)
 
 

@@ -16,11 +16,14 @@ has no worker within that time once reached. On start, every worker
 imports the simulation modules once (the cost counts as the cluster's start-up, not as a job's)
 and reports its ncs_fsm version: one that differs from this process's, or a worker that cannot
 import ncs_fsm, is one ParameterError naming the worker. A scheduler lost during a run is one
-ParameterError too.
+ParameterError too (``Dask scheduler ...: connection lost during the run (...)``), once the
+client has given up reconnecting (after the connect timeout); Dask's own log line of it is
+left out.
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import math
 import os
@@ -140,6 +143,8 @@ class DaskExecutor(Executor):
                                              dashboard_address=None,
                                              silence_logs=logging.CRITICAL)
             self._client = Client(self._cluster, set_as_default=False)
+        self._quiet = _LostScheduler()  # until close(): the client may log the loss late
+        logging.getLogger("distributed.client").addFilter(self._quiet)
         try:
             if scheduler is not None:
                 self._wait_for_a_worker(scheduler, timeout)
@@ -209,6 +214,21 @@ class DaskExecutor(Executor):
             client.close()
         if cluster is not None:
             cluster.close()
+        quiet = getattr(self, "_quiet", None)
+        if quiet is not None:
+            logging.getLogger("distributed.client").removeFilter(quiet)
+
+
+class _LostScheduler(logging.Filter):
+    """Drops the client's log records of a lost scheduler connection (it could not reconnect,
+    or its reconnecting was cancelled by close()): run() reports the loss as one
+    ParameterError, and they would print a traceback besides."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if str(record.msg).startswith("Failed to reconnect to scheduler"):
+            return False
+        exc = record.exc_info[1] if record.exc_info else None
+        return not isinstance(exc, (OSError, asyncio.CancelledError))  # CommClosedError too
 
 
 def _first_line(exc: BaseException) -> str:
