@@ -1,7 +1,8 @@
 """What the tests of the execution layer share (tests/test_execution*.py, test_sweep*.py): a cheap
 simulation and tuning, the bit-for-bit comparison of two simulation results, and job functions
 that kill their worker process (:class:`DiesOnce`) or the Dask scheduler (:class:`KillsProcess`)
-in the middle of a run, and a Dask cluster started as commands (:func:`dask_commands`)."""
+in the middle of a run, a Dask cluster started as commands (:func:`dask_commands`), and an
+executor whose jobs find no chart files (:class:`Elsewhere`)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import numpy as np
 import ncs_fsm.simulate_parts as parts
 import ncs_fsm.sweep.run as sweep_run
 import ncs_fsm.tune.objective as objective
+from ncs_fsm.analysis.execution import Executor
 from ncs_fsm.simulate import SimulationResult, load
 from ncs_fsm.tune.objective import scenario_from
 
@@ -156,3 +158,40 @@ def dask_commands(*worker_args: str) -> Iterator[tuple[str, list[subprocess.Pope
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait()
+
+
+def paper_copy(tmp_path: Any) -> str:
+    """A copy of the shipped charts under ``tmp_path``; its paper loop diagram's path."""
+    import shutil
+
+    shutil.copytree(os.path.join(os.path.dirname(__file__), "..", "charts"),
+                    tmp_path / "charts")
+    return str(tmp_path / "charts" / "paper_loop.yaml")
+
+
+def drop_everything(diagram: str) -> None:
+    """Edit the copy's packet-drop chart to drop every packet (a text no process built)."""
+    path = os.path.join(os.path.dirname(diagram), "packet_drop.yaml")
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    assert "accept = rand() >= p" in text
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text.replace("accept = rand() >= p", "accept = rand() >= 1.0"))
+
+
+class Elsewhere(Executor):
+    """Runs each job, pickled and unpickled, after the folder ``gone`` is deleted (a worker
+    with no copy of the chart files)."""
+
+    workers = 2
+
+    def __init__(self, gone: str):
+        self.gone = gone
+
+    def run(self, fn: Any, jobs: Any, done: Any) -> None:
+        import pickle
+        import shutil
+
+        shutil.rmtree(self.gone, ignore_errors=True)
+        for i, job in enumerate(jobs):
+            done(i, fn(pickle.loads(pickle.dumps(job))))

@@ -9,9 +9,20 @@ import os
 
 import numpy as np
 import pytest
-from execution_helpers import BOUNDS, SCENARIO, SIM, TUNE, DiesOnce, later_part, same_simulation
+from execution_helpers import (
+    BOUNDS,
+    SCENARIO,
+    SIM,
+    TUNE,
+    DiesOnce,
+    Elsewhere,
+    drop_everything,
+    later_part,
+    paper_copy,
+    same_simulation,
+)
 
-from ncs_fsm.analysis.execution import Executor, LocalExecutor, check_backend, open_executor
+from ncs_fsm.analysis.execution import LocalExecutor, check_backend, open_executor
 from ncs_fsm.cli import main
 from ncs_fsm.errors import ParameterError
 from ncs_fsm.simulate import SimulationResult, load, simulate
@@ -58,8 +69,25 @@ def test_simulate_survives_a_dead_worker(serial, tmp_path, monkeypatch) -> None:
     same_simulation(serial, res)
 
 
-def test_tune_on_two_workers_is_the_serial_result(pool) -> None:
-    a = tune(SCENARIO, BOUNDS, **TUNE)  # type: ignore[arg-type]
+@pytest.fixture(scope="module")
+def serial_tune():
+    return tune(SCENARIO, BOUNDS, **TUNE)  # type: ignore[arg-type]
+
+
+def test_tune_survives_a_dead_worker(serial_tune, pool, tmp_path, monkeypatch) -> None:
+    """A worker of the kept pool dies running the first lane job: that job runs again and the
+    tuning result is the serial one (the pool serves the next test with a fresh worker)."""
+    import ncs_fsm.tune.objective as objective
+
+    marker = str(tmp_path / "died")
+    monkeypatch.setattr(objective, "run_lanes", DiesOnce("run_lanes", marker))
+    res = tune(SCENARIO, BOUNDS, executor=pool, **TUNE)  # type: ignore[arg-type]
+    assert os.path.exists(marker)
+    assert res.as_dict() | {"seconds": 0} == serial_tune.as_dict() | {"seconds": 0}
+
+
+def test_tune_on_two_workers_is_the_serial_result(serial_tune, pool) -> None:
+    a = serial_tune
     b = tune(SCENARIO, BOUNDS, executor=pool, **TUNE)  # type: ignore[arg-type]
     c = tune(lambda s: LaneEvaluator(SCENARIO, s), BOUNDS, **TUNE)  # type: ignore[arg-type]
     assert a.as_dict() | {"seconds": 0} == b.as_dict() | {"seconds": 0}
@@ -110,30 +138,13 @@ def test_cli_bad_scheduler_is_one_line_before_any_work(command, capsys, monkeypa
         assert len(err) == 1 and err[0].startswith("error: ") and msg in err[0], err
 
 
-def _paper_copy(tmp_path) -> str:
-    import shutil
-
-    shutil.copytree(os.path.join(os.path.dirname(__file__), "..", "charts"),
-                    tmp_path / "charts")
-    return str(tmp_path / "charts" / "paper_loop.yaml")
-
-
-def _drop_everything(diagram: str) -> None:
-    path = os.path.join(os.path.dirname(diagram), "packet_drop.yaml")
-    with open(path, encoding="utf-8") as f:
-        text = f.read()
-    assert "accept = rand() >= p" in text
-    with open(path, "w", encoding="utf-8") as f:
-        f.write(text.replace("accept = rand() >= p", "accept = rand() >= 1.0"))
-
-
 def test_a_chart_edit_reaches_the_workers_of_a_kept_pool(tmp_path, pool) -> None:
     """A pool reused over several calls builds from the charts' texts of each call: a worker
     that kept the diagram of the old text would give the old J."""
-    diagram = _paper_copy(tmp_path)
+    diagram = paper_copy(tmp_path)
     args = dict(runs=4, seed=3, horizon=2.0, engine="batch")
     before = simulate(diagram, executor=pool, **args)  # type: ignore[arg-type]
-    _drop_everything(diagram)
+    drop_everything(diagram)
     after = simulate(diagram, executor=pool, **args)  # type: ignore[arg-type]
     here = simulate(diagram, **args)  # type: ignore[arg-type]
     assert not np.array_equal(before.per_run["J"], after.per_run["J"])
@@ -145,37 +156,19 @@ def test_a_chart_edit_reaches_the_workers_of_a_kept_pool(tmp_path, pool) -> None
     np.testing.assert_array_equal(on_pool, LaneEvaluator(tuned, [1, 2]).evaluate(gains))
 
 
-class _Elsewhere(Executor):
-    """Runs each job, pickled and unpickled, after the chart files are gone (a worker with no
-    copy of them)."""
-
-    workers = 2
-
-    def __init__(self, gone: str):
-        self.gone = gone
-
-    def run(self, fn, jobs, done) -> None:  # type: ignore[no-untyped-def]
-        import pickle
-        import shutil
-
-        shutil.rmtree(self.gone, ignore_errors=True)
-        for i, job in enumerate(jobs):
-            done(i, fn(pickle.loads(pickle.dumps(job))))
-
-
 def test_workers_need_no_chart_files(tmp_path) -> None:
-    diagram = _paper_copy(tmp_path)
-    _drop_everything(diagram)  # a text no process built before
+    diagram = paper_copy(tmp_path)
+    drop_everything(diagram)  # a text no process built before
     args = dict(runs=4, seed=3, horizon=2.0, engine="batch")
     here = simulate(diagram, **args)  # type: ignore[arg-type]
-    shipped = simulate(diagram, executor=_Elsewhere(str(tmp_path / "charts")),
+    shipped = simulate(diagram, executor=Elsewhere(str(tmp_path / "charts")),
                        **args)  # type: ignore[arg-type]
     np.testing.assert_array_equal(shipped.per_run["J"], here.per_run["J"])
-    diagram = _paper_copy(tmp_path / "sweep")
+    diagram = paper_copy(tmp_path / "sweep")
     kw = dict(runs=2, seed=3, horizon=1.0, engine="batch")
     axes = (Axis("p_drop", (0.0, 0.5)),)
     ref = sweep(diagram, axes, **kw)  # type: ignore[arg-type]
-    far = sweep(diagram, axes, executor=_Elsewhere(os.path.dirname(diagram)),
+    far = sweep(diagram, axes, executor=Elsewhere(os.path.dirname(diagram)),
                 **kw)  # type: ignore[arg-type]
     assert [r["J_mean"] for r in far.rows] == [r["J_mean"] for r in ref.rows]
 

@@ -8,10 +8,12 @@ horizons, the batch engine."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import jsonschema
 import pytest
+from execution_helpers import Elsewhere, drop_everything, paper_copy
 
 from ncs_fsm.cli import main
 from ncs_fsm.engine.random import derive_seeds
@@ -63,6 +65,36 @@ def test_tune_with_workers_is_the_same(tuned):
     res = sweep(None, (parse_axis("p_drop=0,0.3"),), runs=3, horizon=H, engine="batch",
                 tune=TINY, workers=2)
     assert json.dumps(res.rows) == json.dumps(tuned.rows)
+
+
+def test_tuned_points_build_from_the_shipped_chart_texts(tmp_path):
+    """A tuned point's search builds its diagram from the chart texts the job carries, not
+    from the worker's disk (commit 01aa717): here the jobs run after the chart folder is gone.
+    Before, the search read the files again (a missing file was an error; an edited one
+    searched on the new text while the sweep's runs used the old)."""
+    diagram = paper_copy(tmp_path)
+    drop_everything(diagram)  # a text no process built before
+    axes = (parse_axis("p_drop=0,0.3"),)
+    kw = dict(runs=2, horizon=1.0, engine="batch", tune=TINY)
+    here = sweep(diagram, axes, **kw)  # type: ignore[arg-type]
+    far = sweep(diagram, axes, executor=Elsewhere(str(tmp_path / "charts")),
+                **kw)  # type: ignore[arg-type]
+    assert json.dumps(far.rows) == json.dumps(here.rows)
+
+
+def test_tune_progress_advances_once_per_point_on_a_log(monkeypatch, capsys):
+    """Off a terminal (capsys's stderr is not one), one progress line per tuned point, in
+    points and points/s (a point's search simulates far more than its runs), the last once."""
+    monkeypatch.setenv("NCS_FSM_PROGRESS_INTERVAL", "0")
+    monkeypatch.setenv("NCS_FSM_PROGRESS", "1")
+    assert main(["sweep", "--grid", "p_drop=0,0.1,0.2", "--runs", "2", "--horizon", "1",
+                 "--engine", "batch", "--no-cache", "--json", *TINY_ARGS]) == 0
+    err = [e for e in capsys.readouterr().err.splitlines() if e.startswith("sweep:")]
+    assert err[0].startswith("sweep:   0 % (0/6 runs)"), err  # the start, before any note
+    points = [re.search(r"(\d+)/3 points, ", e) for e in err[1:]]
+    assert all(points) and all(" points/s" in e and "runs/s" not in e for e in err[1:]), err
+    assert [int(m.group(1)) for m in points if m] == [1, 2, 3], err
+    assert err[-1].startswith("sweep: 100 % (6/6 runs)"), err
 
 
 def test_tune_cache_hit_and_settings_in_the_key(tmp_path, capsys):
