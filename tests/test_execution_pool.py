@@ -10,6 +10,7 @@ own, one line a run, so a test counts the runs of every job and sees which proce
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 import time
 from pathlib import Path
@@ -122,18 +123,28 @@ def test_workers_are_kept_between_batches_and_replaced_when_killed_idle(tmp_path
         assert first[1] in pool.processes() and first[0] not in pool.processes()
 
 
+def _unpicklable_result(job: int) -> object:
+    return lambda: job
+
+
 def test_a_job_exception_is_raised_with_its_message() -> None:
     """As in one process: the exception of the job, its message unchanged, with the worker's
-    traceback as its cause; the pool serves the next batch."""
+    traceback as its cause; a job or a result that cannot be pickled is an error too; the pool
+    serves the next batch."""
     with WorkerPool(2) as pool:
         with pytest.raises(ValueError, match=r"^invalid literal for int\(\) with base 10: 'x'$"
                            ) as err:
             pool.run(int, ["1", "x", "3"], lambda i, r: None)
         assert isinstance(err.value.__cause__, RemoteTraceback)
         assert "int" in err.value.__cause__.text
+        with pytest.raises((AttributeError, TypeError, pickle.PicklingError)):  # the job
+            pool.run(id, [1, lambda: 2], lambda i, r: None)
+        with pytest.raises((AttributeError, TypeError, pickle.PicklingError)):  # the result
+            pool.run(_unpicklable_result, [1, 2], lambda i, r: None)
         got: dict[int, int] = {}
         pool.run(int, ["4", "5", "6"], got.__setitem__)
         assert got == {0: 4, 1: 5, 2: 6}
+        assert len(pool.processes()) == 2
 
 
 def _gone(pid: int) -> bool:

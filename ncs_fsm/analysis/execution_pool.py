@@ -156,6 +156,9 @@ class WorkerPool:
                 w.conn.send((fn, jobs[i]))
             except (EOFError, OSError):  # it died since: as if while running the job
                 self._lost(w, queue, attempts)
+            except BaseException:  # the job cannot be pickled (nothing was sent)
+                w.job = -1
+                raise
 
     def _collect(self, w: _Worker, queue: deque[int], attempts: list[int]
                  ) -> list[tuple[int, Any]]:
