@@ -32,8 +32,15 @@ that only imports and builds the diagram.
     python bench/throughput.py            # full: 5 repeats (3 at 10,000 lanes), a few minutes
     python bench/throughput.py --quick    # 1 repeat, no 10,000-lane figures, under a minute
 
+Because this VM's single-thread speed drifts by up to ~1.8x over seconds (host contention the
+guest cannot see), the compiled engine is also measured *paired*: at 1000 lanes and above, one
+subprocess runs the hand-written loop and the compiled engine on 1 and on 2 threads interleaved,
+repeat by repeat (at least 7 repeats, the order rotating), and prints the median and range of the
+per-repeat ratios. The 2-thread speed-up and the last line come from these paired figures.
+
 The last two lines are ``ratio batch/hand-written at 1000 lanes: X`` and
-``ratio compiled/hand-written at 1000 lanes: X`` (X = engine rate / hand rate, one core).
+``ratio compiled/hand-written at 1000 lanes: X`` (X = engine rate / hand rate, one core; the
+compiled ratio is the paired median).
 """
 
 from __future__ import annotations
@@ -99,7 +106,7 @@ def worker(kind: str, lanes: int, repeats: int, horizon: float) -> dict[str, Any
     from ncs_fsm.simulate import load
 
     build_s = 0.0
-    if kind in ("batch", "interpreted", "baseline", "compiled", "compiled2", "cold"):
+    if kind in ("batch", "interpreted", "baseline", "compiled", "compiled2", "cold", "paired"):
         t0 = time.perf_counter()
         engine = {"interpreted": "interpreted", "batch": "batch", "baseline": "batch"}.get(
             kind, "compiled")
@@ -113,6 +120,8 @@ def worker(kind: str, lanes: int, repeats: int, horizon: float) -> dict[str, Any
         return {"seconds": [compile_diagram(d)], "rss": _peak_rss_mib(),
                 "build_s": build_s, "mean_j": 0.0}
 
+    if kind == "paired":
+        return _paired(d, lanes, repeats, horizon, build_s)
     if kind == "hand":
         from handwritten import run_handwritten
 
@@ -142,6 +151,73 @@ def worker(kind: str, lanes: int, repeats: int, horizon: float) -> dict[str, Any
             mean_j = float(np.mean(j))
     return {"seconds": times, "rss": _peak_rss_mib(), "build_s": build_s, "mean_j": mean_j,
             "warm_s": warm_s}
+
+
+def _paired(d: Any, lanes: int, repeats: int, horizon: float, build_s: float) -> dict[str, Any]:
+    """The hand-written loop and the compiled engine on 1 and on 2 threads, interleaved in one
+    process (the order rotates every repeat): this VM's single-thread speed drifts by up to ~1.8x
+    over seconds, so only figures taken side by side, repeat by repeat, give a fair ratio."""
+    from handwritten import run_handwritten
+
+    from ncs_fsm.engine.jit.run import run_compiled
+    from ncs_fsm.engine.random import derive_seeds
+
+    def hand(seeds: list[int]) -> None:
+        run_handwritten(seeds, horizon=horizon)
+
+    def comp(threads: int) -> Any:
+        return lambda seeds: run_compiled(d, seeds, keep=0, threads=threads)
+
+    runs = {"hand": hand, "compiled": comp(1), "compiled2": comp(2)}
+    t0 = time.perf_counter()
+    for f in runs.values():
+        f(derive_seeds(12345, 1))  # warm-up
+    warm_s = time.perf_counter() - t0
+    order = list(runs)
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    for r in range(repeats):
+        seeds = derive_seeds(r, lanes)
+        for k in order[r % 3:] + order[:r % 3]:
+            t0 = time.perf_counter()
+            runs[k](seeds)
+            times[k].append(time.perf_counter() - t0)
+    return {"seconds": [], "times": times, "rss": _peak_rss_mib(), "build_s": build_s,
+            "mean_j": 0.0, "warm_s": warm_s}
+
+
+@dataclass(frozen=True)
+class Paired:
+    """Per-repeat ratios of interleaved runs (see :func:`_paired`)."""
+
+    lanes: int
+    times: dict[str, list[float]]
+
+    def _ratios(self, num: str, den: str) -> list[float]:
+        return [a / b for a, b in zip(self.times[num], self.times[den], strict=True)]
+
+    @property
+    def comp_over_hand(self) -> float:  # rate ratio = time ratio inverted
+        return statistics.median(self._ratios("hand", "compiled"))
+
+    @property
+    def speed_up(self) -> float:
+        return statistics.median(self._ratios("compiled", "compiled2"))
+
+    def spread(self, num: str, den: str) -> str:
+        r = self._ratios(num, den)
+        return f"{min(r):.2f}-{max(r):.2f}"
+
+
+def measure_paired(lanes: int, repeats: int, horizon: float) -> Paired:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "paired", str(lanes),
+           str(repeats), repr(horizon)]
+    env = dict(os.environ)
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=str(ROOT),
+                          env=env)
+    if proc.returncode != 0:
+        raise RuntimeError(f"worker paired {lanes} failed:\n{proc.stderr}")
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    return Paired(lanes, data["times"])
 
 
 def measure(kind: str, lanes: int, repeats: int, horizon: float) -> Measurement:
@@ -206,6 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[tuple[Measurement, Measurement]] = []
     comp: dict[int, tuple[Measurement, Measurement | None]] = {}
     ticked: list[tuple[Measurement, Measurement]] = []
+    paired: list[Paired] = []
     for n in lanes_list:
         r = reps_large if n >= 10_000 else reps
         b = measure("batch", n, r, HORIZON)
@@ -216,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
         comp[n] = (c, c2)
         if n >= 1000:
             ticked.append((b, measure("tick", n, reps, HORIZON)))
+            paired.append(measure_paired(n, max(7, r), HORIZON))
     wall = time.perf_counter() - started
 
     print(f"paper loop throughput: {HORIZON:g} s of simulated time per realisation, base step "
@@ -273,10 +351,19 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(t.seconds)} reps, {t.peak_rss_mib:.0f} MiB); batch/per-tick "
               f"{b.rate / t.rate:.3f}, per-tick/hand {t.rate / hand[b.lanes].rate:.3f}; {same}")
     print()
+    print("side by side (one process per lane count; hand-written, compiled on 1 thread and on 2 "
+          "threads interleaved, the order rotating every repeat; median and range of the "
+          "per-repeat ratios):")
+    for p in paired:
+        print(f"{p.lanes:>6} lanes, {len(p.times['hand'])} repeats: compiled/hand "
+              f"{p.comp_over_hand:.3f} (range {p.spread('hand', 'compiled')}), 2-thread speed-up "
+              f"{p.speed_up:.2f} (range {p.spread('compiled', 'compiled2')})")
+    print()
     print(f"(benchmark wall time {wall:.0f} s)")
     b1000, h1000 = next((b, h) for b, h in rows if b.lanes == 1000)
+    p1000 = next(p for p in paired if p.lanes == 1000)
     print(f"ratio batch/hand-written at 1000 lanes: {b1000.rate / h1000.rate:.3f}")
-    print(f"ratio compiled/hand-written at 1000 lanes: {comp[1000][0].rate / h1000.rate:.3f}")
+    print(f"ratio compiled/hand-written at 1000 lanes: {p1000.comp_over_hand:.3f}")
     return 0
 
 
