@@ -35,14 +35,14 @@ from .analysis.montecarlo import (
 )
 from .analysis.summary import Summary
 from .blocks.probe import LinkCounts, PacketTrace
-from .diagram.build import Diagram, build
+from .diagram.build import Diagram
 from .diagram.file import DiagramSpec, load_diagram_spec
 from .diagram.links import Chain, replace_links
-from .diagram.values import MAX_HORIZON_STEPS, chart_sources
+from .diagram.values import MAX_HORIZON_STEPS
 from .engine.random import derive_seeds
 from .errors import ParameterError, limit_exceeded
 from .resources import CHARTS_DIR  # the shipped charts: installed package data or charts/
-from .simulate_parts import SimOptions, run_parts
+from .simulate_parts import DiagramBuild, SimOptions, run_parts
 
 PAPER_LOOP = os.path.join(CHARTS_DIR, "paper_loop.yaml")
 PAPER_GAINS = (0.1563, 0.0939)
@@ -50,6 +50,7 @@ PAPER_J = 5.1713
 
 # MAX_HORIZON_STEPS (1,000,000 base steps of one run) is checked by the diagram builder
 MAX_RUNS = 1_000_000  # realisations of one simulate() call
+CHUNK = 1000  # realisations simulated side by side at most, by default
 MAX_LOG_VALUES = 20_000_000  # logged float64 values held at once (160 MB): kept runs + a chunk
 
 # simulate() keyword -> diagram parameter
@@ -274,6 +275,25 @@ def _chunk_size(chunk: int, keep: int, n_log: int, n_full: int, ticks: int) -> i
     return max(1, min(chunk, (MAX_LOG_VALUES - kept) // (n_full * ticks)))
 
 
+def run_plan(d: Diagram, runs: int, keep: int, chunk: int,
+             signals: tuple[str, ...] = ENVELOPE_SIGNALS) -> tuple[tuple[str, ...], int]:
+    """The signals logged for every run (those of ``signals`` that ``d`` logs: the plant output
+    ``y`` gives the step metrics and the divergence test) and the chunk that keeps ``keep`` of
+    ``runs`` runs and the logged values within :data:`MAX_LOG_VALUES`."""
+    logged = [n for n, _, _ in d.log]
+    full = tuple(n for n in signals if n in logged)
+    return full, _chunk_size(chunk, min(keep, runs), len(logged), len(full), d.ticks)
+
+
+def delay_steps(d: Diagram, swapped: bool = False) -> int:
+    """The last bin (base steps) of the links' delay histograms: the diagram's ``delay_max``,
+    or up to 1000 steps when the links were swapped (their delays need not keep to it)."""
+    dmax = d.params.get("delay_max")
+    if isinstance(dmax, int | float) and not swapped:
+        return min(int(round(float(dmax) / d.base_step)) + 1, d.ticks + 1)
+    return min(1000, d.ticks + 1)
+
+
 # ---------------------------------------------------------------------------------- simulate
 
 def _link_params(d: Diagram) -> LinkParams:
@@ -320,7 +340,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
              horizon: float | None = None, runs: int = 1, seed: int = 0,
              sets: Mapping[str, Any] | None = None, network: bool = True,
              engine: str | None = None, base_step: float | None = None, keep: int = 1,
-             chunk: int = 1000, progress: Callable[[int, int], None] | None = None,
+             chunk: int = CHUNK, progress: Callable[[int, int], None] | None = None,
              divergence_bound: float = DIVERGENCE_BOUND,
              links: Mapping[str, Chain] | None = None,
              run_seeds: Sequence[int] | None = None, workers: int = 1,
@@ -343,23 +363,18 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     ``executor`` the caller opened. The result is the same bits on any of them, with any
     number of workers and any ``chunk`` (:mod:`ncs_fsm.simulate_parts`).
     """
-    runs, engine, spec, overrides, d, texts = _checked_build(dict(
+    runs, engine, spec, overrides, d, target = _checked_build(dict(
         diagram=diagram, kp=kp, ki=ki, p_drop=p_drop, delay_max=delay_max,
         delay_law=delay_law, horizon=horizon, runs=runs, seed=seed, sets=sets,
         network=network, engine=engine, base_step=base_step, keep=keep, chunk=chunk,
         divergence_bound=divergence_bound, links=links, run_seeds=run_seeds,
         workers=workers, scheduler=scheduler, dask_workers=dask_workers, executor=executor))
     logged = [n for n, _, _ in d.log]
-    full = tuple(n for n in ENVELOPE_SIGNALS if n in logged)
-    if "y" in logged and "y" not in full:
-        full = (*full, "y")
-    chunk = _chunk_size(chunk, min(keep, runs), len(logged), len(full), d.ticks)
+    full, chunk = run_plan(d, runs, keep, chunk)
     seeds = derive_seeds(seed, runs) if run_seeds is None else [int(x) for x in run_seeds]
     started = time.perf_counter()
-    parts = run_parts(d, spec, overrides, seeds, SimOptions(
-        network, engine, base_step, horizon, divergence_bound, full, min(keep, runs), chunk,
-        tuple(sorted(texts.items()))),
-        progress, workers, scheduler, dask_workers, executor)
+    parts = run_parts(d, target, seeds, SimOptions(divergence_bound, full, min(keep, runs), chunk),
+                      progress, workers, scheduler, dask_workers, executor)
     per = {k: [p.per_run[k] for p in parts] for k in parts[0].per_run}
     counts_all = {k: [c for p in parts for c in p.counts[k]] for k in d.probes}
     kept_parts = [k for p in parts for k in p.kept]
@@ -380,11 +395,8 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     per_run = {k: np.concatenate(v) for k, v in per.items() if v}
     kept_signals = {k: np.concatenate([p[k] for p in kept_parts], axis=0) for k in logged} \
         if kept_parts else {k: np.zeros((0, d.ticks)) for k in logged}
-    dmax = d.params.get("delay_max")
-    max_delay = min(int(round(float(dmax) / d.base_step)) + 1, d.ticks + 1) \
-        if isinstance(dmax, int | float) and not links else min(1000, d.ticks + 1)  # swapped
-    # links: the diagram's delay_max need not bound their delays
-    per_link = {name: link_stats(name, cnts, max_delay) for name, cnts in counts_all.items()}
+    per_link = {name: link_stats(name, cnts, delay_steps(d, bool(links)))
+                for name, cnts in counts_all.items()}
     scenario = {k: d.params.get(v) for k, v in SCENARIO_PARAMS.items() if v in d.params}
     engine = "+".join(sorted({p.engine for p in parts}))  # auto: what ran
     scenario.update({"horizon": d.horizon, "network": network, "engine": engine, "seed": seed,
@@ -408,9 +420,10 @@ def check_simulation(diagram: str | DiagramSpec | None = None, **kw: Any) -> Dia
 
 
 def _checked_build(a: dict[str, Any]) -> tuple[int, str, DiagramSpec, dict[str, Any], Diagram,
-                                               dict[str, str]]:
+                                               DiagramBuild]:
     """The checks and the build of simulate (its arguments ``a``): runs, engine, spec,
-    overrides, diagram, and the texts of the charts it read (path -> text)."""
+    overrides, diagram, and what the workers build it from (with the texts of the charts it
+    read: workers need no chart file)."""
     runs = len(a["run_seeds"]) if a["run_seeds"] is not None else a["runs"]
     check_arguments({"runs": runs, **{k: a[k] for k in (
         "keep", "chunk", "seed", "kp", "ki", "p_drop", "delay_max", "horizon", "base_step",
@@ -422,7 +435,6 @@ def _checked_build(a: dict[str, Any]) -> tuple[int, str, DiagramSpec, dict[str, 
         spec = replace_links(spec, a["links"])
     overrides = scenario_overrides(spec, a["sets"] or {}, {
         k: a[k] for k in ("kp", "ki", "p_drop", "delay_max", "delay_law")})
-    with chart_sources() as texts:  # shipped with the jobs: workers need no chart files
-        d = build(spec, overrides, network=a["network"], engine=engine,
-                  base_step=a["base_step"], horizon=a["horizon"])
-    return runs, engine, spec, overrides, d, texts
+    d, target = DiagramBuild(spec, tuple(overrides.items()), a["network"], engine,
+                             a["base_step"], a["horizon"]).noted()
+    return runs, engine, spec, overrides, d, target

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -37,7 +37,43 @@ BLOCK_VALUES = 2_500_000  # logged values one unfinished block may hold
 
 Block = tuple[int, np.ndarray, np.ndarray]  # runs that did not diverge, mean, m2
 
-__all__ = ["PartResult", "SimOptions", "SimPart", "envelope_block", "run_part", "run_parts"]
+__all__ = ["DiagramBuild", "PartResult", "SimOptions", "SimPart", "envelope_block", "run_part",
+           "run_parts"]
+
+
+@dataclass(frozen=True)
+class DiagramBuild:
+    """What a job's diagram is built from: the spec, its overrides, the build's options and the
+    charts' texts (path, text), read by the caller so that a worker needs no chart file."""
+
+    spec: DiagramSpec
+    overrides: tuple[tuple[str, Any], ...]
+    network: bool
+    engine: str
+    base_step: float | None = None
+    horizon: float | None = None
+    texts: tuple[tuple[str, str], ...] = ()
+
+    def build(self) -> tuple[Diagram, dict[str, str]]:
+        """The diagram, its charts from :attr:`texts` where given (else from the disk), and the
+        texts of every chart it read (:func:`~ncs_fsm.diagram.values.chart_sources`)."""
+        with chart_sources(dict(self.texts)) as seen:
+            return build(self.spec, dict(self.overrides), network=self.network,
+                         engine=self.engine, base_step=self.base_step,
+                         horizon=self.horizon), seen
+
+    def noted(self) -> tuple[Diagram, DiagramBuild]:
+        """The diagram built here, and this with the texts of the charts it read (what the
+        caller of a parallel run ships with its jobs)."""
+        d, seen = self.build()
+        return d, replace(self, texts=tuple(sorted(seen.items())))
+
+    def diagram(self) -> Diagram:
+        """The diagram, built once per worker process and thread for the same contents
+        (:func:`~ncs_fsm.analysis.execution.worker_memo`): the jobs of one diagram that a
+        worker runs one after the other (parts of a simulation, chunks of a sweep point, lanes
+        of a tuning run) share one build."""
+        return worker_memo(content_digest("build", self), lambda: self.build()[0])
 
 
 def envelope_block(runs: int, ticks: int, signals: int) -> int:
@@ -51,27 +87,17 @@ def envelope_block(runs: int, ticks: int, signals: int) -> int:
 class SimOptions:
     """How simulate() runs the realisations (the same for all parts)."""
 
-    network: bool
-    engine: str
-    base_step: float | None
-    horizon: float | None
     divergence_bound: float
     full: tuple[str, ...]
     keep: int  # runs 0 .. keep-1 are kept whole
     chunk: int
-    texts: tuple[tuple[str, str], ...] = ()  # path -> text of the charts the build read
 
 
 @dataclass(frozen=True)
 class SimPart:
     """Realisations ``seeds`` (run ``first`` onwards) of one diagram, as simulate() builds it."""
 
-    spec: DiagramSpec
-    overrides: tuple[tuple[str, Any], ...]
-    network: bool
-    engine: str
-    base_step: float | None
-    horizon: float | None
+    target: DiagramBuild
     divergence_bound: float
     full: tuple[str, ...]  # signals logged for every run (the envelopes)
     seeds: tuple[int, ...]
@@ -79,13 +105,6 @@ class SimPart:
     keep: int  # the first ``keep`` runs of this part are kept whole
     chunk: int  # runs simulated side by side at most
     block: int  # runs per envelope block (parts start on a block boundary)
-    texts: tuple[tuple[str, str], ...] = ()  # the charts' texts, read by the caller
-
-    def build(self) -> Diagram:
-        """The diagram, its charts built from :attr:`texts` (not read from the disk)."""
-        with chart_sources(dict(self.texts)):
-            return build(self.spec, dict(self.overrides), network=self.network,
-                         engine=self.engine, base_step=self.base_step, horizon=self.horizon)
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,12 +159,10 @@ class _Blocks:
 def run_part(job: SimPart, d: Diagram | None = None,
              progress: Any = None) -> PartResult:
     """Simulate one part (on ``d`` when the caller has built it; a worker builds it once and
-    keeps it, :func:`~ncs_fsm.analysis.execution.worker_memo`). ``progress(done, total)``
+    keeps it, :meth:`DiagramBuild.diagram`). ``progress(done, total)``
     counts run-steps of this part."""
     if d is None:
-        d = worker_memo(content_digest("simulate", job.spec, job.overrides, job.network,
-                                       job.engine, job.base_step, job.horizon, job.texts),
-                        job.build)
+        d = job.target.diagram()
     runs = len(job.seeds)
     per: dict[str, list[np.ndarray]] = {k: [] for k in PER_RUN}
     counts: dict[str, list[LinkCounts]] = {k: [] for k in d.probes}
@@ -210,9 +227,9 @@ def run_part(job: SimPart, d: Diagram | None = None,
 JOBS_PER_WORKER = 8  # parts per worker at most (progress and balance; fewer when runs are few)
 
 
-def run_parts(d: Diagram, spec: DiagramSpec, overrides: dict[str, Any], seeds: list[int],
-              opts: SimOptions, progress: Any, workers: int, scheduler: str | None,
-              dask_workers: int | None, executor: Executor | None) -> list[PartResult]:
+def run_parts(d: Diagram, target: DiagramBuild, seeds: list[int], opts: SimOptions,
+              progress: Any, workers: int, scheduler: str | None, dask_workers: int | None,
+              executor: Executor | None) -> list[PartResult]:
     """All runs, as parts in run order: one part in this process (on ``d``, with
     ``progress`` per step), or parts of whole envelope blocks on the executor (``progress``
     as parts finish)."""
@@ -226,10 +243,9 @@ def run_parts(d: Diagram, spec: DiagramSpec, overrides: dict[str, Any], seeds: l
             max(ex.workers, min(-(-runs // opts.chunk), JOBS_PER_WORKER * ex.workers))
         per_part = -(-runs // n)
         size = -(-per_part // block) * block  # runs per part: whole blocks
-        jobs = [SimPart(spec, tuple(overrides.items()), opts.network, opts.engine,
-                        opts.base_step, opts.horizon, opts.divergence_bound, opts.full,
-                        tuple(seeds[lo:lo + size]), lo, max(0, min(opts.keep - lo, size)),
-                        opts.chunk, block, opts.texts) for lo in range(0, runs, size)]
+        jobs = [SimPart(target, opts.divergence_bound, opts.full, tuple(seeds[lo:lo + size]),
+                        lo, max(0, min(opts.keep - lo, size)), opts.chunk, block)
+                for lo in range(0, runs, size)]
         if ex is None or ex.runs_here(len(jobs)):  # one part: here, on ``d``, with progress
             return [run_part(jobs[0], d, progress)]
         out: dict[int, PartResult] = {}

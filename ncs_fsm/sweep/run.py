@@ -28,14 +28,17 @@ from ..diagram.values import chart_sources
 from ..engine.random import derive_seeds
 from ..errors import Diagnostic, LoadError, NcsError, ParameterError, limit_exceeded
 from ..simulate import (
+    CHUNK,
     LinkStats,
     check_arguments,
+    delay_steps,
     link_stats,
     load,
     resolve_engine,
+    run_plan,
     scenario_overrides,
-    simulate,
 )
+from ..simulate_parts import DiagramBuild, SimPart, envelope_block, run_part
 from .cache import PointCache, content_key
 from .grid import Axis, grid_points
 
@@ -52,18 +55,14 @@ ProgressFn = Callable[[int, int, int, int], None]  # runs done, runs total, poin
 
 @dataclass(frozen=True)
 class ChunkJob:
-    """Realisations ``seeds`` of one point (the unit of work of the execution layer)."""
+    """Realisations ``seeds`` of one point (the unit of work of the execution layer); its
+    diagram is built from ``target``, which carries the texts of all the charts the sweep read
+    (see :func:`sweep` for what shipping them with every job costs)."""
 
     point: int
-    spec: DiagramSpec
-    overrides: tuple[tuple[str, Any], ...]
+    target: DiagramBuild  # the point's diagram: the spec, all overrides, the charts' texts
     seeds: tuple[int, ...]
-    engine: str
-    network: bool
-    horizon: float | None
-    base_step: float | None
     divergence_bound: float
-    texts: tuple[tuple[str, str], ...] = ()  # the charts' texts (path, text), read by sweep()
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,14 +76,20 @@ class ChunkResult:
 
 
 def run_chunk(job: ChunkJob) -> ChunkResult:
-    """Simulate one job (module level, so that worker processes can run it)."""
-    with chart_sources(dict(job.texts)):  # the charts as sweep() read them, not the disk
-        res = simulate(job.spec, sets=dict(job.overrides), run_seeds=job.seeds, keep=0,
-                       engine=job.engine, network=job.network, horizon=job.horizon,
-                       base_step=job.base_step, divergence_bound=job.divergence_bound)
-    return ChunkResult(res.per_run, res.diverged, res.links, dict(res.overflow),
-                       (res.scenario.get("kp"), res.scenario.get("ki")),
-                       str(res.scenario.get("engine")))
+    """Simulate one job (module level, so that worker processes can run it): the point's
+    diagram is built once per worker (:meth:`~ncs_fsm.simulate_parts.DiagramBuild.diagram`:
+    the chunks of a point that a worker runs share it) and the job's runs go through
+    :func:`~ncs_fsm.simulate_parts.run_part` as simulate()'s do, logging only the plant output
+    ``y`` of every run (the step metrics and the divergence test need it; a sweep keeps no
+    envelope)."""
+    d = job.target.diagram()
+    runs = len(job.seeds)
+    full, chunk = run_plan(d, runs, 0, CHUNK, ("y",))
+    res = run_part(SimPart(job.target, job.divergence_bound, full, job.seeds, 0, 0, chunk,
+                           envelope_block(runs, d.ticks, len(full))), d)
+    links = {name: link_stats(name, cnts, delay_steps(d)) for name, cnts in res.counts.items()}
+    return ChunkResult(res.per_run, res.diverged, links, res.overflow,
+                       (d.params.get("kp"), d.params.get("ki")), res.engine)
 
 
 def point_row(point: Mapping[str, Any], parts: list[ChunkResult], bound: float) -> dict[str, Any]:
@@ -296,9 +301,9 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
             for r, p in zip(rows, points, strict=True)]
     todo = [i for i, r in enumerate(rows) if r is None]
     size = runs if chunk is None or tune is not None else chunk
-    jobs: list[Any] = [ChunkJob(i, spec, tuple({**fixed, **points[i]}.items()),
-                                seeds[lo:lo + size], engine, network, horizon, base_step,
-                                divergence_bound, tuple(sorted(texts.items())))
+    targets = {i: DiagramBuild(spec, tuple({**fixed, **points[i]}.items()), network, engine,
+                               base_step, horizon, tuple(sorted(texts.items()))) for i in todo}
+    jobs: list[Any] = [ChunkJob(i, targets[i], seeds[lo:lo + size], divergence_bound)
                        for i in todo for lo in range(0, runs, size)]
     if tune is not None:
         jobs = [TuneJob(j.point, j, tune, pi) for j in jobs]

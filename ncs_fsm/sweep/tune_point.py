@@ -95,10 +95,11 @@ class TunedResult:
 def run_tune_point(job: TuneJob) -> TunedResult:
     """Tune, then simulate (module level, so that worker processes can run it)."""
     c, st = job.chunk, job.settings
+    t = c.target
     assert st.seed is not None  # sweep() resolves it
     scenario = dataclasses.replace(  # the charts as sweep() read them, as run_chunk builds
-        scenario_from(c.spec, dict(c.overrides), engine=c.engine, network=c.network,
-                      horizon=c.horizon), texts=c.texts)
+        scenario_from(t.spec, dict(t.overrides), engine=t.engine, network=t.network,
+                      horizon=t.horizon), texts=t.texts)
     ev = LaneEvaluator(scenario, search_seeds(st.seed, st.runs))
     search = run_ga if st.optimizer == "ga" else run_de
     try:
@@ -108,7 +109,8 @@ def run_tune_point(job: TuneJob) -> TunedResult:
         ev.close()
     kp, ki = float(best[0]), float(best[1])
     gains = ((f"{job.pi}.kp", kp), (f"{job.pi}.ki", ki))
-    res = run_chunk(dataclasses.replace(c, overrides=c.overrides + gains))
+    res = run_chunk(dataclasses.replace(c, target=dataclasses.replace(
+        t, overrides=t.overrides + gains)))
     return TunedResult(res, kp, ki, float(f_best), tracked.total[0], tracked.total[1],
                        ev.evaluations)
 

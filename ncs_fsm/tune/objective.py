@@ -20,14 +20,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..analysis.execution import Executor, check_backend, content_digest, open_executor, worker_memo
+from ..analysis.execution import Executor, check_backend, open_executor
 from ..analysis.montecarlo import DIVERGENCE_BOUND
 from ..blocks.control import PIBlock
-from ..diagram.build import Diagram, build
+from ..diagram.build import Diagram
 from ..diagram.file import DiagramSpec
 from ..diagram.schedule import run
-from ..diagram.values import chart_sources
 from ..errors import ParameterError
+from ..simulate_parts import DiagramBuild
 
 PENALTY = DIVERGENCE_BOUND  # the score of a diverging run (1e6)
 ProgressFn = Callable[[int, int], None]
@@ -59,9 +59,12 @@ class Scenario:
     def build_noting(self) -> tuple[Diagram, dict[str, str]]:
         """The diagram, its charts from :attr:`texts` where given (else from the disk), and
         the texts of every chart it read."""
-        with chart_sources(dict(self.texts)) as seen:
-            return build(self.spec, dict(self.overrides), network=self.network,
-                         engine=self.engine, horizon=self.horizon), seen
+        return self.target().build()
+
+    def target(self) -> DiagramBuild:
+        """What the diagram is built from."""
+        return DiagramBuild(self.spec, self.overrides, self.network, self.engine,
+                            horizon=self.horizon, texts=self.texts)
 
 
 def pi_block(d: Diagram) -> PIBlock:
@@ -130,7 +133,7 @@ class LaneJob:
 
 def run_lanes(job: LaneJob) -> np.ndarray:
     """J of a job's lanes; the worker builds the scenario's diagram once and keeps it."""
-    d = worker_memo(content_digest("tune", job.scenario), job.scenario.build)
+    d = job.scenario.target().diagram()
     return lane_J(d, job.kp, job.ki, job.seeds, job.scenario.chunk)
 
 
