@@ -1,9 +1,11 @@
-"""The jobs of :func:`ncs_fsm.simulate`: consecutive realisations simulated by one worker.
+"""The jobs of :func:`ncs_fsm.simulate` (and of a sweep's chunks,
+:func:`ncs_fsm.sweep.run.run_chunk`): consecutive realisations simulated by one worker.
 
-A :class:`SimPart` names its realisations (their seeds and the index of the first) and how to
-build the diagram; :func:`run_part` simulates them ``chunk`` at a time and returns what the
-caller puts together (:class:`PartResult`): the per-run figures, the packet counts, the kept
-runs, and the envelope of the logged signals as statistics of fixed *blocks* of runs.
+A :class:`SimPart` names its realisations (their seeds and the number of the first) and what
+the diagram is built from (:class:`DiagramBuild`); :func:`run_part` simulates them ``chunk`` at
+a time and returns what the caller puts together (:class:`PartResult`): the per-run figures, the
+packet counts, the kept runs, and the envelope of the logged signals as statistics of fixed
+*blocks* of runs.
 
 Bit for bit whatever the cut: a realisation's figures do not depend on the runs simulated with
 it, and the envelope (mean and standard deviation over runs, per tick) is the merge, in run
@@ -101,10 +103,11 @@ class SimPart:
     divergence_bound: float
     full: tuple[str, ...]  # signals logged for every run (the envelopes)
     seeds: tuple[int, ...]
-    first: int
+    first: int  # the number of the first run in the caller's runs (a label: not simulated on)
     keep: int  # the first ``keep`` runs of this part are kept whole
     chunk: int  # runs simulated side by side at most
     block: int  # runs per envelope block (parts start on a block boundary)
+    envelopes: bool = True  # False: no envelope (blocks, bands) of the ``full`` signals
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,7 +173,8 @@ def run_part(job: SimPart, d: Diagram | None = None,
     traces: list[dict[str, PacketTrace]] = []
     bad_parts: list[np.ndarray] = []
     overflow: dict[str, int] = {}
-    blocks = _Blocks(job.block, job.full)
+    env = job.full if job.envelopes else ()
+    blocks = _Blocks(job.block, env)
     bands: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     t = np.zeros(0)
     ran = ""
@@ -205,8 +209,8 @@ def run_part(job: SimPart, d: Diagram | None = None,
             if (raw.cost is not None or y is not None) else np.zeros(len(part), dtype=bool)
         bad_parts.append(bad)
         with np.errstate(all="ignore"):
-            blocks.add({k: raw.logs[k] for k in job.full}, bad)
-            for k in job.full:
+            blocks.add({k: raw.logs[k] for k in env}, bad)
+            for k in env:
                 x = raw.logs[k][~bad]
                 if x.shape[0]:
                     lo_hi = (x.min(axis=0), x.max(axis=0))

@@ -38,7 +38,7 @@ from ..simulate import (
     run_plan,
     scenario_overrides,
 )
-from ..simulate_parts import DiagramBuild, SimPart, envelope_block, run_part
+from ..simulate_parts import DiagramBuild, SimPart, run_part
 from .cache import PointCache, content_key
 from .grid import Axis, grid_points
 
@@ -57,7 +57,7 @@ ProgressFn = Callable[[int, int, int, int], None]  # runs done, runs total, poin
 class ChunkJob:
     """Realisations ``seeds`` of one point (the unit of work of the execution layer); its
     diagram is built from ``target``, which carries the texts of all the charts the sweep read
-    (see :func:`sweep` for what shipping them with every job costs)."""
+    (what that costs per job is measured where :func:`sweep` makes the jobs)."""
 
     point: int
     target: DiagramBuild  # the point's diagram: the spec, all overrides, the charts' texts
@@ -86,7 +86,7 @@ def run_chunk(job: ChunkJob) -> ChunkResult:
     runs = len(job.seeds)
     full, chunk = run_plan(d, runs, 0, CHUNK, ("y",))
     res = run_part(SimPart(job.target, job.divergence_bound, full, job.seeds, 0, 0, chunk,
-                           envelope_block(runs, d.ticks, len(full))), d)
+                           runs, envelopes=False), d)
     links = {name: link_stats(name, cnts, delay_steps(d)) for name, cnts in res.counts.items()}
     return ChunkResult(res.per_run, res.diverged, links, res.overflow,
                        (d.params.get("kp"), d.params.get("ki")), res.engine)
@@ -301,6 +301,12 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
             for r, p in zip(rows, points, strict=True)]
     todo = [i for i, r in enumerate(rows) if r is None]
     size = runs if chunk is None or tune is not None else chunk
+    # Every job carries the texts of all the charts (workers need no chart file). Measured
+    # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
+    # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
+    # +10 us (local pool) and +0.1-0.2 ms (local Dask) per job, against 0.12 s of CPU for the
+    # job's run on the compiled engine (1.6 s on the batch engine): under 0.2 %, so they are
+    # not sent apart.
     targets = {i: DiagramBuild(spec, tuple({**fixed, **points[i]}.items()), network, engine,
                                base_step, horizon, tuple(sorted(texts.items()))) for i in todo}
     jobs: list[Any] = [ChunkJob(i, targets[i], seeds[lo:lo + size], divergence_bound)
