@@ -168,3 +168,46 @@ def test_ctrl_c_leaves_no_worker_behind(tmp_path) -> None:
     pids = [*_runs(str(tmp_path), 0), *_runs(str(tmp_path), 1)]
     assert len(pids) == 2 and all(_gone(p) for p in pids) and pool.processes() == []
     pool.close()
+
+
+_ORPHANS = """
+import sys, time
+from ncs_fsm.analysis.execution_pool import WorkerPool
+pools = [WorkerPool(2), WorkerPool(2)]
+for p in pools:
+    p.run(abs, [-1, -2, -3], lambda i, r: None)
+print(" ".join(str(pid) for p in pools for pid in p.processes()), flush=True)
+time.sleep(120)
+"""
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_workers_exit_when_their_parent_is_killed() -> None:
+    """A parent killed with SIGKILL (no cleanup runs) leaves no worker: each worker holds only
+    its own pipe (it closed the other workers' ends it inherited, of every pool), sees it close
+    and exits."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", _ORPHANS], stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout is not None
+        pids = [int(x) for x in p.stdout.readline().split()]
+    finally:
+        p.kill()
+        p.wait()
+    assert len(pids) == 4
+    deadline = time.monotonic() + 10
+    while any(_running(x) for x in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = [x for x in pids if _running(x)]
+    for x in left:
+        os.kill(x, signal.SIGKILL)
+    assert not left
