@@ -1,10 +1,13 @@
 """The local worker pool (ncs_fsm/analysis/execution_pool.py, issue #16): a worker that dies
 costs only the job it was running; the other workers' jobs run once, undisturbed; a job that
 kills its worker every time is the named limit; workers are kept between batches; a job's
-exception is raised with its message; Ctrl-C leaves no worker behind.
+exception is raised with its message; Ctrl-C leaves no worker behind, ending a busy one at once;
+a lost job runs again before the queued ones; a worker gets its next job before ``done`` of its
+last result runs; workers ignore SIGINT (the command's process handles Ctrl-C).
 
 The jobs are pure Python (no simulation): each notes the process that ran it in a file of its
-own, one line a run, so a test counts the runs of every job and sees which process ran it.
+own, one line a run (and its number in ``order``, one line a run of any job), so a test counts
+the runs of every job, sees which process ran it and in which order the jobs ran.
 """
 
 from __future__ import annotations
@@ -18,7 +21,12 @@ from pathlib import Path
 import pytest
 
 from ncs_fsm.analysis.execution import LocalExecutor
-from ncs_fsm.analysis.execution_pool import MAX_ATTEMPTS, RemoteTraceback, WorkerPool
+from ncs_fsm.analysis.execution_pool import (
+    MAX_ATTEMPTS,
+    STOP_TIMEOUT,
+    RemoteTraceback,
+    WorkerPool,
+)
 from ncs_fsm.errors import ParameterError
 
 WAIT = 60.0  # s a job waits for another's sign before it fails the test (never, when it works)
@@ -34,8 +42,8 @@ def _runs(d: str, i: int) -> list[int]:
     return [int(x) for x in p.read_text().split()] if p.exists() else []
 
 
-def _wait_for(path: Path) -> None:
-    deadline = time.monotonic() + WAIT
+def _wait_for(path: Path, wait: float = WAIT) -> None:
+    deadline = time.monotonic() + wait
     while not path.exists():
         if time.monotonic() > deadline:
             raise AssertionError(f"{path.name} never appeared")
@@ -51,6 +59,8 @@ def _job(job: tuple[str, int, str]) -> int:
     before = len(_runs(d, i))
     with open(Path(d) / f"{i}.runs", "a") as f:
         f.write(f"{os.getpid()}\n")
+    with open(Path(d) / "order", "a") as f:  # every run of every job, in order
+        f.write(f"{i}\n")
     if kind == "block":
         _wait_for(Path(d) / "released")
     elif kind == "die-once":
@@ -109,8 +119,8 @@ def test_a_job_that_keeps_killing_its_worker_is_the_named_limit(tmp_path, deaths
 
 def test_workers_are_kept_between_batches_and_replaced_when_killed_idle(tmp_path) -> None:
     """Two batches on the same processes; a worker killed between batches is replaced at the
-    next one without counting against its jobs."""
-    for sub in "abc":
+    next one without counting against its jobs (nor against the job first handed to it)."""
+    for sub in "abcd":
         (tmp_path / sub).mkdir()
     with WorkerPool(2) as pool:
         assert _run(pool, tmp_path / "a", ["", "", ""]) == {i: _value(i) for i in range(3)}
@@ -121,6 +131,13 @@ def test_workers_are_kept_between_batches_and_replaced_when_killed_idle(tmp_path
         time.sleep(0.05)
         assert _run(pool, tmp_path / "c", ["", "", ""]) == {i: _value(i) for i in range(3)}
         assert first[1] in pool.processes() and first[0] not in pool.processes()
+        # again, and job 0, handed to the dead worker first, kills its next MAX_ATTEMPTS - 1
+        # workers: the idle death must not count, or this is the limit max_job_attempts
+        os.kill(pool.processes()[0], signal.SIGKILL)
+        time.sleep(0.05)
+        kinds = [f"die-{MAX_ATTEMPTS - 1}", "", ""]
+        assert _run(pool, tmp_path / "d", kinds) == {i: _value(i) for i in range(3)}
+        assert len(_runs(str(tmp_path / "d"), 0)) == MAX_ATTEMPTS
 
 
 def _unpicklable_result(job: int) -> object:
@@ -147,6 +164,54 @@ def test_a_job_exception_is_raised_with_its_message() -> None:
         assert len(pool.processes()) == 2
 
 
+def test_a_lost_job_runs_again_before_the_queued_ones(tmp_path) -> None:
+    """The job of a worker that died goes back to the front of the queue: on one worker, job 0
+    (its first run killed) runs again before jobs 1 and 2."""
+    with WorkerPool(1) as pool:
+        assert _run(pool, tmp_path, ["die-1", "", ""]) == {i: _value(i) for i in range(3)}
+    order = [int(x) for x in (tmp_path / "order").read_text().split()]
+    assert order == [0, 0, 1, 2]
+
+
+def test_the_next_job_is_handed_out_before_done_runs(tmp_path) -> None:
+    """A worker gets its next job before ``done`` of its last result runs (a slow ``done``,
+    e.g. a cache write, does not leave the worker idle): ``done(0)`` sees job 1 started."""
+    seen: list[int] = []
+
+    def done(i: int, r: int) -> None:
+        if i == 0:
+            _wait_for(tmp_path / "1.runs", 10.0)
+        seen.append(i)
+
+    with WorkerPool(1) as pool:
+        pool.run(_job, [(str(tmp_path), i, "") for i in range(2)], done)
+    assert seen == [0, 1]
+
+
+def test_a_worker_ignores_sigint(tmp_path) -> None:
+    """Ctrl-C on a terminal reaches the whole process group; a worker ignores it (the command's
+    process alone handles it): a SIGINT sent to a worker running a job leaves the job to finish,
+    once."""
+    import threading
+
+    def interrupt() -> None:
+        _wait_for(tmp_path / "0.runs")
+        os.kill(_runs(str(tmp_path), 0)[0], signal.SIGINT)
+        time.sleep(0.2)
+        (tmp_path / "released").touch()
+
+    t = threading.Thread(target=interrupt)
+    t.start()
+    try:
+        with WorkerPool(1) as pool:
+            assert _run(pool, tmp_path, ["block"]) == {0: _value(0)}
+    except KeyboardInterrupt:  # not to stop the test session
+        pytest.fail("the worker's SIGINT came back as a KeyboardInterrupt")
+    finally:
+        t.join()
+    assert len(_runs(str(tmp_path), 0)) == 1
+
+
 def _gone(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -163,10 +228,13 @@ def test_ctrl_c_leaves_no_worker_behind(tmp_path) -> None:
 
     pool = WorkerPool(2)
     jobs = [(str(tmp_path), 0, "block"), (str(tmp_path), 1, "")]
+    t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         pool.run(_job, jobs, interrupted)
+    took = time.monotonic() - t0
     pids = [*_runs(str(tmp_path), 0), *_runs(str(tmp_path), 1)]
     assert len(pids) == 2 and all(_gone(p) for p in pids) and pool.processes() == []
+    assert took < STOP_TIMEOUT / 2  # the busy worker was ended (SIGTERM), not waited for
     pool.close()
 
 

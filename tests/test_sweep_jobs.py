@@ -2,7 +2,8 @@
 a worker builds a point's diagram once for all the chunks of that point it runs
 (:meth:`~ncs_fsm.simulate_parts.DiagramBuild.diagram`, a per-worker memo keyed by content),
 builds it from the chart texts the job carries, and the rows are the same bits whatever the
-chunking. Small: batch engine, 1 s horizons, a few runs."""
+chunking; simulate()'s parts share one build per worker the same way, and the memo keeps the
+values used last. Small: batch engine, 1 s horizons, a few runs."""
 
 from __future__ import annotations
 
@@ -10,8 +11,11 @@ import json
 import os
 import threading
 
+from execution_helpers import Elsewhere
+
 from ncs_fsm.analysis import execution
 from ncs_fsm.chart import yamlio
+from ncs_fsm.simulate import simulate
 from ncs_fsm.simulate_parts import DiagramBuild
 from ncs_fsm.sweep import parse_axis, sweep
 
@@ -80,3 +84,43 @@ def test_a_worker_builds_a_point_once_from_the_shipped_texts(monkeypatch, tmp_pa
     assert len(lines) == len(set(lines)), lines  # a (worker, point) built once
     assert {p for _, p in lines} == {0.1, 0.3}
     assert len(lines) <= 4 < 12  # 2 workers x 2 points at most, for 12 jobs
+
+
+def test_worker_memo_keeps_the_last_used_values(monkeypatch):
+    """worker_memo keeps the MEMO_SIZE keys used last: a key used again is kept over older
+    ones, the newest value is never the one dropped, and a dropped key is made again."""
+    monkeypatch.setattr(execution, "_MEMO", threading.local())
+    made: list[int] = []
+
+    def get(k: int) -> int:
+        return execution.worker_memo(str(k), lambda: made.append(k) or k * 10)
+
+    for k in range(execution.MEMO_SIZE):
+        assert get(k) == k * 10
+    assert get(0) == 0  # used again: now the newest
+    assert get(execution.MEMO_SIZE) == execution.MEMO_SIZE * 10  # drops key 1, the oldest
+    made.clear()
+    assert [get(k) for k in (execution.MEMO_SIZE, 0, 2)] == [execution.MEMO_SIZE * 10, 0, 20]
+    assert made == []  # all three kept
+    get(1)
+    assert made == [1]  # key 1 was dropped
+
+
+class _Counting(Elsewhere):
+    """Elsewhere (each job pickled and unpickled, run here), counting the jobs."""
+
+    jobs = 0
+
+    def run(self, fn, jobs, done):  # type: ignore[no-untyped-def]
+        self.jobs += len(jobs)
+        super().run(fn, jobs, done)
+
+
+def test_the_parts_of_a_simulation_share_one_build_per_worker(monkeypatch, tmp_path):
+    """simulate()'s parts of one diagram run on one worker build it once there (the memo), not
+    once per part: two builds in all (the caller's, which notes the chart texts, and the
+    worker's) for six parts."""
+    builds = _count_builds(monkeypatch)
+    ex = _Counting(str(tmp_path / "nothing"))
+    simulate(runs=12, seed=1, horizon=1.0, engine="batch", chunk=2, executor=ex)
+    assert ex.jobs == 6 and len(builds) == 2

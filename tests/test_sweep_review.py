@@ -68,6 +68,14 @@ def test_one_diverging_run_makes_the_point_unstable():
     assert point_row({}, [_part([False, False, False])], 1e6)["unstable"] is False
 
 
+def test_the_divergence_bound_reaches_the_chunks():
+    """A chunk's divergence test uses the sweep's bound, not the default (under which no run
+    here diverges, test_sweep.py): below every run's J, every run of every point diverged (cut
+    into chunks of 3)."""
+    res = sweep(None, AX, **KW, chunk=3, divergence_bound=1e-3)
+    assert [(r["diverged"], r["unstable"]) for r in res.rows] == [(4, True)] * 3
+
+
 # ------------------------------------------------------------------ execution layer
 
 
