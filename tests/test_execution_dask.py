@@ -96,18 +96,23 @@ _LOSE_SCHEDULER = """
 import sys
 import execution_helpers as h
 import ncs_fsm.simulate_parts as parts
+import ncs_fsm.sweep.run as sweep_run
 from ncs_fsm.cli import main
 parts.run_part = h.KillsProcess("run_part", int(sys.argv[1]))
-sys.exit(main(["simulate", "--horizon", "1", "--runs", "4", "--engine", "batch",
+sweep_run.run_chunk = h.KillsProcess("run_chunk", int(sys.argv[1]))
+sys.exit(main([*sys.argv[3:], "--horizon", "1", "--runs", "4", "--engine", "batch",
                "--scheduler", sys.argv[2]]))
 """
 
 
-def test_a_scheduler_lost_mid_run_is_one_line() -> None:
+@pytest.mark.parametrize("command", [["simulate"],
+                                     ["sweep", "--grid", "p_drop=0,0.1", "--no-cache"]])
+def test_a_scheduler_lost_mid_run_is_one_line(command) -> None:
     """``dask scheduler`` killed (SIGKILL) by the job its worker runs: ``ncs-fsm simulate
     --scheduler`` (a process of its own, whose whole stderr is read: Dask's log lines too) ends
     with the one line of docs/studies.md and exit code 2, not a traceback; the client gives up
-    reconnecting after connect_timeout (2 s here)."""
+    reconnecting after connect_timeout (2 s here). ``sweep`` runs its jobs through the same
+    DaskExecutor.run: the same one line."""
     import subprocess
     import sys
 
@@ -117,8 +122,8 @@ def test_a_scheduler_lost_mid_run_is_one_line() -> None:
                    PYTHONPATH=os.pathsep.join([os.path.dirname(__file__),
                                                os.environ.get("PYTHONPATH", "")]))
         t0 = time.monotonic()
-        cli = subprocess.run([sys.executable, "-c", _LOSE_SCHEDULER, str(sched.pid), addr],
-                             env=env, capture_output=True, text=True, timeout=120)
+        cli = subprocess.run([sys.executable, "-c", _LOSE_SCHEDULER, str(sched.pid), addr,
+                              *command], env=env, capture_output=True, text=True, timeout=120)
         took = time.monotonic() - t0
         assert sched.poll() is not None  # the job did kill it
         worker.kill()  # its job sleeps on; the worker has no scheduler to go back to
@@ -201,3 +206,29 @@ def test_a_worker_of_another_version_is_one_line_naming_it(cluster, monkeypatch)
     assert text.startswith(f"--scheduler {cluster.address}: Dask worker tcp://127.0.0.1:")
     assert text.endswith(f"runs ncs_fsm {theirs}, this process 0.0.0-other; install the same "
                          "version on every worker"), text
+
+
+def test_a_client_failing_on_a_started_local_cluster_closes_it(monkeypatch) -> None:
+    """Client() fails after the LocalCluster started: the cluster is closed, not left running
+    with its worker processes, and the error is raised (stand-ins for both: nothing starts)."""
+    import distributed
+
+    from ncs_fsm.analysis.execution_dask import DaskExecutor
+
+    closed: list[bool] = []
+
+    class Cluster:
+        def __init__(self, **kw: object) -> None:
+            pass
+
+        def close(self) -> None:
+            closed.append(True)
+
+    def client(*args: object, **kw: object) -> None:
+        raise OSError("no client today")
+
+    monkeypatch.setattr(distributed, "LocalCluster", Cluster)
+    monkeypatch.setattr(distributed, "Client", client)
+    with pytest.raises(OSError, match="no client today"):
+        DaskExecutor(workers=2)
+    assert closed == [True]

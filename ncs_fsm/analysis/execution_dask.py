@@ -142,7 +142,11 @@ class DaskExecutor(Executor):
                                              processes=True, host="127.0.0.1",
                                              dashboard_address=None,
                                              silence_logs=logging.CRITICAL)
-            self._client = Client(self._cluster, set_as_default=False)
+            try:
+                self._client = Client(self._cluster, set_as_default=False)
+            except BaseException:
+                self.close()  # the cluster just started is not left running
+                raise
         self._quiet = _LostScheduler()  # until close(): the client may log the loss late
         logging.getLogger("distributed.client").addFilter(self._quiet)
         try:
