@@ -194,6 +194,15 @@ def test_cli_out_checked_before_work(tmp_path, capsys):
     rc = main(["sweep", "--grid", "p_drop=0,0.1", "--cache", str(blocker / "sub")])
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("error: --cache")
+    for option in ("--out", "--cache"):  # an empty path is not "no path"
+        rc = main(["sweep", "--grid", "p_drop=0,0.1", option, ""])
+        err = capsys.readouterr().err
+        assert rc == 2 and f"argument {option}: expected a path, got an empty one" in err
+    study = tmp_path / "s.yaml"  # a study file's out: at its line
+    study.write_text(f"axes:\n  p_drop: [0, 0.1]\nout: {blocker}\n")
+    rc = main(["sweep", "--study", str(study), "--no-cache"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == f"error: {study}:3: out {blocker}: exists and is not a directory\n"
 
 
 def _row(j, bad):

@@ -19,6 +19,7 @@ from .common import (
     EXIT_USAGE,
     UsageError,
     _Parser,
+    _path,
     _positive,
     _positive_int,
     chart_file,
@@ -209,7 +210,8 @@ def add_commands(sub: Any) -> None:
                    help="built-in source: ticks between packets (default: 0.1 s of chart time)")
     r.add_argument("--trace", action="store_true",
                    help="print the configuration, what fired and what ran each tick (stderr)")
-    r.add_argument("--out", metavar="CSV", help="write the outputs here instead of stdout")
+    r.add_argument("--out", metavar="CSV", type=_path,
+                   help="write the outputs here instead of stdout")
     r.set_defaults(func=cmd_chart_run)
     s = csub.add_parser("show", help="states, transitions, data and functions; a diagram",
                         epilog=examples(

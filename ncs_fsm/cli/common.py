@@ -180,6 +180,13 @@ def _cpu(text: str) -> int:
     return v
 
 
+def _path(text: str) -> str:
+    """An output path: not empty (an empty one would silently mean none)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a path, got an empty one")
+    return text
+
+
 def _positive_int(text: str) -> int:
     try:
         v = int(text)
@@ -254,7 +261,8 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="diagram parameter (kp=0.2) or block parameter (plant.dead_time=0.5, "
                         "sc.packet_drop.p=0.2); repeatable")
-    p.add_argument("--out", metavar="DIR", help="write logs (CSV, .mat) and figures here")
+    p.add_argument("--out", metavar="DIR", type=_path,
+                   help="write logs (CSV, .mat) and figures here")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 

@@ -16,6 +16,7 @@ from typing import Any
 from .backend import add_backend_options, backend_of
 from .common import (
     EXIT_OK,
+    _path,
     _positive,
     _positive_int,
     add_scenario_options,
@@ -97,7 +98,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     backend_of(args)  # one backend, well formed, Dask installed: checked before any work
     pl = plan(args)
     if pl.out:
-        check_out_dir(pl.out)
+        check_out_dir(pl.out, pl.out_option)
     cache_dir = None if args.no_cache else (args.cache or default_cache_dir())
     if cache_dir:
         check_out_dir(cache_dir, "--cache")
@@ -153,7 +154,7 @@ def add_commands(sub: Any) -> None:
                         "point)")
     sw.add_argument("--chunk", type=_positive_int, default=None,
                     help="realisations per unit of work (default: a whole point)")
-    sw.add_argument("--cache", metavar="DIR", default=None,
+    sw.add_argument("--cache", metavar="DIR", default=None, type=_path,
                     help="cache of finished points (default: ~/.cache/ncs_fsm/sweep, or under "
                     "$XDG_CACHE_HOME)")
     sw.add_argument("--no-cache", action="store_true", help="neither read nor write the cache")

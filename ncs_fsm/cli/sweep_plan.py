@@ -32,6 +32,7 @@ class SweepPlan:
     stem: str = "sweep"
     title: str = ""
     where: dict[str, tuple[str, int, str]] = field(default_factory=dict)
+    out_option: str = "--out"  # or the study file's line of ``out`` (the error's location)
 
 
 def _cli_links(args: argparse.Namespace) -> dict[str, str]:
@@ -144,6 +145,8 @@ def plan(args: argparse.Namespace) -> SweepPlan:
     where = {} if study is None else {
         n: w for n, w in study.where().items()
         if n not in cli_axes and n not in cli_sets}
+    out_option = "--out" if args.out is not None or study is None else \
+        f"{study.file}:{study.line('out')}: out"
     return SweepPlan(diagram, axes, kwargs, pick(args.out, "out"),
                      (study.stem if study else None) or "sweep",
-                     study.name if study else "", where)
+                     study.name if study else "", where, out_option)

@@ -152,7 +152,8 @@ class _StudyLoader:
         v = node.value
         if key.kind in ("str", "name"):
             if not isinstance(v, str) or not v.strip():
-                return self.err(node, place, f"expected a non-empty string, got {_kind(v)}")
+                return self.err(node, place, "expected a non-empty string, got " + (
+                    "an empty one" if isinstance(v, str) else _kind(v)))
             if key.choices and v not in key.choices:
                 close = did_you_mean(v, key.choices)
                 return self.err(node, place, f"'{v}' is not one of " + ", ".join(key.choices)
@@ -344,6 +345,7 @@ class _StudyLoader:
             raise LoadError(sorted(self.diags, key=lambda d: d.line))
         if simple.get("out") is not None:
             simple["out"] = os.path.join(self.base, simple["out"])
+            self.lines.append(("out", top["out"].line))  # where a bad directory is reported
         return Study(self.file, simple.get("study") or os.path.basename(self.file),
                      simple.get("diagram"), axes, sets, links, simple.get("runs"),
                      simple.get("seed"), simple.get("horizon"), simple.get("engine"),
