@@ -257,7 +257,6 @@ def test_no_chart_text_reaches_the_generated_source(tmp_path: Path) -> None:
     from ncs_fsm.blocks.base import RunContext
     from ncs_fsm.engine.jit.chart_module import module_text
     from ncs_fsm.engine.jit.chart_run import chart_source
-    from ncs_fsm.engine.jit.codegen_events import UNCACHED
     from ncs_fsm.engine.jit.run import _source
 
     model = load_chart_text(_NAMED)
@@ -275,7 +274,7 @@ def test_no_chart_text_reaches_the_generated_source(tmp_path: Path) -> None:
     for text in texts:
         assert "zq" not in text.lower()
     every = "\n".join(texts)  # the code of the broadcast, a message queue, a draw, a check
-    assert UNCACHED in every and "q0__bc" in every and "for " in every and "r_uniform(" in every
+    assert "frames(" in every and "q0__bc" in every and "for " in every and "r_uniform(" in every
     assert "fault_int()" in every
 
 def test_unknown_ir_is_refused_by_name(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,12 +1,12 @@
 """Charts with events, broadcasts, junction loops and super steps in compiled code, on their own
 (ncs_fsm.engine.jit.chart_run), against the IR-scalar path and the batch engine, bit for bit.
 
-Each chart is one numba compile (cached on disk by content, except a chart that broadcasts:
-codegen_events.UNCACHED): the conformance charts of the events, implicit events, junctions,
-super step and change files run random inputs and input events on 3 lanes, and every storage
-key, the draw table, the outputs and the errors must agree every tick
-(tests/jit_chart_helpers.py). What the suite compiles is kept small: ``CHARTS`` (9 conformance
-charts covering the constructs) and ``EXAMPLES`` (default 2; half as many of the events family)
+Each chart is one numba compile (cached on disk by content, a chart that broadcasts too): the
+conformance charts of the events, implicit events, junctions, super step and change files run
+random inputs and input events on 3 lanes, and every storage key, the draw table, the outputs
+and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
+kept small: ``CHARTS`` (9 conformance charts covering the constructs), ``FRAMES`` (nested
+broadcasts resuming in loops) and ``EXAMPLES`` (default 2; half as many of the events family)
 hypothesis examples per generator family, of at most ``MAX_STATES`` (4) states: about 40 s of
 CPU from a cold cache. ``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those
 files, ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
@@ -139,41 +139,109 @@ BROADCAST_DIAGRAM = ("diagram: bcd\nbase_step: 1.0\nhorizon: 6.0\nblocks:\n"
                      "wires:\n  - go.out -> c.go\nlog:\n  n: c.n\n")
 
 
-def test_a_broadcasting_chart_in_a_compiled_diagram_runs_again_in_a_new_process(
-        tmp_path: Path) -> None:
+def test_a_broadcasting_chart_is_cached_and_a_new_process_loads_it(tmp_path: Path) -> None:
     """A chart that broadcasts (one send(E) per tick where go is present) in a compiled diagram
-    equals the batch engine, and a second process with the same cache runs it too. numba may
-    crash loading recursive code, or a caller of it, from its cache (codegen_events.UNCACHED;
-    the crash does not happen every time), so the generated text must turn numba's cache off
-    before the broadcast helper and before the lane function."""
+    equals the batch engine, and its code is cached like any other: a second process with the
+    same cache loads the lane function's machine code (a numba cache hit, no compile), gets the
+    same values, and engine auto takes the compiled engine there. The broadcast helper runs
+    nested broadcasts on a stack of frames, not by recursion (codegen_broadcast): numba
+    crashes loading recursive code, or a cached caller of it, from its cache
+    (https://github.com/numba/numba/issues/6061). Compiles the lane function of this one small
+    chart (about 3 s of CPU, once per cache); the second process imports and loads."""
+    import json
     import subprocess
     import sys
 
     from ncs_fsm.blocks.base import RunContext
     from ncs_fsm.engine.jit.cache import cache_dir
-    from ncs_fsm.engine.jit.codegen_events import UNCACHED
     from ncs_fsm.engine.jit.run import _source
 
     (tmp_path / "c.yaml").write_text(BROADCASTER, encoding="utf-8")
     (tmp_path / "d.yaml").write_text(BROADCAST_DIAGRAM, encoding="utf-8")
     spec = load_diagram_spec(str(tmp_path / "d.yaml"))
     diagram = build(spec, engine="compiled")
-    text, ks, _f, _l = _source(diagram, RunContext(1.0, 2, (1, 2), diagram.ticks), True, ())
-    charts = [m.text for m in ks.charts.values()] + list(ks.chart_funcs)
-    assert any(UNCACHED in c and c.index(UNCACHED) < c.index("_bc") for c in charts)
-    assert UNCACHED in text and text.index(UNCACHED) < text.index("def run_lanes")
+    text = _source(diagram, RunContext(1.0, 2, (1, 2), diagram.ticks), True, ())[0]
+    assert "def q0__bc" in text and "frames(" in text and '"cache": False' not in text
     got = run(build(spec, engine="compiled"), [1, 2], keep=2)
     assert got.logs["n"][0].tolist() == [0, 0, 1, 2, 3, 4]
     assert np.array_equal(got.logs["n"], run(build(spec, engine="batch"), [1, 2], keep=2).logs["n"])
-    code = ("import sys\nfrom ncs_fsm.diagram.file import load_diagram_spec\n"
+    code = ("import json, sys\nfrom ncs_fsm.diagram.file import load_diagram_spec\n"
             "from ncs_fsm.diagram.build import build\nfrom ncs_fsm.diagram.schedule import run\n"
-            "r = run(build(load_diagram_spec(sys.argv[1]), engine='compiled'), [1, 2], keep=2)\n"
-            "print(r.logs['n'][1].tolist())\n")
+            "from ncs_fsm.engine.jit import cache\nfrom ncs_fsm.engine.jit.run import STATS\n"
+            "r = run(build(load_diagram_spec(sys.argv[1]), engine='auto'), [1, 2], keep=2)\n"
+            "st = [m.run_lanes.stats for m in cache._LOADED.values() if hasattr(m, 'run_lanes')]\n"
+            "print(json.dumps({'engine': STATS.last, 'n': r.logs['n'].tolist(), 'lanes': len(st),\n"
+            "    'hits': sum(sum(s.cache_hits.values()) for s in st),\n"
+            "    'misses': sum(sum(s.cache_misses.values()) for s in st)}))\n")
     env = {**os.environ, "NCS_FSM_CACHE_DIR": str(cache_dir())}
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "d.yaml")], env=env,
                          capture_output=True, text=True, timeout=300, check=False)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == str(got.logs["n"][1].tolist())
+    second = json.loads(out.stdout.strip().splitlines()[-1])
+    assert second["engine"] == "compiled", second
+    assert second["lanes"] == 1 and second["hits"] >= 1 and second["misses"] == 0, second
+    assert second["n"] == got.logs["n"].tolist()
+
+
+# Nested broadcasts that resume inside a junction loop (its rounds) inside a parallel state's
+# re-entry guard (its starting value), with a draw in each: B's entry sends E; in that dispatch
+# B's transition on E searches the loop again and re-enters B, whose entry sends again (d counts
+# the nesting; the early return after each send skips d -= 1 once B was left).
+FRAMES = """\
+chart: frames
+sample_time: 1
+events: {go: {scope: input}, E: {scope: local}}
+data:
+  c: {scope: input, type: bool}
+  n: {scope: output, type: int}
+  d: {scope: local, type: int}
+  x: {scope: output, type: double}
+default: P
+states:
+  P:
+    decomposition: parallel
+    states:
+      R1:
+        order: 1
+        default: A
+        junctions:
+          j0:
+            - {to: j0, condition: n < 9, condition_action: n += 1}
+            - {to: B}
+        states:
+          A:
+            transitions: [{to: j0, event: go}]
+          B:
+            entry: "d += 1\\nx = x + uniform(0.0, 1.0)\\nif d < 4:\\n    send(E)\\nd -= 1"
+            transitions:
+              - {to: j0, event: E, condition: d < 3}
+              - {to: A, condition: c, action: n = n % 7}
+      R2:
+        order: 2
+        default: S
+        states:
+          S:
+            on: [{when: E, do: n = n + 1}]
+            transitions: [{to: T, event: E, condition: n % 3 == 0}]
+          T:
+            entry: x = x * 0.5
+            transitions: [{to: S, event: go}]
+"""
+
+
+def test_nested_broadcasts_resume_their_loops_in_compiled_code() -> None:
+    """FRAMES compiled (one numba compile, a few s of CPU) equals the IR-scalar path and the
+    batch engine every tick, key by key, draws included; the broadcast helper's frames hold the
+    running event, the junction loop's rounds and the re-entry guard's starting value (the
+    generated source saves all three), and broadcasts nest three deep in one tick."""
+    from ncs_fsm.engine.jit.chart_run import chart_source
+
+    model = load(FRAMES)
+    text = chart_source(model)[0]
+    assert "frames(16, 4)" in text and "xs[xp, 3] = " in text
+    run_ = check_compiled(model, seeded_steps(model, 7, LANES, TICKS), [1, 2, 3])
+    assert run_.value("::__broadcasts").max() == 3 and run_.error is None
+    assert run_.value("d").max() == 3
 
 
 def test_harness_inputs_and_unknown_names() -> None:

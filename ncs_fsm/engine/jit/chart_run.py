@@ -24,8 +24,7 @@ LaneFault`) stops there; the others run on; the chart then runs on the batch eng
 same inputs, whose error message is ``error`` (every engine words it alike). Should the batch
 engine run through where compiled code faulted, that is a bug: :func:`run_chart` raises
 ``RuntimeError``. Generated code is cached on disk like the diagram's (:mod:`.cache`), so a
-chart compiles once per machine, except a chart that broadcasts (``send``, implicit events),
-which compiles in every process (:data:`.codegen_events.UNCACHED`).
+chart compiles once per machine (a chart that broadcasts too: :mod:`.codegen_broadcast`).
 """
 
 from __future__ import annotations

@@ -12,11 +12,12 @@ Semantics are those of the IR-scalar path (:mod:`ncs_fsm.engine.ir_scalar`):
 - *A broadcast* (:class:`~ncs_fsm.chart.lang.ir.Dispatch`) checks the nesting depth
   (``max_broadcast_depth``) and counts the tick's broadcasts in ``::__broadcasts``
   (``max_tick_broadcasts``), sets ``::__ev``, runs its sub and restores ``::__ev``. Every
-  broadcast sub of the chart is a case of ONE self-recursive helper function ``<p>_bc(...,
-  case, depth)`` (numba caches a self-recursive function, but loading mutually recursive ones
-  from its cache crashes, so no other generated function may broadcast; nor can a recursive one
-  be loaded from the cache: see :data:`UNCACHED`): the subs with the same
-  statements (``send(E)`` of every E runs the chart's top level) share a case.
+  broadcast sub of the chart is a case of ONE helper function ``<p>_bc(..., case, depth)``,
+  which runs nested broadcasts on an explicit stack of frames, without recursion
+  (:mod:`.codegen_broadcast`: numba cannot load recursive code from its cache), so a chart
+  that broadcasts is cached like any other; the subs with the same statements (``send(E)`` of
+  every E runs the chart's top level) share a case. The tick calls the helper; nothing inside
+  the helper calls it.
 - :class:`~ncs_fsm.chart.lang.ir.Repeat` is a loop over passes, :class:`~ncs_fsm.chart.lang.
   ir.Walk` a ``while`` over the current junction, :class:`~ncs_fsm.chart.lang.ir.Stable` runs
   its parts while the key keeps its starting value (a local of the function running it, so a
@@ -34,21 +35,13 @@ from typing import TYPE_CHECKING, Any
 from ...chart.lang import ir
 from ...chart.lower_events import EV_KEY, NB_KEY
 from ..failures import MAX_BROADCAST_DEPTH, MAX_TICK_BROADCASTS
-from .codegen_part import CodePart
+from .codegen_broadcast import BroadcastCode
 from .names import MAX_NEST
 
 if TYPE_CHECKING:
     from .layout import Layout
 
-__all__ = ["UNCACHED", "EventCode", "event_flag_lines"]
-
-# Loading a recursive function (or a function calling one) from numba's cache crashes the process
-# (numba issue #6061, seen here with numba 0.68), so the module of a chart that broadcasts turns
-# numba's cache off for the broadcast helper and every function defined after it (the lane
-# function): such code compiles in every process. The engine's ``auto`` choice, which counts
-# on cached code, sees this line and takes the batch engine.
-UNCACHED = 'JIT = {**JIT, "cache": False}  # a recursive function: numba cannot cache it'
-
+__all__ = ["EventCode", "event_flag_lines"]
 
 def event_flag_lines(lay: Layout, ints: str, present: dict[str, str]) -> list[str]:
     """Lines setting the input-event flags of one chart in its int storage ``ints`` before a
@@ -56,7 +49,7 @@ def event_flag_lines(lay: Layout, ints: str, present: dict[str, str]) -> list[st
     return [f"{ints}[{lay.events[e]}] = 1 if {present[e]} else 0" for e in lay.events]
 
 
-class EventCode(CodePart):
+class EventCode(BroadcastCode):
     """The event part of the generator; the chart generator provides the rest."""
 
     # ------------------------------------------------------------------ setup
@@ -134,7 +127,9 @@ class EventCode(CodePart):
         return True
 
     def dispatch(self, x: ir.Dispatch) -> None:
-        if not self.units[0].inline and self.units is not self.bc_units:
+        if self.units is self.bc_units:  # the broadcast helper cuts every broadcast into labels
+            raise AssertionError("a broadcast generated as a call inside the broadcast helper")
+        if not self.units[0].inline:
             raise self._unsupported(f"{x.label} inside loops nested more than {MAX_NEST - 2} "
                                     "deep (MAX_NEST)")
         name = self.broadcaster()
@@ -156,20 +151,10 @@ class EventCode(CodePart):
         """The name of the chart's broadcast helper (generated on first use)."""
         if self.bc_name is not None:
             return self.bc_name
-        from .codegen import _Buf, _Unit
-
         name = self.bc_name = self.fname("bc")
         saved = (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,
                  self.called, self.bc_depth)
-        self.nm, self.buf, self.active, self.nest = self.generic, _Buf(1), set(), 1
-        self.units = self.bc_units = [_Unit(False, "0")]
-        self.bc_depth = "xd"
-        for n, body in enumerate(self.bc_bodies):
-            self.emit(f"{'if' if n == 0 else 'elif'} xc == {n + 1}:")
-            self._body(body)
-        text = (f"{UNCACHED}\n\n\n@njit(**JIT)\ndef {name}({self.generic.args}, xc, xd):\n"
-                + "\n".join(self.buf.lines or ["    pass"]) + "\n    return 0\n")
-        self.funcs.append(text)
+        self.funcs.append(self.trampoline(name))
         (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,
          self.called, self.bc_depth) = saved
         return name

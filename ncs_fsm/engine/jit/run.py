@@ -25,7 +25,6 @@ from ...blocks.probe import LinkProbe
 from .blocks import declare_outputs, emit_block
 from .cache import is_ready, load_module, mark_ready
 from .codegen import JitUnsupported
-from .codegen_events import UNCACHED
 from .kernel import KernelSource, check_blocks
 
 if TYPE_CHECKING:
@@ -81,10 +80,7 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ..
         ks.out.append(f"if ln < {a}.shape[0]:")
         ks.out.append(f"    {a}[ln, k] = {val}")
     inline = "\n\n".join(c for c in ks.chart_funcs if c)
-    # a chart module that numba cannot cache (recursion: codegen_events.UNCACHED) makes the lane
-    # function uncached too (loading a cached caller of recursive code crashes as well)
-    off = UNCACHED + "\n\n" if any(UNCACHED in m.text for m in ks.charts.values()) else ""
-    return HEADER + ks.imports() + "\n\n" + off + ks.source(inline), ks, finish, logs
+    return HEADER + ks.imports() + "\n\n" + ks.source(inline), ks, finish, logs
 
 
 def _load(text: str, ks: KernelSource) -> ModuleType:
@@ -127,7 +123,7 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
         if diagram.engine != "auto":
             raise
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
-    if diagram.engine == "auto" and (not is_ready(text) or UNCACHED in text):  # would not pay off
+    if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
     t0 = time.perf_counter()
     mod = _load(text, ks)

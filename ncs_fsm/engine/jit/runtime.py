@@ -17,14 +17,15 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 __all__ = ["JIT", "LaneFault", "check_index", "check_step", "draw", "every", "f_ceil", "f_exp",
-           "f_floor", "f_log", "f_round", "f_sqrt", "f_trunc", "fault_int", "fdiv",
-           "ffloordiv", "fmax", "fmin", "fmod", "fpow", "iabs", "iadd", "ifloordiv", "imax",
-           "imin", "imod", "imul", "ineg", "isub", "need_d", "need_i", "np_floordiv",
-           "np_remainder", "pairwise_sum", "r_exponential", "r_normal", "r_randint",
-           "r_uniform", "sec_ticks", "u01"]
+           "f_floor", "f_log", "f_round", "f_sqrt", "f_trunc", "fault_int", "fdiv", "ffloordiv",
+           "fmax", "fmin", "fmod", "fpow", "frames", "iabs", "iadd", "ifloordiv", "imax", "imin",
+           "imod", "imul", "ineg", "isub", "need_d", "need_i", "np_floordiv", "np_remainder",
+           "pairwise_sum", "r_exponential", "r_normal", "r_randint", "r_uniform", "sec_ticks",
+           "u01"]
 
 JIT: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -425,3 +426,35 @@ def pairwise_sum(a: np.ndarray) -> float:
             nv -= 1
             top -= 1
     return vals[0]
+
+
+# ------------------------------------------------------------------ a stack of frames
+@intrinsic
+def frames(typingctx: Any, rows: Any, cols: Any) -> Any:
+    """``frames(R, C)`` (constant sizes): an uninitialised ``(R, C)`` int64 array in the calling
+    function's own stack frame, neither allocated on the heap nor reference counted (the
+    pending dispatches of a chart's broadcast helper, :mod:`.codegen_broadcast`). It lives as
+    long as the call of that function; nothing may return it."""
+    if not isinstance(rows, types.IntegerLiteral) or not isinstance(cols, types.IntegerLiteral):
+        return None
+    r, c = int(rows.literal_value), int(cols.literal_value)
+    if r < 1 or c < 1:
+        return None
+    arr = types.Array(types.int64, 2, "C")
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        from llvmlite import ir as llvm
+        from numba.core import cgutils
+        from numba.np.arrayobj import make_array, populate_array
+
+        i64 = llvm.IntType(64)
+        buf = cgutils.alloca_once(builder, llvm.ArrayType(i64, r * c))
+        intp = context.get_constant
+        out = make_array(arr)(context, builder)
+        populate_array(out, data=builder.bitcast(buf, i64.as_pointer()),
+                       shape=[intp(types.intp, r), intp(types.intp, c)],
+                       strides=[intp(types.intp, 8 * c), intp(types.intp, 8)],
+                       itemsize=intp(types.intp, 8), meminfo=None)
+        return out._getvalue()
+
+    return arr(rows, cols), codegen
