@@ -114,7 +114,7 @@ def _collect(ks: KernelSource, b: Collect) -> tuple[list[str], list[str], Finish
     lanes, w = ks.lanes, b.width
     f = ks.get(b.out_ids[0])
     overflow = np.zeros(lanes, dtype=np.int64)
-    ovf = ks.arg(overflow)
+    ovf = ks.lane(overflow)
     cnt = ks.tmp("cnt")
     ks.init.append(f"{cnt} = 0")
     src = ks.get(b.in_ids[0])
@@ -123,7 +123,7 @@ def _collect(ks: KernelSource, b: Collect) -> tuple[list[str], list[str], Finish
     def put(ix: str, pad: str) -> list[str]:
         return [f"{pad}if {cnt} < {w}:"] + [f"{pad}    {f[i]}[{cnt}] = {src[i]}{ix}"
                                              for i in range(4)] + \
-            [f"{pad}    {cnt} += 1", f"{pad}else:", f"{pad}    {ovf}[ln] += 1"]
+            [f"{pad}    {cnt} += 1", f"{pad}else:", f"{pad}    {ovf} += 1"]
     if kind == "packet":
         out = [f"if {src[3]}:"] + put("", "    ")
     else:
@@ -178,7 +178,7 @@ def _pi(ks: KernelSource, b: PIBlock, ctx: RunContext) -> tuple[list[str], list[
         ref: ContinuousPI | DiscretePI = DiscretePI(kp, ki, ctx.base_step, b.period_s)
     else:
         ref = ContinuousPI(kp, ki, ctx.base_step)
-    akp, aki = ks.arg(ref.kp), ks.arg(ref.ki)
+    akp, aki = ks.lane(ref.kp), ks.lane(ref.ki)
     u, dense = ks.get(b.out_ids[0]), ks.get(b.out_ids[1])
     e = ks.get(b.in_ids[0])
     integ, j = ks.tmp("integ"), ks.tmp("j")
@@ -187,16 +187,16 @@ def _pi(ks: KernelSource, b: PIBlock, ctx: RunContext) -> tuple[list[str], list[
         held = ks.tmp("held")
         ks.init.append(f"{held} = 0.0")
         sample = f"k % {ref.period_ticks} == {ref.phase}"
-        out = [f"if {sample}:", f"    {u} = {akp}[ln] * float({e}) + {integ}", "else:",
+        out = [f"if {sample}:", f"    {u} = {akp} * float({e}) + {integ}", "else:",
                f"    {u} = {held}", f"for {j} in range({DENSE_POINTS}):", f"    {dense}[{j}] = {u}"]
-        upd = [f"if {sample}:", f"    {held} = {akp}[ln] * float({e}) + {integ}",
-               f"    {integ} = {integ} + ({aki}[ln] * float({e})) * {ref.ts!r}"]
+        upd = [f"if {sample}:", f"    {held} = {akp} * float({e}) + {integ}",
+               f"    {integ} = {integ} + ({aki} * float({e})) * {ref.ts!r}"]
         return out, upd
     taus = ks.arg(np.asarray(ref._taus, dtype=np.float64).copy())
     slope = ks.tmp("slope")
-    out = [f"{u} = {akp}[ln] * float({e}) + {integ}", f"{slope} = {aki}[ln] * float({e})",
+    out = [f"{u} = {akp} * float({e}) + {integ}", f"{slope} = {aki} * float({e})",
            f"for {j} in range({DENSE_POINTS}):", f"    {dense}[{j}] = {slope} * {taus}[{j}] + {u}"]
-    upd = [f"{integ} = {integ} + ({aki}[ln] * float({e})) * {ref.h!r}"]
+    upd = [f"{integ} = {integ} + ({aki} * float({e})) * {ref.h!r}"]
     return out, upd
 
 
@@ -281,7 +281,7 @@ def _probe(ks: KernelSource, b: LinkProbe, ctx: RunContext) -> tuple[list[str], 
     sent_t = np.full((rows, b.n), -1, dtype=np.int64)
     seen_t = np.full((s, rows, b.n), -1, dtype=np.int64)
     tag, left0, count = ks.arg(b.tag), ks.arg(b.left0), ks.arg(b.count)
-    late, ah = ks.arg(b.late), ks.arg(hist)
+    late, ah = ks.lane(b.late), ks.arg(hist)
     ks.per_thread.append(len(ks.arrays) - 1)
     sent, seen, keep = ks.arg(sent_t), ks.arg(seen_t), ks.arg(np.array([b.keep]))
     kept = ks.tmp("kept")
@@ -314,13 +314,13 @@ def _probe(ks: KernelSource, b: LinkProbe, ctx: RunContext) -> tuple[list[str], 
                 [f"        {n} += 1"]
         body.append(f"{count}[{level}, ln] += {n}")
         if level == s - 1 and s >= 2 and level >= 1:
-            body.append(f"{late}[ln] += {n}")
+            body.append(f"{late} += {n}")
         cond = _hit(rate)
         out += ([f"if {cond}:"] + ["    " + x for x in body]) if cond not in ("", "True") \
             else body
     if s >= 2:
         cond = _hit(b.rates[s])
-        reset = f"{late}[ln] = 0"
+        reset = f"{late} = 0"
         out += [f"if {cond}:", "    " + reset] if cond not in ("", "True") else [reset]
 
     def finish() -> None:
@@ -410,12 +410,11 @@ def _tick_lines(ks: KernelSource, b: ChartBlock, names: Names) -> list[str]:
 def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str], Finish | None]:
     lay = layout_of(b.model, lower(b.model))
     arrays = chart_storage(b, lay, ctx)
-    params = [ks.arg(a) for a in arrays]
-    views = [ks.tmp("c") for _ in params[:-1]]
+    views = [ks.tmp("c") for _ in arrays[:-1]]
     key = ks.tmp("ck")
-    for v, a in zip(views, params[:-1], strict=True):
-        ks.init.append(f"{v} = {a}[ln]")
-    ks.init.append(f"{key} = {params[-1]}[ln]")
+    for v, a in zip(views, arrays[:-1], strict=True):
+        ks.init.append(f"{v} = {ks.lane(a)}")
+    ks.init.append(f"{key} = {ks.lane(arrays[-1])}")
     cD, cI, cA = views[0], views[1], views[2:]
     names = Names(cD, cI, tuple(cA), key)
     tick = _tick_lines(ks, b, names)

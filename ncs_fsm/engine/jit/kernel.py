@@ -31,6 +31,14 @@ from .codegen import JitUnsupported
 __all__ = ["KernelSource"]
 
 
+# the packed table of the per-lane arrays of each numpy type (:meth:`KernelSource.lane`)
+PACKED = {"d": "pd", "q": "pq", "l": "pq", "?": "pb", "Q": "pu", "L": "pu"}
+
+
+def _width(a: np.ndarray) -> int:
+    return 1 if a.ndim == 1 else int(a.shape[1])
+
+
 def _hit(s: SampleTime) -> str:
     if s.period is None:
         return ""
@@ -59,12 +67,44 @@ class KernelSource:
     sig: dict[int, tuple[str, Any]] = field(default_factory=dict)  # sid -> (kind, names)
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
     hits: dict[int, str] = field(default_factory=dict)  # sid -> hit stamp (a message port)
+    packs: dict[str, list[np.ndarray]] = field(default_factory=dict)  # table -> its columns
+    tables: list[np.ndarray] = field(default_factory=list)  # the packed tables of the last call
     n: int = 0
 
     def arg(self, a: np.ndarray) -> str:
         self.params.append(f"a{len(self.params)}")
         self.arrays.append(a)
         return self.params[-1]
+
+    def lane(self, a: np.ndarray) -> str:
+        """Lane ``ln``'s part of the per-lane array ``a``: its element (shape (lanes,)) or its
+        row (shape (lanes, w)), as columns of the packed table of its type and rank,
+        ``pd[ln, 3]`` or ``rd[ln, 8:12]`` (one argument per table instead of one per array;
+        the columns are constants of the source, and ``a`` gets its columns back after the
+        run, :meth:`unpack`)."""
+        table = PACKED.get(np.dtype(a.dtype).char) if a.ndim in (1, 2) else None
+        if table is None:
+            return f"{self.arg(a)}[ln]"
+        table = table if a.ndim == 1 else "r" + table[1:]
+        cols = self.packs.setdefault(table, [])
+        at = sum(_width(c) for c in cols)
+        cols.append(a)
+        return f"{table}[ln, {at}]" if a.ndim == 1 else f"{table}[ln, {at}:{at + _width(a)}]"
+
+    def args(self) -> list[np.ndarray]:
+        """The arguments of ``run_lanes`` after ``lo, hi, T``: the packed tables (filled from
+        their arrays' current values), then the other arrays."""
+        self.tables = [np.ascontiguousarray(np.column_stack(cols)) for cols in self.packs.values()]
+        return [*self.tables, *self.arrays]
+
+    def unpack(self) -> None:
+        """Copy the packed tables of the last :meth:`args` back into their arrays."""
+        for table, cols in zip(self.tables, self.packs.values(), strict=True):
+            at = 0
+            for a in cols:
+                w = _width(a)
+                a[...] = table[:, at] if a.ndim == 1 else table[:, at:at + w]
+                at += w
 
     def chart(self, mod: ChartModule) -> str:
         """The name the lane function calls chart module ``mod``'s tick by (one per module)."""
@@ -89,9 +129,9 @@ class KernelSource:
         """A value signal: a local, written back to an (L,) array at the end of the lane."""
         name = f"s{sid}"
         store = np.full(self.lanes, initial, dtype=dtype)
-        a = self.arg(store)
-        self.init.append(f"{name} = {a}[ln]")
-        self.end.append(f"{a}[ln] = {name}")
+        a = self.lane(store)
+        self.init.append(f"{name} = {a}")
+        self.end.append(f"{a} = {name}")
         self.sig[sid] = ("value", name)
         self.stores[name] = store
         return name
@@ -99,22 +139,22 @@ class KernelSource:
     def packet(self, sid: int) -> tuple[str, str, str, str]:
         names = tuple(f"s{sid}_{i}" for i in range(4))
         for name, dt in zip(names, (np.float64, np.float64, np.int64, np.bool_), strict=True):
-            a = self.arg(np.zeros(self.lanes, dtype=dt))
-            self.init.append(f"{name} = {a}[ln]")
-            self.end.append(f"{a}[ln] = {name}")
+            a = self.lane(np.zeros(self.lanes, dtype=dt))
+            self.init.append(f"{name} = {a}")
+            self.end.append(f"{a} = {name}")
         self.sig[sid] = ("packet", names)
         return names[0], names[1], names[2], names[3]
 
     def frame(self, sid: int, fields: tuple[np.ndarray, ...]) -> tuple[str, ...]:
         names = tuple(f"s{sid}_{i}" for i in range(4))
         for name, arr in zip(names, fields, strict=True):
-            self.init.append(f"{name} = {self.arg(arr)}[ln]")
+            self.init.append(f"{name} = {self.lane(arr)}")
         self.sig[sid] = ("frame", names)
         return names
 
     def dense(self, sid: int, width: int) -> str:
         name = f"s{sid}"
-        self.init.append(f"{name} = {self.arg(np.zeros((self.lanes, width)))}[ln]")
+        self.init.append(f"{name} = {self.lane(np.zeros((self.lanes, width)))}")
         self.sig[sid] = ("dense", name)
         return name
 
@@ -136,7 +176,7 @@ class KernelSource:
 
     def source(self, chart_text: str) -> str:
         """The module text: the inline charts' helpers and ``run_lanes``."""
-        params = ", ".join(["lo", "hi", "T", *self.params])
+        params = ", ".join(["lo", "hi", "T", *self.packs, *self.params])
         body = ["        " + x for x in self.init]
         body.append("        for k in range(T):")
         body += ["            " + x for x in self.out + self.upd]

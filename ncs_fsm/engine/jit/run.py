@@ -102,7 +102,7 @@ def compile_diagram(diagram: Diagram, probes: bool = True, full: tuple[str, ...]
     ctx = RunContext(diagram.base_step, 1, (0,), diagram.ticks, keep)
     text, ks, _, _ = _source(diagram, ctx, probes, full)
     t0 = time.perf_counter()
-    _load(text, ks).run_lanes(0, 0, diagram.ticks, *ks.arrays)
+    _load(text, ks).run_lanes(0, 0, diagram.ticks, *ks.args())
     mark_ready(text)
     return time.perf_counter() - t0
 
@@ -132,17 +132,19 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     t0 = time.perf_counter()
     mod = _load(text, ks)
     ticks = diagram.ticks
-    mod.run_lanes(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
+    args = ks.args()
+    mod.run_lanes(0, 0, ticks, *args)  # compiles, or loads the cached machine code
     STATS.compile_s += time.perf_counter() - t0
     step = max(1, lanes // 20) if progress is not None else lanes
     try:
         for lo in range(0, lanes, step):
             hi = min(lanes, lo + step)
-            _lanes(mod.run_lanes, lo, hi, ticks, ks, n_threads)
+            _lanes(mod.run_lanes, lo, hi, ticks, ks, args, n_threads)
             if progress is not None:
                 progress(ticks * hi // lanes, ticks)
     except LaneFault:
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
+    ks.unpack()
     mark_ready(text)
     STATS.last = "compiled"
     STATS.runs += 1
@@ -162,19 +164,20 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
 
 
 def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int, ks: KernelSource,
-           threads: int) -> None:
+           args: list[np.ndarray], threads: int) -> None:
     """Lanes ``lo..hi`` in ``threads`` blocks run by as many threads at once (the compiled
     code releases the GIL; each lane writes only its own rows, and thread ``i`` only row ``i``
     of the per-thread accumulators, so no order is needed)."""
     n = max(1, min(threads, hi - lo))
     if n == 1:
-        kernel(lo, hi, ticks, *ks.arrays)
+        kernel(lo, hi, ticks, *args)
         return
     from concurrent.futures import ThreadPoolExecutor
 
     def mine(i: int) -> list[np.ndarray]:
-        arrays = list(ks.arrays)
-        for j in ks.per_thread:
+        arrays = list(args)
+        for j in ks.per_thread:  # (indices of ks.arrays, after the packed tables in args)
+            j += len(args) - len(ks.arrays)
             arrays[j] = arrays[j][i:i + 1]
         return arrays
 
