@@ -160,13 +160,13 @@ def test_simulate_engine_option(paper: dict) -> None:
 
 
 @pytest.mark.skipif(os.environ.get("NCS_FSM_JIT_CONFORMANCE") != "all",
-                    reason="compiles the paper loop a second time (about 40 s of CPU); module "
+                    reason="compiles the paper loop a second time (about 20 s of CPU); module "
                     "mode is checked in the suite by the ARQ/message/netem diagram of "
                     "test_engine_jit_messages.py; NCS_FSM_JIT_CONFORMANCE=all runs this too")
 def test_chart_modules_equal_batch(paper: dict, monkeypatch: pytest.MonkeyPatch) -> None:
     """NCS_FSM_JIT_CHARTS=module (each chart's tick a function in a module of its own) gives
     the same bits as the batch engine on the paper loop. Compiles the paper loop a second time
-    (about 40 s of CPU from an empty cache: the three chart modules and the lane function
+    (about 20 s of CPU from an empty cache: the three chart modules and the lane function
     calling them), so the suite leaves it to ``NCS_FSM_JIT_CONFORMANCE=all``."""
     monkeypatch.setenv("NCS_FSM_JIT_CHARTS", "module")
     seeds = derive_seeds(5, 4)
@@ -193,6 +193,31 @@ def test_same_chart_is_one_module(paper: dict, monkeypatch: pytest.MonkeyPatch) 
     other = build(paper["spec"], {"p_drop": 0.4, "delay_max": 0.3}, engine="compiled")
     _, ks2, _, _ = _source(other, ctx, True, ())
     assert [m.name for m in ks2.charts.values()] == [m.name for m in ks.charts.values()]
+
+
+def test_per_lane_arrays_are_packed_into_tables(paper: dict) -> None:
+    """The lane function takes the per-lane arrays packed into one table per element type and
+    rank (a few arguments, not one per array: the cold compile time grows with their number),
+    and the tables go back into the arrays after the run. Only the source is generated."""
+    from ncs_fsm.blocks.base import RunContext
+    from ncs_fsm.engine.jit.run import _source
+
+    d = paper["compiled"]
+    ctx = RunContext(d.base_step, 3, (1, 2, 3), d.ticks, 1)
+    text, ks, _, _ = _source(d, ctx, True, ())
+    head = text[text.index("def run_lanes("):].split(")", 1)[0]
+    assert head.startswith("def run_lanes(lo, hi, T, pd, rd, pq, pb, rq, rb, pu, a0,")
+    assert len(head.split(",")) < 60
+    assert "pd[ln, 0]" in text and "rd[ln, 0:" in text
+    args = ks.args()
+    assert len(args) == len(ks.packs) + len(ks.arrays)
+    for table, cols in zip(args[:len(ks.packs)], ks.packs.values(), strict=True):
+        assert table.shape[0] == 3 and table.flags.c_contiguous
+        assert table.shape[1] == sum(1 if c.ndim == 1 else c.shape[1] for c in cols)
+    pd_cols = ks.packs["pd"]
+    args[0][:, 0] = [1.5, 2.5, 3.5]  # as the compiled code would write lane ln's value
+    ks.unpack()
+    assert list(pd_cols[0]) == [1.5, 2.5, 3.5]
 
 
 # ------------------------------------------------------------------ what it refuses

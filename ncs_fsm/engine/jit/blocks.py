@@ -389,7 +389,7 @@ def _copy(ks: KernelSource, dst: str, src: str) -> list[str]:
 def charts_inline() -> bool:
     """Whether chart ticks are written into the lane function (``inline``, the default) or
     called in modules of their own (``$NCS_FSM_JIT_CHARTS=module``): measured on the paper loop,
-    inline runs 1.5 times as fast and compiles twice as long (see docs/engine-semantics.md)."""
+    inline runs 1.3 times as fast and compiles twice as long (see docs/engine-semantics.md)."""
     return os.environ.get("NCS_FSM_JIT_CHARTS", "inline") != "module"
 
 

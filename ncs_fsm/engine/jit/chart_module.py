@@ -8,7 +8,7 @@ two links, or in two diagrams, is one module and one compilation, cached on disk
 :mod:`.cache` under the hash of its text.
 
 This is the placement of ``$NCS_FSM_JIT_CHARTS=module``; by default (``inline``) the lines are
-written into the lane function (measured on the paper loop: inline runs 1.5 times as fast, this
+written into the lane function (measured on the paper loop: inline runs 1.3 times as fast, this
 compiles in half the time). For the generators (:class:`.codegen.ChartSource`, unchanged):
 here ``lines`` run inside ``tick``, on the generic names (``ChartSource(model, "q_")``), so
 they may name only the chart's storage (``D``, ``I``, ``A0`` ..., ``key``; whatever

@@ -1,12 +1,13 @@
 """A built diagram as the source of one compiled function per lane: every tick, every block in
 schedule order, every chart tick (the charts' functions come from :mod:`.codegen`).
 
-``lane(ln, T, a0, a1, ...)`` runs lane ``ln`` for ``T`` ticks on the arrays it is given (block
-state, chart storage, logs, probe tables), in the order of :class:`~ncs_fsm.diagram.schedule.
-Runner`: at tick k the blocks due compute their outputs in execution order, the logger records,
-then the blocks due update. Value and packet signals are local variables of the lane, frames
-and dense signals rows of arrays. ``run_lanes`` loops over lanes ``lo..hi``; parallel lanes are
-blocks of lanes run by threads at once (:mod:`.run`; the compiled code releases the GIL), so
+``run_lanes(lo, hi, T, pd, ..., a0, a1, ...)`` runs lanes ``lo..hi`` for ``T`` ticks on the
+arrays it is given (block state, chart storage, logs, probe tables; the per-lane ones packed
+into one table per element type and rank, :meth:`KernelSource.lane`), each lane in the order of
+:class:`~ncs_fsm.diagram.schedule.Runner`: at tick k the blocks due compute their outputs in
+execution order, the logger records, then the blocks due update. Value and packet signals are
+local variables of the lane, frames and dense signals rows of the packed tables. Parallel lanes
+are blocks of lanes run by threads at once (:mod:`.run`; the compiled code releases the GIL), so
 there is no second, parallel function to compile. Structure (block order, sample times, sizes of
 the generated storage) is in the source; numbers (gains, plant matrices, chart parameters) are
 in the arrays, so a new gain or parameter reuses the compiled code.
