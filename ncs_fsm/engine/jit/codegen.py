@@ -307,7 +307,11 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
         self.emit(f"{c} = check_step({self.ex(x.step)})")
         self._loop(f"for {i} in range({a}, {b}, {c}):", [f"{self.store(x.var)} = {i}", x.body])
 
-    def select(self, x: ir.Select) -> None:
+    def select(self, x: ir.Select,
+               place: Callable[[tuple[ir.Stmt, ...]], None] | None = None) -> None:
+        """The arms tried in order until one is taken; ``place`` generates a taken arm's body
+        under its test (default: in place; the broadcast helper may jump instead)."""
+        body = place or self._body
         done = self.tmp()
         self.emit(f"{done} = False")
         for arm in x.arms:
@@ -322,11 +326,11 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
             self.buf.depth += 1
             self.emit(f"{done} = True")
             self.buf.depth -= 1
-            self._body(arm.body)
+            body(arm.body)
             self.buf.depth -= 1 if arm.event is None else 2
         if x.orelse:
             self.emit(f"if not {done}:")
-            self._body(x.orelse)
+            body(x.orelse)
 
     def assign(self, x: ir.Assign) -> None:
         if x.key in self.lay.arrays:

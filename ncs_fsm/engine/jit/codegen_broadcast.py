@@ -80,7 +80,7 @@ class BroadcastCode(CodePart):
     bc_units: list[Any] | None
     bc_depth: str
     stmt: Callable[[ir.Stmt], None]
-    event_test: Callable[[str], str]
+    select: Callable[..., None]
     _int: Callable[[str], str]
     _Buf: Any
 
@@ -321,27 +321,13 @@ class BroadcastCode(CodePart):
             self._body(body)
 
     def _cut_select(self, x: ir.Select) -> None:
-        """As :meth:`~.codegen.ChartSource.select`: each arm is tried while none was taken; a
-        taken arm that is cut into labels runs after the tries (none of the later ones
-        succeeds, the taken arm having set ``done``)."""
-        done, end = self.tmp(), self._label()
-        self.emit(f"{done} = False")
-        self.emit(f"xl = {end}")
+        """:meth:`~.codegen.ChartSource.select`, a taken arm that is cut into labels being a
+        jump: it runs after the tries (none of the later ones succeeds, the taken arm having
+        set its flag)."""
+        end = self._label()
         cut: list[tuple[int, tuple[ir.Stmt, ...]]] = []
-        for arm in x.arms:
-            self.emit(f"if not {done}:")
-            self.buf.depth += 1
-            if arm.event is not None:
-                self.emit(f"if {self.event_test(arm.event)}:")
-                self.buf.depth += 1
-            self.fresh()
-            self.emit(f"if {'True' if arm.cond is None else self.ex(arm.cond)}:")
-            self.emit(f"    {done} = True")
-            self._to(arm.body, cut)
-            self.buf.depth -= 1 if arm.event is None else 2
-        if x.orelse:
-            self.emit(f"if not {done}:")
-            self._to(x.orelse, cut)
+        self.emit(f"xl = {end}")
+        self.select(x, lambda body: self._to(body, cut))
         self._end()
         self._run_cut(cut, end)
 
