@@ -117,7 +117,8 @@ class BroadcastCode(CodePart):
 
     def _thread(self, keep: int) -> None:
         """Blocks that only jump (``xl = n``) are dropped and the jumps to them go where they
-        lead (labels up to ``keep``, the ends and the cases' starts, stay)."""
+        lead; a block that ends in a jump to a block nothing else reaches is joined with it
+        (labels up to ``keep``, the ends and the cases' starts, stay)."""
         alias = {label: int(lines[0][len("xl = "):]) for label, lines in self.bc_blocks.items()
                  if label > keep and len(lines) == 1 and lines[0].startswith("xl = ")}
 
@@ -130,11 +131,31 @@ class BroadcastCode(CodePart):
 
         for label in alias:
             del self.bc_blocks[label]
+        refs: dict[int, int] = {}  # the jumps to each label (2: a resume label, popped to)
         for lines in self.bc_blocks.values():
             for j, line in enumerate(lines):
                 m = _JUMP.fullmatch(line)
                 if m is not None:
-                    lines[j] = f"{m.group(1)}xl = {final(int(m.group(2)))}"
+                    to = final(int(m.group(2)))
+                    lines[j] = f"{m.group(1)}xl = {to}"
+                    refs[to] = refs.get(to, 0) + 1
+                elif line.startswith("xs[xp, 0] = "):
+                    refs[int(line[len("xs[xp, 0] = "):])] = 2
+        self._join(keep, refs)
+
+    def _join(self, keep: int, refs: dict[int, int]) -> None:
+        """A block whose last line jumps to a block that nothing else reaches takes that
+        block's lines in place of the jump."""
+        for label in sorted(self.bc_blocks):
+            lines = self.bc_blocks.get(label)
+            while lines:
+                m = _JUMP.fullmatch(lines[-1])
+                if m is None or m.group(1):  # not a jump, or one inside an if
+                    break
+                to = int(m.group(2))
+                if to <= keep or to == label or refs.get(to) != 1:
+                    break
+                lines[-1:] = self.bc_blocks.pop(to)
 
     def _label_chain(self, depth: int) -> list[str]:
         """The blocks in label order, each under ``if xl == n`` (in groups of ``_GROUP``)."""
@@ -282,54 +303,45 @@ class BroadcastCode(CodePart):
 
     def _cases(self, arms: list[tuple[str, tuple[ir.Stmt, ...]]],
                orelse: tuple[ir.Stmt, ...] = ()) -> None:
-        """``if``/``elif``/``else`` on the tests of ``arms`` (their lines already generated):
-        in place where no body is cut into labels; else each body that is cut is a jump to a
-        label of its own, and they all end at a label after the statement."""
-        bodies = [b for _t, b in arms] + [orelse]
-        cut: list[tuple[int, tuple[ir.Stmt, ...]]] | None = None
-        if any(self._cuts(b) for b in bodies):
-            cut = []
+        """``if``/``elif``/``else`` on the tests of ``arms`` (their lines already generated),
+        in place; where a body is cut into labels, every path through the statement ends at
+        a label after it (the default ``xl``: a path that takes no such body)."""
+        end = None
+        if any(self._cuts(b) for b in [*(b for _t, b in arms), orelse]):
             end = self._label()
             self.emit(f"xl = {end}")
         for n, (test, body) in enumerate(arms):
             self.emit(f"{'if' if n == 0 else 'elif'} {test}:")
-            self._to(body, cut)
+            self._to(body, end)
         if orelse:
             self.emit("else:")
-            self._to(orelse, cut)
-        if cut is not None:
+            self._to(orelse, end)
+        if end is not None:
             self._end()
-            self._run_cut(cut, end)
+            self._open(end)
 
-    def _run_cut(self, cut: list[tuple[int, tuple[ir.Stmt, ...]]], end: int) -> None:
-        """The bodies that were given labels of their own (``cut``), each ending at ``end``,
-        then the block of ``end``."""
-        for label, body in cut:
-            self._open(label)
-            self._seq(body)
-            self._jump(end)
-        self._open(end)
-
-    def _to(self, body: tuple[ir.Stmt, ...],
-            cut: list[tuple[int, tuple[ir.Stmt, ...]]] | None) -> None:
-        """A body under its test: in place, or (it is cut into labels) a jump to a new label,
-        recorded in ``cut``."""
-        if cut is not None and self._cuts(body):
-            cut.append((self._label(), body))
-            self.emit(f"    xl = {cut[-1][0]}")
-        else:
+    def _to(self, body: tuple[ir.Stmt, ...], end: int | None) -> None:
+        """A body under its test, in place. One that is cut into labels starts here and ends
+        with a jump to ``end`` in whatever block it finishes in; the lines after it in this
+        block (the next tests of the same statement) are then generated on."""
+        if end is None or not self._cuts(body):
             self._body(body)
+            return
+        here = self.buf
+        here.depth += 1
+        self._seq(body)
+        self._jump(end)
+        here.depth -= 1
+        self.buf, self.bc_open = here, True
 
     def _cut_select(self, x: ir.Select) -> None:
-        """:meth:`~.codegen.ChartSource.select`, a taken arm that is cut into labels being a
-        jump: it runs after the tries (none of the later ones succeeds, the taken arm having
-        set its flag)."""
+        """:meth:`~.codegen.ChartSource.select` (a taken arm sets the flag that stops the
+        later tries), every path ending at a label after it."""
         end = self._label()
-        cut: list[tuple[int, tuple[ir.Stmt, ...]]] = []
         self.emit(f"xl = {end}")
-        self.select(x, lambda body: self._to(body, cut))
+        self.select(x, lambda body: self._to(body, end))
         self._end()
-        self._run_cut(cut, end)
+        self._open(end)
 
     def _cut_walk(self, x: ir.Walk) -> None:
         r, key, top, end = self.tmp(), self._int(x.key), self._label(), self._label()
