@@ -25,7 +25,6 @@ from ...blocks.probe import LinkProbe
 from .blocks import declare_outputs, emit_block
 from .cache import is_ready, load_module, mark_ready
 from .codegen import JitUnsupported
-from .codegen_events import UNCACHED
 from .kernel import KernelSource, check_blocks
 
 if TYPE_CHECKING:
@@ -81,10 +80,7 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ..
         ks.out.append(f"if ln < {a}.shape[0]:")
         ks.out.append(f"    {a}[ln, k] = {val}")
     inline = "\n\n".join(c for c in ks.chart_funcs if c)
-    # a chart module that numba cannot cache (recursion: codegen_events.UNCACHED) makes the lane
-    # function uncached too (loading a cached caller of recursive code crashes as well)
-    off = UNCACHED + "\n\n" if any(UNCACHED in m.text for m in ks.charts.values()) else ""
-    return HEADER + ks.imports() + "\n\n" + off + ks.source(inline), ks, finish, logs
+    return HEADER + ks.imports() + "\n\n" + ks.source(inline), ks, finish, logs
 
 
 def _load(text: str, ks: KernelSource) -> ModuleType:
@@ -102,7 +98,7 @@ def compile_diagram(diagram: Diagram, probes: bool = True, full: tuple[str, ...]
     ctx = RunContext(diagram.base_step, 1, (0,), diagram.ticks, keep)
     text, ks, _, _ = _source(diagram, ctx, probes, full)
     t0 = time.perf_counter()
-    _load(text, ks).run_lanes(0, 0, diagram.ticks, *ks.arrays)
+    _load(text, ks).run_lanes(0, 0, diagram.ticks, *ks.args())
     mark_ready(text)
     return time.perf_counter() - t0
 
@@ -127,22 +123,24 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
         if diagram.engine != "auto":
             raise
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
-    if diagram.engine == "auto" and (not is_ready(text) or UNCACHED in text):  # would not pay off
+    if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
     t0 = time.perf_counter()
     mod = _load(text, ks)
     ticks = diagram.ticks
-    mod.run_lanes(0, 0, ticks, *ks.arrays)  # compiles, or loads the cached machine code
+    args = ks.args()
+    mod.run_lanes(0, 0, ticks, *args)  # compiles, or loads the cached machine code
     STATS.compile_s += time.perf_counter() - t0
     step = max(1, lanes // 20) if progress is not None else lanes
     try:
         for lo in range(0, lanes, step):
             hi = min(lanes, lo + step)
-            _lanes(mod.run_lanes, lo, hi, ticks, ks, n_threads)
+            _lanes(mod.run_lanes, lo, hi, ticks, ks, args, n_threads)
             if progress is not None:
                 progress(ticks * hi // lanes, ticks)
     except LaneFault:
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
+    ks.unpack()
     mark_ready(text)
     STATS.last = "compiled"
     STATS.runs += 1
@@ -162,19 +160,20 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
 
 
 def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int, ks: KernelSource,
-           threads: int) -> None:
+           args: list[np.ndarray], threads: int) -> None:
     """Lanes ``lo..hi`` in ``threads`` blocks run by as many threads at once (the compiled
     code releases the GIL; each lane writes only its own rows, and thread ``i`` only row ``i``
     of the per-thread accumulators, so no order is needed)."""
     n = max(1, min(threads, hi - lo))
     if n == 1:
-        kernel(lo, hi, ticks, *ks.arrays)
+        kernel(lo, hi, ticks, *args)
         return
     from concurrent.futures import ThreadPoolExecutor
 
     def mine(i: int) -> list[np.ndarray]:
-        arrays = list(ks.arrays)
-        for j in ks.per_thread:
+        arrays = list(args)
+        for j in ks.per_thread:  # (indices of ks.arrays, after the packed tables in args)
+            j += len(args) - len(ks.arrays)
             arrays[j] = arrays[j][i:i + 1]
         return arrays
 
