@@ -309,6 +309,20 @@ def test_cli_progress_lines(monkeypatch, capsys):
     assert sum(e.startswith("sweep: 100 %") for e in err) == 1, err
 
 
+def test_cli_progress_counts_the_runs_computed(monkeypatch, capsys, tmp_path):
+    """With points read from the cache, the bar counts the runs computed (4 of the 2 points
+    left), not the grid's 6; the points count the cached ones too."""
+    monkeypatch.setenv("NCS_FSM_PROGRESS_INTERVAL", "0")
+    monkeypatch.setenv("NCS_FSM_PROGRESS", "1")
+    args = ["--runs", "2", "--horizon", "1", "--engine", "batch", "--json",
+            "--cache", str(tmp_path)]
+    assert main(["sweep", "--grid", "p_drop=0", *args]) == 0
+    capsys.readouterr()
+    assert main(["sweep", "--grid", "p_drop=0,0.1,0.2", *args]) == 0
+    err = [e for e in capsys.readouterr().err.splitlines() if e.startswith("sweep:")]
+    assert err[-1].startswith("sweep: 100 % (4/4 runs)") and "3/3 points" in err[-1], err
+
+
 def test_progress_rate_has_significant_digits(monkeypatch):
     """A slow rate is not printed as '0 runs/s'; under --tune the rate is in points/s."""
     import time

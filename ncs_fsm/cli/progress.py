@@ -114,6 +114,10 @@ class ProgressBar:
         if delta > 0:
             self._bar.update(delta)
 
+    def set_total(self, total: float) -> None:
+        """A new total (the work turned out smaller, e.g. partly cached), before any update."""
+        self.total = self._bar.total = float(total)
+
     def callback(self, done: float, total: float) -> None:
         """A ``progress(done, total)`` callback for library code."""
         self.update_to(self.total * done / total if total else self.total)

@@ -48,6 +48,8 @@ class _SweepProgress:
         now = time.perf_counter()
         if self.started is None:
             self.started, self.first_points = now, points  # cached points are not a rate
+            if total and total != self.bar.total:
+                self.bar.set_total(total)  # the runs to compute: the cached ones are not
         dt = now - self.started
         done, unit = (points - self.first_points, "points") if self.tuned else (runs, "runs")
         rate = rate_text(done / dt if dt > 0 else 0.0, unit)
