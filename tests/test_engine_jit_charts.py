@@ -6,12 +6,13 @@ conformance charts of the events, implicit events, junctions, super step and cha
 random inputs and input events on 3 lanes, and every storage key, the draw table, the outputs
 and the errors must agree every tick (tests/jit_chart_helpers.py). What the suite compiles is
 kept small: ``CHARTS`` (9 conformance charts covering the constructs), ``FRAMES`` (nested
-broadcasts resuming in loops) and ``EXAMPLES`` (default 2; half as many of the events family)
-hypothesis examples per generator family, of at most ``MAX_STATES`` (4) states: about 40 s of
-CPU from a cold cache. ``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those
-files, ``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the
-size (bench/jit_charts.py runs them by hand and reports the count and the CPU time). The
-message conformance charts are in tests/test_engine_jit_messages.py.
+broadcasts resuming in loops) and ``EXAMPLES`` (default 2; one more of the events family)
+hypothesis examples per generator family, of at most ``MAX_STATES`` (4) states: about 60 s of
+CPU from a cold cache (54 s measured before the third events example, about 10 s).
+``NCS_FSM_JIT_CONFORMANCE=all`` runs every conformance chart of those files,
+``NCS_FSM_JIT_EXAMPLES=N`` N examples per family and ``NCS_FSM_JIT_MAX_STATES`` raises the size
+(bench/jit_charts.py runs them by hand and reports the count and the CPU time). The message
+conformance charts are in tests/test_engine_jit_messages.py.
 """
 
 from __future__ import annotations
@@ -279,7 +280,7 @@ def test_generated_hierarchical_charts_compiled(tree: chartgen_tree.Tree,
     check_compiled(model, random_lane_steps(data, 3, 16), _seeds(data))
 
 
-@settings(_SETTINGS, max_examples=max(1, EXAMPLES // 2))  # broadcasting charts cost the most
+@settings(_SETTINGS, max_examples=EXAMPLES + 1)  # one more: the broadcast helper (send)
 @given(tree=chartgen_events.trees(), data=st.data())
 def test_generated_charts_with_events_compiled(tree: chartgen_events.EvTree,
                                                data: st.DataObject) -> None:
