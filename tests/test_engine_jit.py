@@ -146,6 +146,17 @@ def test_lane_equals_interpreted_run(paper: dict) -> None:
             assert np.array_equal(t.seen[:, 0], c.traces[k].seen[:, i])
 
 
+def test_chart_ticks_are_inlined_by_llvm(paper: dict) -> None:
+    """By default each chart's tick is a module of its own, marked for LLVM to inline into the
+    lane function (with a plain call the paper loop ran at 0.74-0.78 of the speed). The mark
+    uses numba's internals: this notices when a numba version no longer takes it."""
+    from ncs_fsm.engine.jit.run import STATS
+
+    before = STATS.plain_calls
+    run(paper["compiled"], derive_seeds(2, 2), keep=0)
+    assert STATS.plain_calls == before
+
+
 def test_simulate_engine_option(paper: dict) -> None:
     a = simulate(runs=4, seed=2, engine="compiled", keep=2)
     b = simulate(runs=4, seed=2, engine="batch", keep=2)
@@ -160,15 +171,15 @@ def test_simulate_engine_option(paper: dict) -> None:
 
 
 @pytest.mark.skipif(os.environ.get("NCS_FSM_JIT_CONFORMANCE") != "all",
-                    reason="compiles the paper loop a second time (about 20 s of CPU); module "
-                    "mode is checked in the suite by the ARQ/message/netem diagram of "
-                    "test_engine_jit_messages.py; NCS_FSM_JIT_CONFORMANCE=all runs this too")
-def test_chart_modules_equal_batch(paper: dict, monkeypatch: pytest.MonkeyPatch) -> None:
-    """NCS_FSM_JIT_CHARTS=module (each chart's tick a function in a module of its own) gives
-    the same bits as the batch engine on the paper loop. Compiles the paper loop a second time
-    (about 20 s of CPU from an empty cache: the three chart modules and the lane function
-    calling them), so the suite leaves it to ``NCS_FSM_JIT_CONFORMANCE=all``."""
-    monkeypatch.setenv("NCS_FSM_JIT_CHARTS", "module")
+                    reason="compiles the paper loop a second time (about 42 s of CPU); the "
+                    "inline placement is checked in the suite by the chart harness of "
+                    "test_engine_jit_charts.py; NCS_FSM_JIT_CONFORMANCE=all runs this too")
+def test_charts_inline_equal_batch(paper: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """NCS_FSM_JIT_CHARTS=inline (each chart's tick written into the lane function) gives the
+    same bits as the batch engine on the paper loop. Compiles the paper loop a second time
+    (about 42 s of CPU from an empty cache), so the suite leaves it to
+    ``NCS_FSM_JIT_CONFORMANCE=all``."""
+    monkeypatch.setenv("NCS_FSM_JIT_CHARTS", "inline")
     seeds = derive_seeds(5, 4)
     _same_run(run(paper["compiled"], seeds, keep=2, full=("y",)),
               run(paper["batch"], seeds, keep=2, full=("y",)))

@@ -387,10 +387,11 @@ def _copy(ks: KernelSource, dst: str, src: str) -> list[str]:
 
 
 def charts_inline() -> bool:
-    """Whether chart ticks are written into the lane function (``inline``, the default) or
-    called in modules of their own (``$NCS_FSM_JIT_CHARTS=module``): measured on the paper loop,
-    inline runs 1.3 times as fast and compiles twice as long (see docs/engine-semantics.md)."""
-    return os.environ.get("NCS_FSM_JIT_CHARTS", "inline") != "module"
+    """Whether chart ticks are written into the lane function (``$NCS_FSM_JIT_CHARTS=inline``)
+    or compiled in modules of their own and inlined by LLVM where called (``module``, the
+    default): measured on the paper loop, both run at the same speed and ``module`` compiles in
+    half the time, each chart once (see docs/engine-semantics.md)."""
+    return os.environ.get("NCS_FSM_JIT_CHARTS", "module") == "inline"
 
 
 _INLINE: dict[tuple[Any, ...], tuple[object, ChartSource]] = {}

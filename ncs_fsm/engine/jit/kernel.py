@@ -117,9 +117,10 @@ class KernelSource:
         return alias
 
     def imports(self) -> str:
-        """The import lines of the chart modules the lane function calls."""
-        return "\n".join(f"from {m.name} import tick as {alias}"
-                         for alias, m in self.charts.items())
+        """The import lines of the chart modules the lane function calls (whose ticks LLVM
+        inlines: :func:`.chart_module.inline_into_callers`; the comment keys the cache)."""
+        lines = [f"from {m.name} import tick as {alias}" for alias, m in self.charts.items()]
+        return "\n".join(["# chart ticks inlined by LLVM", *lines] if lines else [])
 
     def tmp(self, stem: str = "v") -> str:
         self.n += 1

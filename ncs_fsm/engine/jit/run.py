@@ -24,6 +24,7 @@ from ...blocks.chartblock import ChartBlock
 from ...blocks.probe import LinkProbe
 from .blocks import declare_outputs, emit_block
 from .cache import is_ready, load_module, mark_ready
+from .chart_module import inline_into_callers
 from .codegen import JitUnsupported
 from .codegen_events import UNCACHED
 from .kernel import KernelSource, check_blocks
@@ -49,6 +50,7 @@ class Stats:
     compile_s: float = 0.0
     runs: int = 0
     last: str = ""  # the engine that ran the last run: "compiled", or "batch" (a fallback)
+    plain_calls: int = 0  # chart modules whose tick could not be marked for inlining
 
 
 STATS = Stats()
@@ -90,7 +92,8 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ..
 def _load(text: str, ks: KernelSource) -> ModuleType:
     """Import the lane function's module ``text``, after the chart modules it imports."""
     for m in ks.charts.values():
-        load_module(m.text)
+        if not inline_into_callers(load_module(m.text), m):
+            STATS.plain_calls += 1
     return load_module(text)
 
 
