@@ -160,8 +160,9 @@ def test_a_broadcasting_chart_is_cached_and_a_new_process_loads_it(tmp_path: Pat
     (tmp_path / "d.yaml").write_text(BROADCAST_DIAGRAM, encoding="utf-8")
     spec = load_diagram_spec(str(tmp_path / "d.yaml"))
     diagram = build(spec, engine="compiled")
-    text = _source(diagram, RunContext(1.0, 2, (1, 2), diagram.ticks), True, ())[0]
-    assert "def q0__bc" in text and "frames(" in text and '"cache": False' not in text
+    text, ks, _, _ = _source(diagram, RunContext(1.0, 2, (1, 2), diagram.ticks), True, ())
+    text += "".join(m.text for m in ks.charts.values())  # (the chart's module, by default)
+    assert "def q__bc" in text and "frames(" in text and '"cache": False' not in text
     got = run(build(spec, engine="compiled"), [1, 2], keep=2)
     assert got.logs["n"][0].tolist() == [0, 0, 1, 2, 3, 4]
     assert np.array_equal(got.logs["n"], run(build(spec, engine="batch"), [1, 2], keep=2).logs["n"])
