@@ -76,6 +76,15 @@ def test_the_divergence_bound_reaches_the_chunks():
     assert [(r["diverged"], r["unstable"]) for r in res.rows] == [(4, True)] * 3
 
 
+def test_the_engine_reported_is_the_one_that_ran():
+    """Under the engine 'auto' a chunk reports what ran (the compiled engine when the diagram's
+    code is in the cache, loaded, else the batch engine: 'auto' never compiles), not 'auto'."""
+    pytest.importorskip("numba")
+    res = sweep(None, (parse_axis("p_drop=0.1"),), runs=2, seed=1, horizon=1.0, engine="auto",
+                chunk=1)
+    assert res.engine in ("batch", "compiled", "batch+compiled"), res.engine
+
+
 # ------------------------------------------------------------------ execution layer
 
 
