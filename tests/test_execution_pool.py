@@ -162,6 +162,10 @@ def test_a_job_exception_is_raised_with_its_message() -> None:
         pool.run(int, ["4", "5", "6"], got.__setitem__)
         assert got == {0: 4, 1: 5, 2: 6}
         assert len(pool.processes()) == 2
+        kept = pool.processes()  # a job that cannot be pickled leaves its worker idle, alive
+        with pytest.raises((AttributeError, TypeError, pickle.PicklingError)):
+            pool.run(id, [lambda: 2], lambda i, r: None)
+        assert pool.processes() == kept
 
 
 def test_a_lost_job_runs_again_before_the_queued_ones(tmp_path) -> None:
