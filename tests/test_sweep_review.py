@@ -37,6 +37,32 @@ def test_cache_key_holds_the_version(tmp_path, monkeypatch):
     assert sweep(None, AX[:1], **kw).computed == 3  # another version computes again
 
 
+def test_cache_key_holds_the_code(tmp_path, monkeypatch):
+    """Other ncs_fsm source code (an engine edited, the version unchanged) computes again."""
+    kw = {**KW, "cache_dir": str(tmp_path)}
+    assert sweep(None, AX[:1], **kw).computed == 3
+    monkeypatch.setattr(sweep_run, "code_digest", lambda: "other code")
+    assert sweep(None, AX[:1], **kw).computed == 3
+
+
+def test_code_digest_is_the_package_sources(tmp_path, monkeypatch):
+    """code_digest() changes with any byte of a source file of the package."""
+    import ncs_fsm.sweep.cache as cache
+
+    pkg = tmp_path / "ncs_fsm"
+    (pkg / "sweep").mkdir(parents=True)
+    (pkg / "engine.py").write_text("X = 1\n")
+    monkeypatch.setattr(cache, "__file__", str(pkg / "sweep" / "cache.py"))
+    cache.code_digest.cache_clear()
+    try:
+        first = cache.code_digest()
+        (pkg / "engine.py").write_text("X = 2\n")
+        cache.code_digest.cache_clear()
+        assert cache.code_digest() != first
+    finally:
+        cache.code_digest.cache_clear()
+
+
 def test_cache_key_holds_the_charts_content(tmp_path):
     """A chart file edited under an unchanged diagram file is another content."""
     charts = tmp_path / "charts"

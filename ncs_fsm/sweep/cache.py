@@ -1,22 +1,38 @@
 """The cache of finished sweep points, keyed by content.
 
 A point's key is the SHA-256 of everything its result depends on: the diagram (its whole
-specification), the charts it runs (their models), the fixed overrides, the point's
-parameters, the run seeds, the engine, the options of the run and the ncs_fsm version. The
-entry is the point's row as JSON, written atomically (a temporary file renamed), so a sweep
-that is stopped leaves whole entries or none. The default directory is
-``$XDG_CACHE_HOME/ncs_fsm/sweep`` (``~/.cache/ncs_fsm/sweep``).
+specification), the charts it runs (their models), the fixed overrides, the point's parameters,
+the run seeds, the engine, the options of the run, the ncs_fsm version and the digest of its
+source code (:func:`code_digest`: the version is not raised for every change of an engine, and a
+result computed by other engine code is not the same result). The entry is the point's row as
+JSON, written atomically (a temporary file renamed), so a sweep that is stopped leaves whole
+entries or none. The default directory is ``$XDG_CACHE_HOME/ncs_fsm/sweep``
+(``~/.cache/ncs_fsm/sweep``).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 import tempfile
+from pathlib import Path
 from typing import Any
 
-__all__ = ["PointCache", "content_key", "default_cache_dir"]
+__all__ = ["PointCache", "code_digest", "content_key", "default_cache_dir"]
+
+
+@functools.cache
+def code_digest() -> str:
+    """The SHA-256 of this ncs_fsm's Python sources (every ``*.py`` of the package, by path),
+    read once per process: any edit of the code, an engine's above all, is another key."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def default_cache_dir() -> str:

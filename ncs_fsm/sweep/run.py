@@ -39,7 +39,7 @@ from ..simulate import (
     scenario_overrides,
 )
 from ..simulate_parts import DiagramBuild, SimPart, run_part
-from .cache import PointCache, content_key
+from .cache import PointCache, code_digest, content_key
 from .grid import Axis, grid_points
 
 if TYPE_CHECKING:
@@ -286,7 +286,8 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         tune = dataclasses.replace(tune, seed=seed + 1)  # search seeds apart from the runs'
     pi = _check_tune(tune, fixed, axes, base_step, chunk, d) if tune is not None else ""
     seeds = tuple(derive_seeds(seed, runs))
-    base_key = {"version": __version__, "engine": engine, "diagram": repr(spec),
+    base_key = {"version": __version__, "code": code_digest(), "engine": engine,
+                "diagram": repr(spec),
                 "charts": {n: content_key({"m": repr(cb.model)}) for n, cb in d.charts.items()},
                 "fixed": sorted((k, _same(v)) for k, v in fixed.items()),
                 "seeds": content_key({"s": list(seeds)}), "network": network,
