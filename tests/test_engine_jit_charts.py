@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -143,12 +144,14 @@ BROADCAST_DIAGRAM = ("diagram: bcd\nbase_step: 1.0\nhorizon: 6.0\nblocks:\n"
 def test_a_broadcasting_chart_is_cached_and_a_new_process_loads_it(tmp_path: Path) -> None:
     """A chart that broadcasts (one send(E) per tick where go is present) in a compiled diagram
     equals the batch engine, and its code is cached like any other: a second process with the
-    same cache loads the lane function's machine code (a numba cache hit, no compile), gets the
-    same values, and engine auto takes the compiled engine there. The broadcast helper runs
-    nested broadcasts on a stack of frames, not by recursion (codegen_broadcast): numba
-    crashes loading recursive code, or a cached caller of it, from its cache
-    (https://github.com/numba/numba/issues/6061). Compiles the lane function of this one small
-    chart (about 3 s of CPU, once per cache); the second process imports and loads."""
+    same cache loads the lane function's machine code (a numba cache hit; no compile of it nor
+    of the chart's module, which holds the broadcast helper), gets the same values, and engine
+    auto takes the compiled engine there. The broadcast helper runs nested broadcasts on a
+    stack of frames, not by recursion (codegen_broadcast): numba crashes loading recursive
+    code, or a cached caller of it, from its cache
+    (https://github.com/numba/numba/issues/6061). Compiles the lane function and the chart
+    module of this one small chart (about 3 s of CPU, once per cache); the second process
+    imports and loads."""
     import json
     import subprocess
     import sys
@@ -163,7 +166,8 @@ def test_a_broadcasting_chart_is_cached_and_a_new_process_loads_it(tmp_path: Pat
     diagram = build(spec, engine="compiled")
     text, ks, _, _ = _source(diagram, RunContext(1.0, 2, (1, 2), diagram.ticks), True, ())
     text += "".join(m.text for m in ks.charts.values())  # (the chart's module, by default)
-    assert "def q__bc" in text and "frames(" in text and '"cache": False' not in text
+    assert re.search(r"def \w+__bc\d+\(", text) and "frames(" in text
+    assert '"cache": False' not in text
     got = run(build(spec, engine="compiled"), [1, 2], keep=2)
     assert got.logs["n"][0].tolist() == [0, 0, 1, 2, 3, 4]
     assert np.array_equal(got.logs["n"], run(build(spec, engine="batch"), [1, 2], keep=2).logs["n"])
@@ -171,8 +175,10 @@ def test_a_broadcasting_chart_is_cached_and_a_new_process_loads_it(tmp_path: Pat
             "from ncs_fsm.diagram.build import build\nfrom ncs_fsm.diagram.schedule import run\n"
             "from ncs_fsm.engine.jit import cache\nfrom ncs_fsm.engine.jit.run import STATS\n"
             "r = run(build(load_diagram_spec(sys.argv[1]), engine='auto'), [1, 2], keep=2)\n"
-            "st = [m.run_lanes.stats for m in cache._LOADED.values() if hasattr(m, 'run_lanes')]\n"
-            "print(json.dumps({'engine': STATS.last, 'n': r.logs['n'].tolist(), 'lanes': len(st),\n"
+            "st = [getattr(m, f).stats for m in cache._LOADED.values()\n"
+            "      for f in ('run_lanes', 'tick') if hasattr(m, f)]\n"
+            "lanes = sum(hasattr(m, 'run_lanes') for m in cache._LOADED.values())\n"
+            "print(json.dumps({'engine': STATS.last, 'n': r.logs['n'].tolist(), 'lanes': lanes,\n"
             "    'hits': sum(sum(s.cache_hits.values()) for s in st),\n"
             "    'misses': sum(sum(s.cache_misses.values()) for s in st)}))\n")
     env = {**os.environ, "NCS_FSM_CACHE_DIR": str(cache_dir())}
