@@ -18,7 +18,7 @@ import numbers
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -132,6 +132,7 @@ class SimulationResult:
     overrides: dict[str, Any] = field(default_factory=dict)  # what the caller set
     link_params: LinkParams = field(default_factory=dict)  # per link: (stage, parameters)
     divergence_bound: float = DIVERGENCE_BOUND
+    engine_reason: str = ""  # why the default engine ("auto") took the one that ran
 
     def warnings(self) -> list[str]:
         """Runs that diverged, and packets a finite queue or frame lost, if any."""
@@ -223,8 +224,9 @@ ENGINES = ("interpreted", "batch", "compiled")
 
 def resolve_engine(engine: str | None, runs: int) -> str:
     """The engine of a run: ``engine`` checked, or the default: the interpreted engine for one
-    run, else ``"auto"`` (the compiled engine when numba is installed and the diagram's code is
-    in the cache, the batch engine otherwise) or ``"batch"`` without numba."""
+    run, else ``"auto"`` (decided by the job at its top, :func:`decide_engine`: the compiled
+    engine when its code is cached or the job is long enough to pay for the compile, else the
+    batch engine) or ``"batch"`` without numba."""
     from .engine.jit import available
 
     if engine is None:
@@ -371,6 +373,7 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
         workers=workers, scheduler=scheduler, dask_workers=dask_workers, executor=executor))
     logged = [n for n, _, _ in d.log]
     full, chunk = run_plan(d, runs, keep, chunk)
+    d, target, why = decide_engine(d, target, runs * d.ticks, full=full)
     seeds = derive_seeds(seed, runs) if run_seeds is None else [int(x) for x in run_seeds]
     started = time.perf_counter()
     parts = run_parts(d, target, seeds, SimOptions(divergence_bound, full, min(keep, runs), chunk),
@@ -398,13 +401,29 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     per_link = {name: link_stats(name, cnts, delay_steps(d, bool(links)))
                 for name, cnts in counts_all.items()}
     scenario = {k: d.params.get(v) for k, v in SCENARIO_PARAMS.items() if v in d.params}
-    engine = "+".join(sorted({p.engine for p in parts}))  # auto: what ran
+    engine = "+".join(sorted({p.engine for p in parts}))  # what ran
     scenario.update({"horizon": d.horizon, "network": network, "engine": engine, "seed": seed,
                      "base_step": d.base_step, "diagram": spec.name})
     return SimulationResult(parts[0].t, kept_signals, per_run, per_link, _cat_traces(trace_parts),
                             tuple(seeds), scenario, d, time.perf_counter() - started, overflow,
                             np.concatenate(bad_parts), {k: s.result() for k, s in sums.items()},
-                            overrides, _link_params(d) if network else {}, divergence_bound)
+                            overrides, _link_params(d) if network else {}, divergence_bound,
+                            why)
+
+
+def decide_engine(d: Diagram, target: DiagramBuild, lane_ticks: int, probes: bool = True,
+                  full: tuple[str, ...] = ()) -> tuple[Diagram, DiagramBuild, str]:
+    """A job's engine decided once at its top: under ``"auto"`` the compiled or the batch
+    engine by the work to do (``lane_ticks`` over the whole job; :mod:`.engine.jit.choice`),
+    the diagram and its build then on that engine; with any other engine, all as it was.
+    Also returns why (empty when the engine was given)."""
+    if d.engine != "auto":
+        return d, target, ""
+    from .engine.jit.choice import choose_for
+
+    choice = choose_for(d, lane_ticks, probes, full)
+    target = replace(target, engine=choice.engine)
+    return target.build()[0], target, choice.reason
 
 
 _SIMULATE = inspect.signature(simulate)  # the arguments check_simulation takes

@@ -40,6 +40,11 @@ def _gains(kp: Any, ki: Any, sep: str = " ") -> str:
     return f"Kp={g(kp)}{sep}Ki={g(ki)}"
 
 
+def _why(reason: str) -> str:
+    """`` (auto: ...)`` after the engine's name when the default engine chose it."""
+    return f" ({reason})" if reason else ""
+
+
 def _fmt_summary(res: Any) -> str:
     from ..analysis.summary import scenario_text
     from ..analysis.tables import count
@@ -48,7 +53,8 @@ def _fmt_summary(res: Any) -> str:
     sm = res.stats()
     sc = sm.scenario
     head = (f"{sc['diagram']}: {sm.runs} run(s), {_gains(sm.kp, sm.ki)}, "
-            f"horizon {sc['horizon']:g} s, {sc['engine']} engine, seed {sc['seed']}")
+            f"horizon {sc['horizon']:g} s, {sc['engine']} engine{_why(res.engine_reason)}, "
+            f"seed {sc['seed']}")
     head += "; network (links below)" if sc.get("network") else \
         "; no network (wires instead of links)"
     lines = [head, *scenario_text(sm.overrides, sm.link_params)]
@@ -165,8 +171,8 @@ def _bounds(text: str) -> tuple[tuple[float, float], tuple[float, float]]:
 @noting_links
 def cmd_tune(args: argparse.Namespace) -> int:
     from ..simulate import load
-    from ..tune.ga import MAX_LANDSCAPE, tune
-    from ..tune.objective import LaneEvaluator, scenario_from
+    from ..tune.ga import MAX_LANDSCAPE, search_realisations, tune
+    from ..tune.objective import LaneEvaluator, decided, scenario_from
     from .tune_out import TunePhases, landscape_phase, write_tune
 
     if args.landscape != 0 and not 2 <= args.landscape <= MAX_LANDSCAPE:
@@ -188,6 +194,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
                              network=not args.no_network,
                              horizon=kw["horizon"], chunk=args.chunk)
     scenario.build()  # bad overrides and limits fail here, before the search
+    land_runs = args.landscape ** 2 * args.landscape_runs if args.out and args.landscape > 1 \
+        else 0
+    scenario, why = decided(scenario, search_realisations(args.pop, args.generations, args.runs)
+                            + args.validation_runs + land_runs)
     if args.out:
         check_out_dir(args.out)
     with open_backend(backend) as ex:  # a cluster's start-up before the bars and their rates
@@ -201,6 +211,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
                        search_progress=phases.search_step, executor=ex)
         finally:
             phases.close()
+        res.settings["engine_reason"] = why
         out: dict[str, Any] = {**res.as_dict(), "scenario": dict(overrides)}
         land = None
         if args.out and args.landscape > 1:
@@ -238,7 +249,8 @@ def _print_tune(args: argparse.Namespace, res: Any, out: dict[str, Any]) -> None
         print(f"in-sample minimum (optimistic, on the {args.runs} search seeds) = "
               f"{res.J_in_sample:.4f}")
         print(f"{res.diverged_candidates} of {res.evaluated_candidates} candidates diverged "
-              f"(penalised); {res.evaluations} realisations simulated in {res.seconds:.1f} s",
+              f"(penalised); {res.evaluations} realisations simulated in {res.seconds:.1f} s "
+              f"on the {res.settings['engine']} engine{_why(res.settings['engine_reason'])}",
               flush=True)
 
 
@@ -290,7 +302,8 @@ def add_commands(sub: Any) -> None:
                      help="the same loop with wires instead of links (no drop, delay, reorder)")
     sim.add_argument("--engine", choices=("interpreted", "batch", "compiled"), default=None,
                      help="chart engine (default: interpreted for one run; for --runs > 1 the "
-                     "compiled engine once its code for the diagram is cached, else batch)")
+                     "compiled engine when its code is cached or the runs would take the batch "
+                     "engine well over the compile time, else batch)")
     sim.add_argument("--chunk", type=_positive_int, default=1000,
                      help="realisations run side by side at most (bounds memory); the result "
                      "does not depend on it")
@@ -312,8 +325,9 @@ def add_commands(sub: Any) -> None:
                     help="fresh seeds to re-evaluate the best gains on")
     add_backend_options(tu, "evaluation processes")
     tu.add_argument("--engine", choices=("interpreted", "batch", "compiled"), default=None,
-                    help="chart engine of the evaluations (default: compiled once its code is "
-                    "cached, else batch)")
+                    help="chart engine of the evaluations (default: compiled when its code is "
+                    "cached or the search would take the batch engine well over the compile "
+                    "time, else batch)")
     tu.add_argument("--no-network", action="store_true",
                     help="tune the loop with wires instead of links")
     tu.add_argument("--chunk", type=_positive_int, default=4000,

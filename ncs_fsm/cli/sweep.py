@@ -26,7 +26,7 @@ from .common import (
 from .link_notes import noting_links
 from .outputs import check_out_dir, written
 from .progress import ProgressBar, rate_text
-from .sim import _add_link_option, add_search_options
+from .sim import _add_link_option, _why, add_search_options
 
 __all__ = ["add_commands", "cmd_sweep"]
 
@@ -76,7 +76,8 @@ def _table(res: Any) -> str:
                        for k in links),
                      str(sum(r["lost_packets"].values()))])
     lines = [f"{st['diagram']}: sweep of {len(res.rows)} point(s) x {res.runs} run(s), "
-             f"horizon {st['horizon']:g} s, {res.engine} engine; common random numbers: the "
+             f"horizon {st['horizon']:g} s, {res.engine} engine{_why(res.engine_reason)}; "
+             "common random numbers: the "
              f"same {res.runs} run seeds (from seed {res.seed}) at every point",
              f"{res.computed} point(s) computed, {res.cached} read from the cache "
              f"({res.seconds:.1f} s)"]
@@ -161,7 +162,9 @@ def add_commands(sub: Any) -> None:
                     "$XDG_CACHE_HOME)")
     sw.add_argument("--no-cache", action="store_true", help="neither read nor write the cache")
     sw.add_argument("--engine", choices=("interpreted", "batch", "compiled"), default=None,
-                    help="chart engine (default: compiled once its code is cached, else batch)")
+                    help="chart engine (default: compiled when its code is cached or the "
+                    "points to compute would take the batch engine well over the compile time, "
+                    "else batch)")
     sw.add_argument("--no-network", action="store_true",
                     help="the same loop with wires instead of links")
     sw.add_argument("--base-step", type=_positive, default=None,

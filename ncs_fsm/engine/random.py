@@ -10,6 +10,7 @@ over lanes) produce the same bits.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 
 import numpy as np
@@ -29,8 +30,10 @@ def mix64(z: int) -> int:
     return z ^ (z >> 31)
 
 
+@functools.lru_cache(maxsize=1 << 15)  # repeated runs of the same seeds (tune, sweep chunks)
 def stream_key(seed: int, name: str) -> int:
-    """The 64-bit key of the stream of instance ``name`` in a run with ``seed``."""
+    """The 64-bit key of the stream of instance ``name`` in a run with ``seed`` (a pure
+    function, remembered for the last 32768 pairs)."""
     digest = hashlib.blake2b(f"{int(seed)}\x00{name}".encode(), digest_size=8).digest()
     return mix64(int.from_bytes(digest, "little"))
 

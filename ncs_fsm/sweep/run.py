@@ -132,6 +132,7 @@ class SweepResult:
     seconds: float
     engine: str
     settings: dict[str, Any] = field(default_factory=dict)
+    engine_reason: str = ""  # why the default engine ("auto") took the one that ran
 
     @property
     def runs(self) -> int:
@@ -302,14 +303,16 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
             for r, p in zip(rows, points, strict=True)]
     todo = [i for i, r in enumerate(rows) if r is None]
     size = runs if chunk is None or tune is not None else chunk
+    run_engine, why = _decided(d, engine, len(todo) * per_point)
     # Every job carries the texts of all the charts (workers need no chart file). Measured
     # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
     # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
     # +10 us (local pool) and +0.1-0.2 ms (local Dask) per job, against 0.12 s of CPU for the
     # job's run on the compiled engine (1.6 s on the batch engine): under 0.2 %, so they are
     # not sent apart.
-    targets = {i: DiagramBuild(spec, tuple({**fixed, **points[i]}.items()), network, engine,
-                               base_step, horizon, tuple(sorted(texts.items()))) for i in todo}
+    targets = {i: DiagramBuild(spec, tuple({**fixed, **points[i]}.items()), network,
+                               run_engine, base_step, horizon, tuple(sorted(texts.items())))
+               for i in todo}
     jobs: list[Any] = [ChunkJob(i, targets[i], seeds[lo:lo + size], divergence_bound)
                        for i in todo for lo in range(0, runs, size)]
     if tune is not None:
@@ -356,4 +359,17 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
                             "search_seeds": "the same at every point: search_seeds(seed, runs)"}
     return SweepResult(axes, [r for r in rows if r is not None], seeds, seed, len(todo),
                        len(points) - len(todo), time.perf_counter() - started,
-                       "+".join(sorted(ran)) if ran else engine, settings)
+                       "+".join(sorted(ran)) if ran else run_engine, settings, why)
+
+
+def _decided(d: Diagram, engine: str, realisations: int) -> tuple[str, str]:
+    """The engine of the sweep's jobs, and why when the default ("auto") chose it: decided
+    once for the points to compute (as :func:`ncs_fsm.simulate.decide_engine` does), on the
+    code of a chunk's run (link probes on, ``y`` logged for every run)."""
+    if engine != "auto":
+        return engine, ""
+    from ..engine.jit.choice import choose_for
+
+    full = run_plan(d, 2, 0, CHUNK, ("y",))[0]
+    choice = choose_for(d, realisations * d.ticks, True, full)
+    return choice.engine, choice.reason

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ParameterError
-from ..tune.ga import Bounds, check_settings, run_de, run_ga, search_seeds
+from ..tune.ga import Bounds, check_settings, run_de, run_ga, search_realisations, search_seeds
 from ..tune.objective import PENALTY, LaneEvaluator, scenario_from
 from .run import ChunkJob, ChunkResult, run_chunk
 
@@ -63,7 +63,7 @@ class TuneSettings:
 
     def search_realisations(self) -> int:
         """An upper bound of the realisations one search simulates."""
-        return self.pop_size * (self.generations + 1) * self.runs
+        return search_realisations(self.pop_size, self.generations, self.runs)
 
     def as_dict(self) -> dict[str, Any]:
         return {"bounds": [list(b) for b in self.bounds], "optimizer": self.optimizer,

@@ -26,7 +26,7 @@ from ..analysis.tables import num, text_table
 from ..engine.random import derive_seeds
 from ..errors import ParameterError, limit_exceeded
 from ..simulate import MAX_RUNS
-from .objective import PENALTY, Evaluator, LaneEvaluator, Scenario
+from .objective import PENALTY, Evaluator, LaneEvaluator, Scenario, decided
 
 Bounds = tuple[tuple[float, float], tuple[float, float]]
 MAX_LANDSCAPE = 201  # grid points per axis of the landscape
@@ -326,8 +326,9 @@ def tune(make_evaluator: Callable[[list[int]], Evaluator] | Scenario, bounds: Bo
                                  "Scenario (scenario_from) instead of an evaluator factory")
         return _tune(make_evaluator, bounds, optimizer, pop_size, generations, runs,
                      validation_runs, seed, penalty, progress, validation_progress)
-    scenario = make_evaluator
     check_backend(workers, scheduler, dask_workers, executor)
+    scenario, why = decided(make_evaluator, search_realisations(pop_size, generations, runs)
+                            + validation_runs)
     with contextlib.ExitStack() as stack:
         if executor is None:
             executor = stack.enter_context(open_executor(workers, scheduler, dask_workers))
@@ -336,8 +337,15 @@ def tune(make_evaluator: Callable[[list[int]], Evaluator] | Scenario, bounds: Bo
         def make(seeds: list[int]) -> LaneEvaluator:
             return LaneEvaluator(scenario, seeds, progress=search_progress, executor=ex)
 
-        return _tune(make, bounds, optimizer, pop_size, generations, runs, validation_runs,
-                     seed, penalty, progress, validation_progress)
+        res = _tune(make, bounds, optimizer, pop_size, generations, runs, validation_runs,
+                    seed, penalty, progress, validation_progress)
+    res.settings.update(engine=scenario.engine, engine_reason=why)
+    return res
+
+
+def search_realisations(pop_size: int, generations: int, runs: int) -> int:
+    """An upper bound of the realisations a search simulates (pop x (generations + 1) x M)."""
+    return pop_size * (generations + 1) * runs
 
 
 def _tune(make_evaluator: Callable[[list[int]], Evaluator], bounds: Bounds, optimizer: str,

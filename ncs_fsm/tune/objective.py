@@ -47,7 +47,7 @@ class Scenario:
 
     spec: DiagramSpec
     overrides: tuple[tuple[str, Any], ...] = ()
-    engine: str = "auto"  # compiled once its code is cached, else batch (simulate.resolve_engine)
+    engine: str = "auto"  # decided by tune() for the whole job (decided())
     network: bool = True
     horizon: float | None = None
     chunk: int = 4000
@@ -208,6 +208,20 @@ class LaneEvaluator:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def decided(scenario: Scenario, realisations: int) -> tuple[Scenario, str]:
+    """The scenario on the engine of a tuning job of ``realisations`` runs in all (search,
+    validation, landscape), and why: under ``"auto"`` decided once for the job by the work to
+    do (:mod:`ncs_fsm.engine.jit.choice`, on the code of the evaluations: no probes, no logs);
+    any other engine as it is, with no reason."""
+    if scenario.engine != "auto":
+        return scenario, ""
+    from ..engine.jit.choice import choose_for
+
+    d = scenario.build()
+    choice = choose_for(d, realisations * d.ticks, probes=False)
+    return replace(scenario, engine=choice.engine), choice.reason
 
 
 def scenario_from(spec: DiagramSpec, overrides: Mapping[str, Any], engine: str = "auto",

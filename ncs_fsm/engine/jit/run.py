@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
@@ -66,6 +67,19 @@ def threads_default() -> int:
 def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ...],
             threads: int = 1) -> tuple[str, KernelSource, list[Callable[[], None]],
                                        dict[str, np.ndarray]]:
+    ks, finish, logs = _emit(diagram, ctx, probes, full, threads)
+    return _text(ks), ks, finish, logs
+
+
+def _text(ks: KernelSource) -> str:
+    """The lane function's module text of an emitted ``ks``."""
+    inline = "\n\n".join(c for c in ks.chart_funcs if c)
+    return HEADER + ks.imports() + "\n\n" + ks.source(inline)
+
+
+def _emit(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ...],
+          threads: int) -> tuple[KernelSource, list[Callable[[], None]], dict[str, np.ndarray]]:
+    """The lane function's source lines and its arrays, filled for the run of ``ctx``."""
     blocks = [b for b in diagram.blocks if probes or not isinstance(b, LinkProbe)]
     check_blocks(blocks)
     ks = KernelSource(blocks, ctx.lanes, threads)
@@ -81,8 +95,7 @@ def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ..
         a = ks.arg(arr)
         ks.out.append(f"if ln < {a}.shape[0]:")
         ks.out.append(f"    {a}[ln, k] = {val}")
-    inline = "\n\n".join(c for c in ks.chart_funcs if c)
-    return HEADER + ks.imports() + "\n\n" + ks.source(inline), ks, finish, logs
+    return ks, finish, logs
 
 
 def _load(text: str, ks: KernelSource) -> ModuleType:
@@ -121,19 +134,29 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     ctx = RunContext(diagram.base_step, lanes, tuple(int(s) for s in seeds), diagram.ticks, keep)
     n_threads = max(1, min(lanes, threads_default() if threads is None else int(threads)))
     try:
-        text, ks, finish, logs = _source(diagram, ctx, probes, full, n_threads)
+        ks, finish, logs = _emit(diagram, ctx, probes, full, n_threads)
     except JitUnsupported:
         if diagram.engine != "auto":
             raise
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
-    if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off
-        return _rerun_batch(diagram, seeds, keep, full, progress, probes)
-    t0 = time.perf_counter()
-    mod = _load(text, ks)
     ticks = diagram.ticks
-    args = ks.args()
-    mod.run_lanes(0, 0, ticks, *args)  # compiles, or loads the cached machine code
-    STATS.compile_s += time.perf_counter() - t0
+    memo = (id(diagram), lanes, probes, full, n_threads)
+    hit = _PREPARED.get(memo)
+    if hit is not None and hit[0]() is diagram:  # the same run again: text and module kept
+        text, mod = hit[1], hit[2]
+        args = ks.args()
+    else:
+        text = _text(ks)
+        if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off
+            return _rerun_batch(diagram, seeds, keep, full, progress, probes)
+        t0 = time.perf_counter()
+        mod = _load(text, ks)
+        args = ks.args()
+        mod.run_lanes(0, 0, ticks, *args)  # compiles, or loads the cached machine code
+        STATS.compile_s += time.perf_counter() - t0
+        _PREPARED[memo] = (weakref.ref(diagram), text, mod)
+        while len(_PREPARED) > PREPARED_SIZE:
+            _PREPARED.pop(next(iter(_PREPARED)))
     step = max(1, lanes // 20) if progress is not None else lanes
     try:
         for lo in range(0, lanes, step):
@@ -160,6 +183,13 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
         if lost is not None:
             overflow[b.name] = np.asarray(lost, dtype=np.int64).copy()
     return RawRun(t, logs, cost, traces, counts, lanes, ctx.seeds, overflow)
+
+
+# The text and the loaded module of the last runs, per (diagram, lanes, probes, full, threads):
+# a diagram run again (tune's generations, a worker's sweep chunks) regenerates only its arrays,
+# filled for the new seeds and parameters. The diagram is held weakly (its id may be reused).
+_PREPARED: dict[tuple[Any, ...], tuple[weakref.ref[Any], str, ModuleType]] = {}
+PREPARED_SIZE = 16
 
 
 def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int, ks: KernelSource,

@@ -1,0 +1,95 @@
+"""The default engine of a many-run job (``engine="auto"``, ncs_fsm/engine/jit/choice.py): decided
+once at the top of the job by the work to do, the compile included. Nothing here compiles: the
+decision generates the diagram's source and looks it up in the cache, no more."""
+
+from __future__ import annotations
+
+import pytest
+
+from ncs_fsm.engine.jit import choice
+from ncs_fsm.engine.jit.choice import MARGIN, EngineChoice, choose, compile_estimate
+
+
+def _threshold(charts: int) -> float:
+    """The lane-ticks at which the batch estimate is MARGIN times the compile estimate."""
+    return MARGIN * compile_estimate(charts) * choice.BATCH_LANE_TICKS_PER_S
+
+
+def test_cached_code_is_always_compiled() -> None:
+    assert choose(True, 1, 6) == EngineChoice("compiled", "auto: its code is cached")
+
+
+def test_uncached_code_compiles_only_for_enough_work() -> None:
+    edge = _threshold(6)
+    below, above = choose(False, int(edge * 0.99), 6), choose(False, int(edge * 1.01) + 1, 6)
+    assert below.engine == "batch" and "not worth compiling" in below.reason
+    assert above.engine == "compiled" and "worth compiling" in above.reason
+    assert "compile ~21 s" in above.reason  # 6 chart blocks: 6 + 6 x 2.5 s
+
+
+def test_more_chart_blocks_need_more_work() -> None:
+    work = int(_threshold(2) * 1.5)
+    assert choose(False, work, 2).engine == "compiled"
+    assert choose(False, work, 12).engine == "batch"
+    assert compile_estimate(12) > compile_estimate(2) > 0
+
+
+def test_without_numba_the_batch_engine(monkeypatch: pytest.MonkeyPatch) -> None:
+    import ncs_fsm.engine.jit as jit
+    from ncs_fsm.diagram.build import build
+    from ncs_fsm.simulate import load
+
+    monkeypatch.setattr(jit, "available", lambda: False)
+    d = build(load(), {}, engine="auto")
+    assert choice.choose_for(d, 10 ** 12) == EngineChoice("batch", "auto: numba is not "
+                                                          "installed")
+
+
+def _tiny_cache(monkeypatch: pytest.MonkeyPatch, tmp_path: object) -> None:
+    """An empty cache of generated code: nothing is cached, so the work decides."""
+    from ncs_fsm.engine.jit import cache
+
+    monkeypatch.setattr(cache, "_DIR", tmp_path)
+    monkeypatch.setattr(cache, "_READY", set())
+
+
+def test_tune_default_engine_on_a_large_job_is_compiled(monkeypatch: pytest.MonkeyPatch,
+                                                         tmp_path: object) -> None:
+    """tune's documented run (pop 24, 15 generations, 16 seeds, 400 validation runs) on the
+    paper loop, uncached, resolves to the compiled engine, and a tiny one to the batch engine:
+    the engine the evaluators get (a stand-in search records it; nothing runs)."""
+    pytest.importorskip("numba")
+    import ncs_fsm.tune.ga as ga
+    from ncs_fsm.simulate import load
+    from ncs_fsm.tune.objective import scenario_from
+
+    _tiny_cache(monkeypatch, tmp_path)
+    seen: list[str] = []
+
+    def fake(make, *args):  # type: ignore[no-untyped-def]
+        seen.append(make([1]).scenario.engine)
+        return ga.TuneResult(0.1, 0.1, 1.0, 1.0, 0.0, (1.0, 1.0), 1, 1, 0.0, (), "ga", {})
+
+    monkeypatch.setattr(ga, "_tune", fake)
+    big = ga.tune(scenario_from(load(), {}), ((0, 0.5), (0, 0.3)))
+    small = ga.tune(scenario_from(load(), {}, horizon=0.5), ((0, 0.5), (0, 0.3)), pop_size=2,
+                    generations=1, runs=2, validation_runs=2)
+    assert seen == ["compiled", "batch"]
+    assert big.settings["engine"] == "compiled"
+    assert "worth compiling" in str(big.settings["engine_reason"])
+    assert small.settings["engine"] == "batch"
+    forced = ga.tune(scenario_from(load(), {}, engine="batch"), ((0, 0.5), (0, 0.3)))
+    assert seen[-1] == "batch" and forced.settings["engine_reason"] == ""
+
+
+def test_simulate_reports_the_engine_and_why(monkeypatch: pytest.MonkeyPatch,
+                                             tmp_path: object) -> None:
+    """A short default simulation, uncached, runs on the batch engine and says why."""
+    pytest.importorskip("numba")
+    from ncs_fsm.simulate import simulate
+
+    _tiny_cache(monkeypatch, tmp_path)
+    res = simulate(runs=2, horizon=0.5)
+    assert res.scenario["engine"] == "batch"
+    assert res.engine_reason.startswith("auto: batch ~") and "not worth" in res.engine_reason
+    assert simulate(runs=2, horizon=0.5, engine="batch").engine_reason == ""
