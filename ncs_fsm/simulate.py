@@ -373,7 +373,10 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
         workers=workers, scheduler=scheduler, dask_workers=dask_workers, executor=executor))
     logged = [n for n, _, _ in d.log]
     full, chunk = run_plan(d, runs, keep, chunk)
-    d, target, why = decide_engine(d, target, runs * d.ticks, full=full)
+    from .engine.jit.choice import workers_of
+
+    d, target, why = decide_engine(d, target, runs * d.ticks, full=full,
+                                   workers=workers_of(workers, dask_workers, executor))
     seeds = derive_seeds(seed, runs) if run_seeds is None else [int(x) for x in run_seeds]
     started = time.perf_counter()
     parts = run_parts(d, target, seeds, SimOptions(divergence_bound, full, min(keep, runs), chunk),
@@ -412,16 +415,18 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
 
 
 def decide_engine(d: Diagram, target: DiagramBuild, lane_ticks: int, probes: bool = True,
-                  full: tuple[str, ...] = ()) -> tuple[Diagram, DiagramBuild, str]:
+                  full: tuple[str, ...] = (), workers: int = 1
+                  ) -> tuple[Diagram, DiagramBuild, str]:
     """A job's engine decided once at its top: under ``"auto"`` the compiled or the batch
-    engine by the work to do (``lane_ticks`` over the whole job; :mod:`.engine.jit.choice`),
+    engine by the work to do (``lane_ticks`` over the whole job, shared by ``workers``
+    processes; :mod:`.engine.jit.choice`),
     the diagram and its build then on that engine; with any other engine, all as it was.
     Also returns why (empty when the engine was given)."""
     if d.engine != "auto":
         return d, target, ""
     from .engine.jit.choice import choose_for
 
-    choice = choose_for(d, lane_ticks, probes, full)
+    choice = choose_for(d, lane_ticks, probes, full, workers)
     target = replace(target, engine=choice.engine)
     return target.build()[0], target, choice.reason
 

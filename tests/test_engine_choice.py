@@ -27,6 +27,15 @@ def test_uncached_code_compiles_only_for_enough_work() -> None:
     assert "compile ~21 s" in above.reason  # 6 chart blocks: 6 + 6 x 2.5 s
 
 
+def test_workers_share_the_batch_time_but_each_compiles() -> None:
+    """Two worker processes halve the batch time; each compiles (or loads) the code itself."""
+    work = int(_threshold(6) * 1.5)
+    assert choose(False, work, 6).engine == "compiled"
+    two = choose(False, work, 6, workers=2)
+    assert two.engine == "batch" and "per worker (2)" in two.reason
+    assert choice.workers_of(3) == 3 and choice.workers_of(1, dask_workers=4) == 4
+
+
 def test_more_chart_blocks_need_more_work() -> None:
     work = int(_threshold(2) * 1.5)
     assert choose(False, work, 2).engine == "compiled"

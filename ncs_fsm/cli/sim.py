@@ -196,11 +196,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
     scenario.build()  # bad overrides and limits fail here, before the search
     land_runs = args.landscape ** 2 * args.landscape_runs if args.out and args.landscape > 1 \
         else 0
-    scenario, why = decided(scenario, search_realisations(args.pop, args.generations, args.runs)
-                            + args.validation_runs + land_runs)
     if args.out:
         check_out_dir(args.out)
     with open_backend(backend) as ex:  # a cluster's start-up before the bars and their rates
+        scenario, why = decided(scenario, search_realisations(args.pop, args.generations,
+                                                              args.runs)
+                                + args.validation_runs + land_runs, ex.workers)
         phases = TunePhases(args.optimizer, args.generations + (args.optimizer == "de"),
                             args.validation_runs, args.runs)
         try:

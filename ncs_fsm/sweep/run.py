@@ -303,7 +303,10 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
             for r, p in zip(rows, points, strict=True)]
     todo = [i for i, r in enumerate(rows) if r is None]
     size = runs if chunk is None or tune is not None else chunk
-    run_engine, why = _decided(d, engine, len(todo) * per_point)
+    from ..engine.jit.choice import workers_of
+
+    run_engine, why = _decided(d, engine, len(todo) * per_point,
+                               workers_of(workers, dask_workers, executor))
     # Every job carries the texts of all the charts (workers need no chart file). Measured
     # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
     # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
@@ -362,7 +365,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
                        "+".join(sorted(ran)) if ran else run_engine, settings, why)
 
 
-def _decided(d: Diagram, engine: str, realisations: int) -> tuple[str, str]:
+def _decided(d: Diagram, engine: str, realisations: int, workers: int) -> tuple[str, str]:
     """The engine of the sweep's jobs, and why when the default ("auto") chose it: decided
     once for the points to compute (as :func:`ncs_fsm.simulate.decide_engine` does), on the
     code of a chunk's run (link probes on, ``y`` logged for every run)."""
@@ -371,5 +374,5 @@ def _decided(d: Diagram, engine: str, realisations: int) -> tuple[str, str]:
     from ..engine.jit.choice import choose_for
 
     full = run_plan(d, 2, 0, CHUNK, ("y",))[0]
-    choice = choose_for(d, realisations * d.ticks, True, full)
+    choice = choose_for(d, realisations * d.ticks, True, full, workers)
     return choice.engine, choice.reason

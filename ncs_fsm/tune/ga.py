@@ -327,12 +327,12 @@ def tune(make_evaluator: Callable[[list[int]], Evaluator] | Scenario, bounds: Bo
         return _tune(make_evaluator, bounds, optimizer, pop_size, generations, runs,
                      validation_runs, seed, penalty, progress, validation_progress)
     check_backend(workers, scheduler, dask_workers, executor)
-    scenario, why = decided(make_evaluator, search_realisations(pop_size, generations, runs)
-                            + validation_runs)
     with contextlib.ExitStack() as stack:
         if executor is None:
             executor = stack.enter_context(open_executor(workers, scheduler, dask_workers))
         ex = executor
+        scenario, why = decided(make_evaluator, search_realisations(pop_size, generations, runs)
+                                + validation_runs, ex.workers)
 
         def make(seeds: list[int]) -> LaneEvaluator:
             return LaneEvaluator(scenario, seeds, progress=search_progress, executor=ex)

@@ -210,17 +210,18 @@ class LaneEvaluator:
         self.close()
 
 
-def decided(scenario: Scenario, realisations: int) -> tuple[Scenario, str]:
+def decided(scenario: Scenario, realisations: int, workers: int = 1) -> tuple[Scenario, str]:
     """The scenario on the engine of a tuning job of ``realisations`` runs in all (search,
-    validation, landscape), and why: under ``"auto"`` decided once for the job by the work to
-    do (:mod:`ncs_fsm.engine.jit.choice`, on the code of the evaluations: no probes, no logs);
+    validation, landscape) on ``workers`` processes, and why: under ``"auto"`` decided once for
+    the job by the work to do (:mod:`ncs_fsm.engine.jit.choice`, on the code of the
+    evaluations: no probes, no logs);
     any other engine as it is, with no reason."""
     if scenario.engine != "auto":
         return scenario, ""
     from ..engine.jit.choice import choose_for
 
     d = scenario.build()
-    choice = choose_for(d, realisations * d.ticks, probes=False)
+    choice = choose_for(d, realisations * d.ticks, probes=False, workers=workers)
     return replace(scenario, engine=choice.engine), choice.reason
 
 

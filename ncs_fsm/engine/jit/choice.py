@@ -34,7 +34,7 @@ COMPILE_S_PER_CHART_BLOCK = 2.5
 MARGIN = 2.0  # compile only when the batch job is estimated to take longer than twice that
 
 __all__ = ["BATCH_LANE_TICKS_PER_S", "COMPILE_BASE_S", "COMPILE_S_PER_CHART_BLOCK", "MARGIN",
-           "EngineChoice", "choose", "choose_for", "compile_estimate"]
+           "EngineChoice", "choose", "choose_for", "compile_estimate", "workers_of"]
 
 
 @dataclass(frozen=True)
@@ -50,24 +50,36 @@ def compile_estimate(chart_blocks: int) -> float:
     return COMPILE_BASE_S + COMPILE_S_PER_CHART_BLOCK * chart_blocks
 
 
-def choose(cached: bool, lane_ticks: int, chart_blocks: int) -> EngineChoice:
+def choose(cached: bool, lane_ticks: int, chart_blocks: int, workers: int = 1) -> EngineChoice:
     """The decision on the figures alone: whether the code is ``cached``, the job's
-    ``lane_ticks`` (realisations x ticks, summed over the job) and the diagram's chart blocks."""
+    ``lane_ticks`` (realisations x ticks, summed over the job), the diagram's chart blocks and
+    the worker processes sharing the job (each of them compiles, or loads, the code)."""
     if cached:
         return EngineChoice("compiled", "auto: its code is cached")
-    batch_s = lane_ticks / BATCH_LANE_TICKS_PER_S
+    workers = max(1, workers)
+    batch_s = lane_ticks / BATCH_LANE_TICKS_PER_S / workers
     compile_s = compile_estimate(chart_blocks)
-    figures = f"batch ~{batch_s:.3g} s, compile ~{compile_s:.2g} s"
+    per = f" per worker ({workers})" if workers > 1 else ""
+    figures = f"batch ~{batch_s:.3g} s{per}, compile ~{compile_s:.2g} s"
     if batch_s > MARGIN * compile_s:
         return EngineChoice("compiled", f"auto: {figures}, worth compiling")
     return EngineChoice("batch", f"auto: {figures}, not worth compiling")
 
 
+def workers_of(workers: int = 1, dask_workers: int | None = None,
+               executor: object = None) -> int:
+    """The worker processes of a job's backend, as far as known before it starts (an
+    executor's, ``dask_workers``, ``workers``; a remote Dask scheduler's are not known: 1)."""
+    n = getattr(executor, "workers", None) if executor is not None else dask_workers
+    return max(1, int(n if isinstance(n, int) else workers))
+
+
 def choose_for(d: Diagram, lane_ticks: int, probes: bool = True,
-               full: tuple[str, ...] = ()) -> EngineChoice:
+               full: tuple[str, ...] = (), workers: int = 1) -> EngineChoice:
     """The decision for diagram ``d`` (built with any engine) running ``lane_ticks`` in all,
     each run with the link probes (``probes``) and logging ``full`` for every lane, as the job
-    will (the code looked up in the cache is the code of such a run)."""
+    will (the code looked up in the cache is the code of such a run), on ``workers``
+    processes."""
     from . import available
 
     if not available():
@@ -84,4 +96,4 @@ def choose_for(d: Diagram, lane_ticks: int, probes: bool = True,
     except JitUnsupported as exc:
         return EngineChoice("batch", f"auto: the compiled engine cannot run it ({exc})")
     charts = sum(isinstance(b, ChartBlock) for b in d.blocks)
-    return choose(is_ready(text), lane_ticks, charts)
+    return choose(is_ready(text), lane_ticks, charts, workers)
