@@ -2,7 +2,8 @@
 is dropped or changed (the cache key's version and chart contents, the ``unstable`` rule,
 chunking and the reassembly of chunks in seed order, the count of a
 tuned point's realisations, the backend options checked before the grid, resuming after an
-interrupted sweep). Small: the batch engine, 2 s horizons, 4 runs."""
+interrupted sweep, the lost packets of a point summed over its chunks). Small: the batch engine,
+2 s horizons, 4 runs."""
 
 from __future__ import annotations
 
@@ -212,3 +213,24 @@ def test_cli_chunk_cuts_the_jobs(monkeypatch, capsys):
                  "--engine", "batch", "--no-cache", "--json"]) == 0
     assert counts == [4, 2]
     capsys.readouterr()
+
+
+def test_lost_packets_and_their_warnings_per_point(capsys):
+    """A point whose delay bound overfills the delay queues (simulate's own case,
+    test_simulate.py) reports the packets lost, summed over its chunks, as simulate counts
+    them, and warns about them on stderr, prefixed by the point; the point without delay loses
+    none."""
+    import json
+
+    from ncs_fsm.simulate import simulate
+
+    assert main(["sweep", "--grid", "delay_max=0,4", "--runs", "2", "--seed", "2", "--horizon",
+                 "6", "--engine", "batch", "--chunk", "1", "--no-cache", "--json"]) == 0
+    cap = capsys.readouterr()
+    calm, lossy = json.loads(cap.out)["points"]
+    assert calm["lost_packets"] == {} and calm["warnings"] == []
+    ref = simulate(runs=2, seed=2, horizon=6.0, engine="batch", delay_max=4.0)
+    assert lossy["lost_packets"] == {k: v for k, v in sorted(ref.overflow.items()) if v}
+    assert lossy["lost_packets"]["sc.random_delay"] > 0
+    assert any("queue_size" in w for w in lossy["warnings"])
+    assert "ncs-fsm sweep: warning: delay_max=4: " in cap.err and "queue_size" in cap.err
