@@ -37,6 +37,32 @@ def test_cache_key_holds_the_version(tmp_path, monkeypatch):
     assert sweep(None, AX[:1], **kw).computed == 3  # another version computes again
 
 
+def test_cache_key_holds_the_code(tmp_path, monkeypatch):
+    """Other ncs_fsm source code (an engine edited, the version unchanged) computes again."""
+    kw = {**KW, "cache_dir": str(tmp_path)}
+    assert sweep(None, AX[:1], **kw).computed == 3
+    monkeypatch.setattr(sweep_run, "code_digest", lambda: "other code")
+    assert sweep(None, AX[:1], **kw).computed == 3
+
+
+def test_code_digest_is_the_package_sources(tmp_path, monkeypatch):
+    """code_digest() changes with any byte of a source file of the package."""
+    import ncs_fsm.sweep.cache as cache
+
+    pkg = tmp_path / "ncs_fsm"
+    (pkg / "sweep").mkdir(parents=True)
+    (pkg / "engine.py").write_text("X = 1\n")
+    monkeypatch.setattr(cache, "__file__", str(pkg / "sweep" / "cache.py"))
+    cache.code_digest.cache_clear()
+    try:
+        first = cache.code_digest()
+        (pkg / "engine.py").write_text("X = 2\n")
+        cache.code_digest.cache_clear()
+        assert cache.code_digest() != first
+    finally:
+        cache.code_digest.cache_clear()
+
+
 def test_cache_key_holds_the_charts_content(tmp_path):
     """A chart file edited under an unchanged diagram file is another content."""
     charts = tmp_path / "charts"
@@ -74,6 +100,15 @@ def test_the_divergence_bound_reaches_the_chunks():
     into chunks of 3)."""
     res = sweep(None, AX, **KW, chunk=3, divergence_bound=1e-3)
     assert [(r["diverged"], r["unstable"]) for r in res.rows] == [(4, True)] * 3
+
+
+def test_the_engine_reported_is_the_one_that_ran():
+    """Under the engine 'auto' a chunk reports what ran (the compiled engine when the diagram's
+    code is in the cache, loaded, else the batch engine: 'auto' never compiles), not 'auto'."""
+    pytest.importorskip("numba")
+    res = sweep(None, (parse_axis("p_drop=0.1"),), runs=2, seed=1, horizon=1.0, engine="auto",
+                chunk=1)
+    assert res.engine in ("batch", "compiled", "batch+compiled"), res.engine
 
 
 # ------------------------------------------------------------------ execution layer
