@@ -552,9 +552,10 @@ def expand(stmts: tuple[Stmt, ...],
     return tuple(out)
 
 
-def nodes(tree: object) -> Iterator[object]:
+def nodes(tree: object, skip: type | tuple[type, ...] = ()) -> Iterator[object]:
     """Every IR node in ``tree`` (a node, or a tuple of them), depth first, parents first
-    (without recursion, so the depth of the tree does not matter)."""
+    (without recursion, so the depth of the tree does not matter); a node of a type in ``skip``
+    is yielded, the nodes inside it are not."""
     stack = [tree]
     while stack:
         item = stack.pop()
@@ -562,4 +563,5 @@ def nodes(tree: object) -> Iterator[object]:
             stack.extend(reversed(item))
         elif hasattr(item, "__dataclass_fields__"):
             yield item
-            stack.extend(getattr(item, name) for name in reversed(item.__dataclass_fields__))
+            if not isinstance(item, skip):
+                stack.extend(getattr(item, name) for name in reversed(item.__dataclass_fields__))

@@ -22,7 +22,6 @@ construct when the diagram is built.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from ...chart.lang import ir
@@ -33,6 +32,7 @@ from .codegen_arrays import ArrayCode
 from .codegen_events import EventCode
 from .codegen_exprs import ExprCode
 from .codegen_messages import MessageCode
+from .codegen_part import Buf, Unit
 from .layout import Names, generic_names, layout_of
 from .names import MAX_NEST
 from .names import conv as _conv
@@ -51,29 +51,6 @@ _KNOWN = (ir.Const, ir.Load, ir.LoadIdx, ir.Unary, ir.Bin, ir.Cmp, ir.BoolOp, ir
           ir.Receive, ir.MsgQuery, ir.MsgData, ir.Enqueue, ir.Emit, ir.Discard, ir.Forward)
 _MSG_STMTS = (ir.Enqueue, ir.Emit, ir.Discard, ir.Forward)
 _REFUSED = {"Active": "in() (not lowered)"}
-
-
-class _Buf:
-    """Lines being generated, at an indentation depth."""
-
-    def __init__(self, depth: int = 0):
-        self.lines: list[str] = []
-        self.depth = depth
-
-    def emit(self, line: str) -> None:
-        self.lines.append("    " * self.depth + line)
-
-
-@dataclass
-class _Unit:
-    """An action block, sub or function being generated: as a function of its own (``ret``:
-    what ``return`` returns) or inline (``flag``: set by a ``return`` inside a loop, None when
-    the unit has no ``return``; ``loops``: the loops of the unit around the current line)."""
-
-    inline: bool
-    ret: str = "0"
-    flag: str | None = None
-    loops: int = 0
 
 
 def _has_return(stmts: tuple[ir.Stmt, ...]) -> bool:
@@ -100,8 +77,8 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
         self.fdefs = {f.name: f for f in prog.functions}
         self._refuse()
         self.events_setup()
-        self.buf = _Buf()
-        self.units = [_Unit(True)]
+        self.buf = Buf()
+        self.units = [Unit(True)]
         self.active: set[object] = set()
         self.nest = 0
         self.pure = True  # nothing read yet by the statement being generated
@@ -174,7 +151,7 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
             self.emit(call)
             return
         self.active.add(key)
-        u = _Unit(True)
+        u = Unit(True)
         self.units.append(u)
         if ret:
             u.flag = self.tmp()
@@ -204,20 +181,17 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
         if name is not None:
             return name
         name = self.names[key] = self.fname("f")
-        saved = (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,
-                 self.called)
-        self.nm, self.buf, self.active, self.nest = self.generic, _Buf(1), set(), 1
-        params = [f"x{i}" for i in range(len(inputs))]
-        for p, k in zip(params, inputs, strict=True):
-            self.put(k, p)
-        ret = self.load(out) if out is not None else "0"
-        self.units = [_Unit(False, ret)]
-        self._flat(stmts)
-        text = (f"@njit(**JIT)\ndef {name}({', '.join([self.generic.args, *params])}):\n"
-                + "\n".join(self.buf.lines or ["    pass"]) + f"\n    return {ret}\n")
+        with self.apart():
+            self.nm, self.buf, self.active, self.nest = self.generic, Buf(1), set(), 1
+            params = [f"x{i}" for i in range(len(inputs))]
+            for p, k in zip(params, inputs, strict=True):
+                self.put(k, p)
+            ret = self.load(out) if out is not None else "0"
+            self.units = [Unit(False, ret)]
+            self._flat(stmts)
+            text = (f"@njit(**JIT)\ndef {name}({', '.join([self.generic.args, *params])}):\n"
+                    + "\n".join(self.buf.lines or ["    pass"]) + f"\n    return {ret}\n")
         self.funcs.append(text)
-        (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,
-         self.called) = saved
         return name
 
     def fresh(self) -> None:
@@ -275,12 +249,8 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
             else:
                 self.emit(f"{u.flag} = True")
                 self.emit("break")
-        elif isinstance(x, ir.Do):
-            self.block(("block", id(x.block)), x.block.stmts)
-        elif isinstance(x, ir.Run):
-            if ("sub", x.sub) in self.active:
-                raise self._unsupported("a recursive subroutine")
-            self.block(("sub", x.sub), self.prog.subs[x.sub])
+        elif isinstance(x, ir.Do | ir.Run):
+            self.block(*self.unit_of(x))
         elif isinstance(x, ir.Exec):
             self._flat(x.body)
         elif isinstance(x, ir.Switch):

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 from ...chart.lang import ir
 from ...chart.lower_events import EV_KEY, NB_KEY
 from ..failures import MAX_BROADCAST_DEPTH, MAX_TICK_BROADCASTS
-from .codegen_part import CodePart
+from .codegen_part import Buf, CodePart, Unit
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
@@ -57,52 +57,31 @@ _GROUP = 32
 _JUMP = re.compile(r"( *)xl = (\d+)")
 
 
-def _own_return(tree: object) -> bool:
-    """Whether ``tree`` holds a ``return`` outside the action blocks inside it (each of those
-    is a block of its own, generated as before with its own returns)."""
-    stack = [tree]
-    while stack:
-        item = stack.pop()
-        if isinstance(item, tuple):
-            stack.extend(item)
-        elif isinstance(item, ir.Return):
-            return True
-        elif hasattr(item, "__dataclass_fields__") and not isinstance(item, ir.Do):
-            stack.extend(getattr(item, f) for f in item.__dataclass_fields__)
-    return False
-
-
 class BroadcastCode(CodePart):
     """The trampoline generator; the chart generator provides the rest."""
 
     bc_bodies: list[tuple[ir.Stmt, ...]]
     bc_cases: dict[str, int]
-    bc_units: list[Any] | None
-    bc_depth: str
+    bc_units: list[Unit] | None
     stmt: Callable[[ir.Stmt], None]
     select: Callable[..., None]
     _int: Callable[[str], str]
-    _Buf: Any
 
     # ------------------------------------------------------------ the function
     def trampoline(self, name: str) -> str:
         """The text of the broadcast helper ``name``: every case of ``bc_bodies`` (case n
         starts at label n) in one loop over labels."""
-        from .codegen import _Buf, _Unit
-
         self.bc_subs = self._sending_subs()
-        root = _Unit(False, "0")  # (no return reaches the generator of a statement: _cuts)
+        root = Unit(False, "0")  # (no return reaches the generator of a statement: _cuts)
         self.nm, self.active, self.nest = self.generic, set(), 2  # the def and the while
         self.units = self.bc_units = [root]
-        self.bc_depth = "xd"
         self.bc_blocks: dict[int, list[str]] = {}
         self.bc_labels = len(self.bc_bodies) + 1
         self.bc_live: list[str] = []  # the counters a frame saves, innermost last
         self.bc_exits = [0]  # where a return of each block being cut into labels jumps
         self.bc_width = 2
-        self._Buf = _Buf
         self.bc_open = False
-        self.buf = _Buf()
+        self.buf = Buf()
         for n, body in enumerate(self.bc_bodies):
             self._open(n + 1)
             self._seq(body)
@@ -191,7 +170,7 @@ class BroadcastCode(CodePart):
     def _cuts(self, tree: object) -> bool:
         """Whether ``tree`` is cut into labels: it broadcasts, or it holds a ``return`` of the
         block it is in (which jumps to the block's end)."""
-        return _own_return(tree) or any(
+        return any(isinstance(n, ir.Return) for n in ir.nodes(tree, skip=ir.Do)) or any(
             isinstance(n, ir.Dispatch) or (isinstance(n, ir.Run) and n.sub in self.bc_subs)
             for n in ir.nodes(tree))
 
@@ -204,14 +183,14 @@ class BroadcastCode(CodePart):
         """Start the block of ``label`` (the block before it has ended in a jump)."""
         if self.bc_open:
             raise AssertionError("a block of the broadcast helper does not end in a jump")
-        self.buf = self._Buf()
+        self.buf = Buf()
         self.bc_blocks[label] = self.buf.lines
         self.bc_open = True
 
     def _end(self) -> None:
         """The block has ended (its last lines set ``xl``); what follows up to the next label
         is never reached (it is generated into a buffer that is dropped)."""
-        self.buf = self._Buf()
+        self.buf = Buf()
         self.bc_open = False
 
     def _jump(self, label: int) -> None:
@@ -226,6 +205,16 @@ class BroadcastCode(CodePart):
         self._end()
 
     # ------------------------------------------------------------ statements
+    def broadcast_limits(self, depth: str) -> None:
+        """A broadcast at nesting ``depth`` faults where it would nest too deep or be one too
+        many of the tick (counted in ``::__broadcasts``), as every engine stops there."""
+        nb = self._int(NB_KEY)
+        self.emit(f"if {depth} >= {MAX_BROADCAST_DEPTH}:")
+        self.emit("    fault_int()")
+        self.emit(f"{nb} += 1")
+        self.emit(f"if {nb} > {MAX_TICK_BROADCASTS}:")
+        self.emit("    fault_int()")
+
     def _seq(self, stmts: Iterable[ir.Stmt]) -> None:
         for x in stmts:
             self.fresh()
@@ -235,12 +224,8 @@ class BroadcastCode(CodePart):
                 self.stmt(x)
             elif isinstance(x, ir.Dispatch):
                 self._push(x)
-            elif isinstance(x, ir.Do):
-                self._block(("block", id(x.block)), x.block.stmts)
-            elif isinstance(x, ir.Run):
-                if ("sub", x.sub) in self.active:
-                    raise self._unsupported("a recursive subroutine")
-                self._block(("sub", x.sub), self.prog.subs[x.sub])
+            elif isinstance(x, ir.Do | ir.Run):
+                self._block(*self.unit_of(x))
             elif isinstance(x, ir.Exec):
                 self._seq(x.body)
             else:
@@ -263,13 +248,8 @@ class BroadcastCode(CodePart):
     def _push(self, x: ir.Dispatch) -> None:
         """A broadcast: the limits, a frame pushed, the case's first label; the code after it
         resumes at a label of its own."""
-        self.emit(f"if xd >= {MAX_BROADCAST_DEPTH}:")
-        self.emit("    fault_int()")
-        nb, ev = self._int(NB_KEY), self._int(EV_KEY)
-        self.emit(f"{nb} += 1")
-        self.emit(f"if {nb} > {MAX_TICK_BROADCASTS}:")
-        self.emit("    fault_int()")
-        back = self._label()
+        self.broadcast_limits("xd")
+        back, ev = self._label(), self._int(EV_KEY)
         saved = [ev, *self.bc_live]
         self.bc_width = max(self.bc_width, 1 + len(saved))
         self.emit(f"xs[xp, 0] = {back}")

@@ -33,8 +33,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ...chart.lang import ir
-from ...chart.lower_events import EV_KEY, NB_KEY
-from ..failures import MAX_BROADCAST_DEPTH, MAX_TICK_BROADCASTS
+from ...chart.lower_events import EV_KEY
 from .codegen_broadcast import BroadcastCode
 from .names import MAX_NEST
 
@@ -132,31 +131,21 @@ class EventCode(BroadcastCode):
         if not self.units[0].inline:
             raise self._unsupported(f"{x.label} inside loops nested more than {MAX_NEST - 2} "
                                     "deep (MAX_NEST)")
-        name = self.broadcaster()
-        d = self.bc_depth
-        self.emit(f"if {d} >= {MAX_BROADCAST_DEPTH}:")
-        self.emit("    fault_int()")
-        nb = self._int(NB_KEY)
-        self.emit(f"{nb} += 1")
-        self.emit(f"if {nb} > {MAX_TICK_BROADCASTS}:")
-        self.emit("    fault_int()")
-        old = self.tmp()
-        ev = self._int(EV_KEY)
+        name, d = self.broadcaster(), self.bc_depth
+        self.broadcast_limits(d)
+        old, ev = self.tmp(), self._int(EV_KEY)
         self.emit(f"{old} = {ev}")
         self.emit(f"{ev} = {int(x.event)}")
         self.emit(f"{name}({self.nm.args}, {self.bc_cases[x.sub]}, {d} + 1)")
-        self.emit(f"{self.nm.I}[{self.lay.ints[EV_KEY]}] = {old}")
+        self.emit(f"{ev} = {old}")
 
     def broadcaster(self) -> str:
         """The name of the chart's broadcast helper (generated on first use)."""
         if self.bc_name is not None:
             return self.bc_name
         name = self.bc_name = self.fname("bc")
-        saved = (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,
-                 self.called, self.bc_depth)
-        self.funcs.append(self.trampoline(name))
-        (self.buf, self.nm, self.units, self.active, self.nest, self.pure, self.cond,
-         self.called, self.bc_depth) = saved
+        with self.apart():
+            self.funcs.append(self.trampoline(name))
         return name
 
     def stable(self, x: ir.Stable) -> None:
