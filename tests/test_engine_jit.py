@@ -149,12 +149,20 @@ def test_lane_equals_interpreted_run(paper: dict) -> None:
 def test_chart_ticks_are_inlined_by_llvm(paper: dict) -> None:
     """By default each chart's tick is a module of its own, marked for LLVM to inline into the
     lane function (with a plain call the paper loop ran at 0.74-0.78 of the speed). The mark
-    uses numba's internals: this notices when a numba version no longer takes it."""
-    from ncs_fsm.engine.jit.run import STATS
+    uses numba's internals: this notices when a numba version no longer takes it, and (where
+    this process compiled the lane function) when the lane function calls a tick with other
+    argument types than the marked one (a second, unmarked compilation of the tick)."""
+    from ncs_fsm.blocks.base import RunContext
+    from ncs_fsm.engine.jit.cache import load_module
+    from ncs_fsm.engine.jit.run import STATS, _source
 
     before = STATS.plain_calls
-    run(paper["compiled"], derive_seeds(2, 2), keep=0)
+    d = paper["compiled"]
+    run(d, derive_seeds(2, 2), keep=0)
     assert STATS.plain_calls == before
+    _, ks, _, _ = _source(d, RunContext(d.base_step, 2, (1, 2), d.ticks, 1), True, ())
+    for m in ks.charts.values():
+        assert len(load_module(m.text).tick.overloads) == 1, m.name
 
 
 def test_simulate_engine_option(paper: dict) -> None:

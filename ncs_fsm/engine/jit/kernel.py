@@ -32,8 +32,10 @@ from .codegen import JitUnsupported
 __all__ = ["KernelSource"]
 
 
-# the packed table of the per-lane arrays of each numpy type (:meth:`KernelSource.lane`)
-PACKED = {"d": "pd", "q": "pq", "l": "pq", "?": "pb", "Q": "pu", "L": "pu"}
+# the letter of the packed tables of each element type (:meth:`KernelSource.lane`): ``p<x>``
+# holds the arrays of one value per lane, ``r<x>`` those of a row per lane
+PACKED = {np.dtype(np.float64): "d", np.dtype(np.int64): "q", np.dtype(np.bool_): "b",
+          np.dtype(np.uint64): "u"}
 
 
 def _width(a: np.ndarray) -> int:
@@ -83,10 +85,9 @@ class KernelSource:
         ``pd[ln, 3]`` or ``rd[ln, 8:12]`` (one argument per table instead of one per array;
         the columns are constants of the source, and ``a`` gets its columns back after the
         run, :meth:`unpack`)."""
-        table = PACKED.get(np.dtype(a.dtype).char) if a.ndim in (1, 2) else None
-        if table is None:
-            return f"{self.arg(a)}[ln]"
-        table = table if a.ndim == 1 else "r" + table[1:]
+        if a.dtype not in PACKED or a.ndim not in (1, 2):
+            raise TypeError(f"no packed table holds {a.dtype} arrays of rank {a.ndim}")
+        table = ("p" if a.ndim == 1 else "r") + PACKED[a.dtype]
         cols = self.packs.setdefault(table, [])
         at = sum(_width(c) for c in cols)
         cols.append(a)
