@@ -197,13 +197,6 @@ class BroadcastCode(CodePart):
         self.emit(f"xl = {label}")
         self._end()
 
-    def _branch(self, test: str, yes: int, no: int) -> None:
-        self.emit(f"if {test}:")
-        self.emit(f"    xl = {yes}")
-        self.emit("else:")
-        self.emit(f"    xl = {no}")
-        self._end()
-
     # ------------------------------------------------------------ statements
     def broadcast_limits(self, depth: str) -> None:
         """A broadcast at nesting ``depth`` faults where it would nest too deep or be one too
