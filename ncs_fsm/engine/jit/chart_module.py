@@ -56,7 +56,7 @@ class ChartModule:
 
     text: str
     name: str
-    array_kinds: tuple[str, ...] = ()
+    array_kinds: tuple[str, ...]
 
 
 def inline_into_callers(module: ModuleType, cm: ChartModule) -> bool:
