@@ -211,9 +211,10 @@ SETS = {"ca.netem.jitter": 0.03, "ca.netem.delay": 0.05, "ca.netem.correlation":
 
 @pytest.fixture(scope="module")
 def arq_msg() -> Iterator[dict[str, object]]:
-    """The diagram, with chart ticks in modules of their own (``NCS_FSM_JIT_CHARTS=module``):
-    each chart compiles once (the message chart is in both links), in half the CPU time of the
-    default placement, which the other tests here and tests/test_engine_jit.py cover."""
+    """The diagram, with chart ticks in modules of their own (``NCS_FSM_JIT_CHARTS=module``,
+    the default, set here whatever the environment says): each chart compiles once (the
+    message chart is in both links), in half the CPU time of ``NCS_FSM_JIT_CHARTS=inline``
+    (which the chart harness of tests/test_engine_jit_charts.py covers)."""
     spec = replace_links(load(str(ROOT / "charts" / "examples" / "arq_loop.yaml")), LINKS)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("NCS_FSM_JIT_CHARTS", "module")
