@@ -102,3 +102,21 @@ def test_simulate_reports_the_engine_and_why(monkeypatch: pytest.MonkeyPatch,
     assert res.scenario["engine"] == "batch"
     assert res.engine_reason.startswith("auto: batch ~") and "not worth" in res.engine_reason
     assert simulate(runs=2, horizon=0.5, engine="batch").engine_reason == ""
+
+
+def test_cli_json_says_why(monkeypatch: pytest.MonkeyPatch, tmp_path: object,
+                           capsys: pytest.CaptureFixture[str]) -> None:
+    """``simulate --json`` and ``sweep --json`` carry the reason beside the engine."""
+    pytest.importorskip("numba")
+    import json
+
+    from ncs_fsm.cli import main
+
+    _tiny_cache(monkeypatch, tmp_path)
+    assert main(["simulate", "--runs", "2", "--horizon", "0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["engine"] == "batch" and "not worth compiling" in out["engine_reason"]
+    assert main(["sweep", "--grid", "p_drop=0,0.1", "--runs", "2", "--horizon", "0.5",
+                 "--no-cache", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["engine"] == "batch" and "not worth compiling" in out["engine_reason"]

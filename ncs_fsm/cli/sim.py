@@ -141,7 +141,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     for w in res.warnings():
         print(f"ncs-fsm simulate: warning: {w}", file=sys.stderr)
     if args.json:
-        print(json.dumps(json_clean(res.stats().as_dict()), allow_nan=False), flush=True)
+        print(json.dumps(json_clean({**res.stats().as_dict(),
+                                     "engine_reason": res.engine_reason}), allow_nan=False),
+              flush=True)
     else:
         print(_fmt_summary(res), flush=True)
     if args.out:

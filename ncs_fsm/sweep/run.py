@@ -142,6 +142,7 @@ class SweepResult:
         return {"points": self.rows, "axes": {a.name: list(a.values) for a in self.axes},
                 "runs_per_point": self.runs, "seed": self.seed,
                 "common_random_numbers": True, "engine": self.engine,
+                "engine_reason": self.engine_reason,
                 "computed_points": self.computed, "cached_points": self.cached,
                 "seconds": self.seconds, **self.settings}
 
