@@ -1,8 +1,8 @@
 """In one process, interleaved: a 200-run sweep chunk (``run_part`` on a kept paper-loop
 diagram, compiled engine) with the per-run memos of the compiled engine cleared before the
-call (what every call did before they existed: the lane function's text, the module, the
-streams' keys) against the same call with them kept, in alternating order. Prints the CPU
-seconds of both and the median of the per-round ratios.
+call (what every call did before they existed: loading the lane function's module and
+calling it once, the streams' keys) against the same call with them kept, in alternating
+order. Prints the CPU seconds of both and the median of the per-round ratios.
 
     python bench/run_overhead_ab.py [ROUNDS]
 """

@@ -217,7 +217,8 @@ def test_same_chart_is_one_module(paper: dict, monkeypatch: pytest.MonkeyPatch) 
 def test_per_lane_arrays_are_packed_into_tables(paper: dict) -> None:
     """The lane function takes the per-lane arrays packed into one table per element type and
     rank (a few arguments, not one per array: the cold compile time grows with their number),
-    and the tables go back into the arrays after the run. Only the source is generated."""
+    and the tables go back into the arrays after the run; a thread of a parallel run gets its own
+    row of the per-thread accumulators. Only the source is generated."""
     from ncs_fsm.blocks.base import RunContext
     from ncs_fsm.engine.jit.run import _source
 
@@ -235,8 +236,13 @@ def test_per_lane_arrays_are_packed_into_tables(paper: dict) -> None:
         assert table.shape[1] == sum(1 if c.ndim == 1 else c.shape[1] for c in cols)
     pd_cols = ks.packs["pd"]
     args[0][:, 0] = [1.5, 2.5, 3.5]  # as the compiled code would write lane ln's value
-    ks.unpack()
+    ks.unpack(args)
     assert list(pd_cols[0]) == [1.5, 2.5, 3.5]
+    rows = {len(ks.packs) + j for j in ks.per_thread}  # the probes' histograms, a row per thread
+    mine = ks.thread_args(args, 0)
+    for i, (m, a) in enumerate(zip(mine, args, strict=True)):
+        assert (m.shape == (1, a.shape[1]) and np.shares_memory(m, a)) if i in rows else m is a
+    assert rows
 
 
 # ------------------------------------------------------------------ what it refuses
@@ -381,6 +387,31 @@ def test_chart_error_reported_as_the_batch_engine_words_it(tmp_path: Path) -> No
     assert type(jit_err.value) is type(batch_err.value)
     assert str(jit_err.value) == str(batch_err.value)
     assert "overflow" in str(jit_err.value)
+
+
+def test_a_kept_module_serves_only_its_own_text(tmp_path: Path) -> None:
+    """The compiled engine keeps the loaded module of a lane function across runs (run.py:
+    tune's generations, a sweep worker's chunks) and looks it up by the text each run
+    generates: a step's time and value are constants of the source, so a step changed between
+    two runs of one diagram object runs the new code, not the module of the first run (a memo
+    keyed on the diagram served it). Compiles two lane functions of a step and a sum (no chart,
+    no helper: about a second each from an empty cache)."""
+    from ncs_fsm.blocks.basic import Step
+
+    (tmp_path / "d.yaml").write_text(
+        "diagram: d\nhorizon: 0.5\nbase_step: 0.1\nblocks:\n"
+        "  ref: {type: step, time: 0.2, initial: 0.0, final: 2.0}\n"
+        "  g: {type: sum, signs: \"+\"}\n"
+        "wires:\n  - ref.out -> g.in1\nlog:\n  r: g.out\n")
+    spec = load(str(tmp_path / "d.yaml"))
+    d, b = build(spec, engine="compiled"), build(spec, engine="batch")
+    first = run(d, [1, 2], keep=1)
+    assert first.logs["r"][0, -1] == 2.0
+    for x in (d, b):
+        next(s for s in x.blocks if isinstance(s, Step)).final = 3.0
+    again, batch = run(d, [1, 2], keep=1), run(b, [1, 2], keep=1)
+    assert again.logs["r"][0, -1] == 3.0
+    assert np.array_equal(again.logs["r"], batch.logs["r"])
 
 
 def test_parallel_lanes_equal_serial(paper: dict) -> None:

@@ -30,12 +30,11 @@ would otherwise be two atomic operations per array argument per tick, on counts 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
 from ...chart.model import ChartModel
-from .cache import module_name, remember
+from .cache import load_module, module_name, remember
 from .codegen import ChartSource
 from .layout import NP_KIND, generic_names
 
@@ -59,18 +58,20 @@ class ChartModule:
     array_kinds: tuple[str, ...]
 
 
-def inline_into_callers(module: ModuleType, cm: ChartModule) -> bool:
-    """Compile (or load) ``tick`` of chart module ``module`` for the arguments the lane function
-    passes (row views of the packed tables, the stream key) and mark it for LLVM to inline where
-    it is called: the lane function then runs as fast as with the chart written into it, while
-    numba types and lowers the chart once per chart, not once per chart block. Uses numba's
-    code library internals (0.68); returns False, leaving a plain call, where they differ."""
+def inline_into_callers(cm: ChartModule) -> bool:
+    """Import chart module ``cm`` (:func:`.cache.load_module`), compile (or load) its ``tick``
+    for the arguments the lane function passes (row views of the packed tables, the stream key)
+    and mark it for LLVM to inline where it is called: the lane function then runs as fast as
+    with the chart written into it, while numba types and lowers the chart once per chart, not
+    once per chart block. Uses numba's code library internals (0.68); returns False, leaving a
+    plain call, where they differ."""
     from numba import from_dtype, types
     from numba.core.errors import NumbaError
 
     row = [types.Array(from_dtype(np.dtype(k)), 1, "C")
            for k in (np.float64, np.int64, *(NP_KIND[k] for k in cm.array_kinds))]
     sig = (*row, types.uint64)
+    module = load_module(cm.text)
     try:
         tick = module.tick
         tick.compile(sig)

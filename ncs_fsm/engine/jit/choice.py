@@ -88,11 +88,11 @@ def choose_for(d: Diagram, lane_ticks: int, probes: bool = True,
     from ...blocks.chartblock import ChartBlock
     from .cache import is_ready
     from .codegen import JitUnsupported
-    from .run import _source, threads_default
+    from .run import _source
 
     ctx = RunContext(d.base_step, 1, (0,), d.ticks, 1)
     try:
-        text = _source(d, ctx, probes, full, threads_default())[0]
+        text = _source(d, ctx, probes, full)[0]
     except JitUnsupported as exc:
         return EngineChoice("batch", f"auto: the compiled engine cannot run it ({exc})")
     charts = sum(isinstance(b, ChartBlock) for b in d.blocks)

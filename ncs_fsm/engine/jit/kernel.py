@@ -71,7 +71,6 @@ class KernelSource:
     stores: dict[str, np.ndarray] = field(default_factory=dict)  # value local -> its (L,) array
     hits: dict[int, str] = field(default_factory=dict)  # sid -> hit stamp (a message port)
     packs: dict[str, list[np.ndarray]] = field(default_factory=dict)  # table -> its columns
-    tables: list[np.ndarray] = field(default_factory=list)  # the packed tables of the last call
     n: int = 0
 
     def arg(self, a: np.ndarray) -> str:
@@ -96,12 +95,22 @@ class KernelSource:
     def args(self) -> list[np.ndarray]:
         """The arguments of ``run_lanes`` after ``lo, hi, T``: the packed tables (filled from
         their arrays' current values), then the other arrays."""
-        self.tables = [np.ascontiguousarray(np.column_stack(cols)) for cols in self.packs.values()]
-        return [*self.tables, *self.arrays]
+        tables = [np.ascontiguousarray(np.column_stack(cols)) for cols in self.packs.values()]
+        return [*tables, *self.arrays]
 
-    def unpack(self) -> None:
-        """Copy the packed tables of the last :meth:`args` back into their arrays."""
-        for table, cols in zip(self.tables, self.packs.values(), strict=True):
+    def thread_args(self, args: list[np.ndarray], i: int) -> list[np.ndarray]:
+        """``args`` (of :meth:`args`) for thread ``i`` of a parallel run: its own row of each
+        per-thread accumulator."""
+        mine = list(args)
+        for j in self.per_thread:  # indices of self.arrays, which follow the tables
+            j += len(self.packs)
+            mine[j] = mine[j][i:i + 1]
+        return mine
+
+    def unpack(self, args: list[np.ndarray]) -> None:
+        """Copy the packed tables of ``args`` (of :meth:`args`, after the run) back into their
+        arrays."""
+        for table, cols in zip(args[:len(self.packs)], self.packs.values(), strict=True):
             at = 0
             for a in cols:
                 w = _width(a)

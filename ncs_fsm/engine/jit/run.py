@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import time
-import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
@@ -64,10 +63,11 @@ def threads_default() -> int:
         return 1
 
 
-def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ...],
-            threads: int = 1) -> tuple[str, KernelSource, list[Callable[[], None]],
-                                       dict[str, np.ndarray]]:
-    ks, finish, logs = _emit(diagram, ctx, probes, full, threads)
+def _source(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ...]
+            ) -> tuple[str, KernelSource, list[Callable[[], None]], dict[str, np.ndarray]]:
+    """:func:`_emit` for one thread, and the module text (the same for any number of threads:
+    they change only the rows of the per-thread accumulators)."""
+    ks, finish, logs = _emit(diagram, ctx, probes, full, 1)
     return _text(ks), ks, finish, logs
 
 
@@ -101,7 +101,7 @@ def _emit(diagram: Diagram, ctx: RunContext, probes: bool, full: tuple[str, ...]
 def _load(text: str, ks: KernelSource) -> ModuleType:
     """Import the lane function's module ``text``, after the chart modules it imports."""
     for m in ks.charts.values():
-        if not inline_into_callers(load_module(m.text), m):
+        if not inline_into_callers(m):
             STATS.plain_calls += 1
     return load_module(text)
 
@@ -140,21 +140,17 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
             raise
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
     ticks = diagram.ticks
-    memo = (id(diagram), lanes, probes, full, n_threads)
-    hit = _PREPARED.get(memo)
-    if hit is not None and hit[0]() is diagram:  # the same run again: text and module kept
-        text, mod = hit[1], hit[2]
-        args = ks.args()
-    else:
-        text = _text(ks)
-        if diagram.engine == "auto" and not is_ready(text):  # compiling would not pay off
-            return _rerun_batch(diagram, seeds, keep, full, progress, probes)
+    text = _text(ks)
+    mod = _PREPARED.get(text)
+    if mod is None and diagram.engine == "auto" and not is_ready(text):  # would not pay off
+        return _rerun_batch(diagram, seeds, keep, full, progress, probes)
+    args = ks.args()
+    if mod is None:
         t0 = time.perf_counter()
         mod = _load(text, ks)
-        args = ks.args()
         mod.run_lanes(0, 0, ticks, *args)  # compiles, or loads the cached machine code
         STATS.compile_s += time.perf_counter() - t0
-        _PREPARED[memo] = (weakref.ref(diagram), text, mod)
+        _PREPARED[text] = mod
         while len(_PREPARED) > PREPARED_SIZE:
             _PREPARED.pop(next(iter(_PREPARED)))
     step = max(1, lanes // 20) if progress is not None else lanes
@@ -166,7 +162,7 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
                 progress(ticks * hi // lanes, ticks)
     except LaneFault:
         return _rerun_batch(diagram, seeds, keep, full, progress, probes)
-    ks.unpack()
+    ks.unpack(args)
     mark_ready(text)
     STATS.last = "compiled"
     STATS.runs += 1
@@ -185,10 +181,11 @@ def run_compiled(diagram: Diagram, seeds: Sequence[int], keep: int = 1,
     return RawRun(t, logs, cost, traces, counts, lanes, ctx.seeds, overflow)
 
 
-# The text and the loaded module of the last runs, per (diagram, lanes, probes, full, threads):
-# a diagram run again (tune's generations, a worker's sweep chunks) regenerates only its arrays,
-# filled for the new seeds and parameters. The diagram is held weakly (its id may be reused).
-_PREPARED: dict[tuple[Any, ...], tuple[weakref.ref[Any], str, ModuleType]] = {}
+# The loaded (and once called) module of the last lane function texts: a run whose generated
+# text is one of them (tune's generations, a worker's sweep chunks, another diagram of the same
+# structure) skips the loading; its arrays are its own, filled for its seeds and parameters. Keyed
+# by the text itself, so a run is never served the code of another source.
+_PREPARED: dict[str, ModuleType] = {}
 PREPARED_SIZE = 16
 
 
@@ -203,16 +200,9 @@ def _lanes(kernel: Callable[..., int], lo: int, hi: int, ticks: int, ks: KernelS
         return
     from concurrent.futures import ThreadPoolExecutor
 
-    def mine(i: int) -> list[np.ndarray]:
-        arrays = list(args)
-        for j in ks.per_thread:  # (indices of ks.arrays, after the packed tables in args)
-            j += len(args) - len(ks.arrays)
-            arrays[j] = arrays[j][i:i + 1]
-        return arrays
-
     size = -(-(hi - lo) // n)
     with ThreadPoolExecutor(n) as pool:
-        jobs = [pool.submit(kernel, a, min(hi, a + size), ticks, *mine(i))
+        jobs = [pool.submit(kernel, a, min(hi, a + size), ticks, *ks.thread_args(args, i))
                 for i, a in enumerate(range(lo, hi, size))]
         for job in jobs:
             job.result()  # raises a lane's LaneFault
