@@ -209,18 +209,17 @@ class Paired:
 
 
 def measure_paired(lanes: int, repeats: int, horizon: float) -> Paired:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "paired", str(lanes),
-           str(repeats), repr(horizon)]
-    env = dict(os.environ)
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=str(ROOT),
-                          env=env)
-    if proc.returncode != 0:
-        raise RuntimeError(f"worker paired {lanes} failed:\n{proc.stderr}")
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
-    return Paired(lanes, data["times"])
+    return Paired(lanes, _worker("paired", lanes, repeats, horizon)["times"])
 
 
 def measure(kind: str, lanes: int, repeats: int, horizon: float) -> Measurement:
+    data = _worker(kind, lanes, repeats, horizon)
+    return Measurement(kind, lanes, tuple(data["seconds"]), data["rss"], data["build_s"],
+                       data["mean_j"], data.get("warm_s", 0.0))
+
+
+def _worker(kind: str, lanes: int, repeats: int, horizon: float) -> dict[str, Any]:
+    """What a worker process of ``kind`` reports (its last line of output, JSON)."""
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, str(lanes),
            str(repeats), repr(horizon)]
     env = dict(os.environ)
@@ -238,9 +237,8 @@ def measure(kind: str, lanes: int, repeats: int, horizon: float) -> Measurement:
         tmp.cleanup()
     if proc.returncode != 0:
         raise RuntimeError(f"worker {kind} {lanes} failed:\n{proc.stderr}")
-    data = json.loads(proc.stdout.strip().splitlines()[-1])
-    return Measurement(kind, lanes, tuple(data["seconds"]), data["rss"], data["build_s"],
-                       data["mean_j"], data.get("warm_s", 0.0))
+    result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return result
 
 
 def _fmt_rate(m: Measurement) -> str:

@@ -38,7 +38,6 @@ if TYPE_CHECKING:
 __all__ = ["declare_hits", "extra_arrays", "message_inputs", "stamp_outputs"]
 
 
-
 def _local_sizes(prog: TickProgram, data_size: dict[str, int], name: str) -> dict[str, int]:
     """The size of every array local: that of the first array its assigned values read."""
     locals_ = {k for f in prog.functions for k, _kind, arr in f.local_kinds if arr}

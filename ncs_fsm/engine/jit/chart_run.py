@@ -48,7 +48,6 @@ from .layout import NP_KIND, Layout
 __all__ = ["ChartRun", "chart_source", "run_chart"]
 
 
-
 @dataclass(frozen=True)
 class ChartRun:
     """What :func:`run_chart` recorded: ``dbl``/``ints`` are the double and int storage rows

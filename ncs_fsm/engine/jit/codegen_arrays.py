@@ -7,14 +7,9 @@ evaluation; otherwise it is a helper function called where the expression stands
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from ...chart.lang import ir
 from .codegen_part import CodePart
 from .names import DBL_OPS, INT_OPS, MATH, TO_INT, conv, lit, simple
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = ["ArrayCode"]
 
