@@ -375,8 +375,9 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
     full, chunk = run_plan(d, runs, keep, chunk)
     from .engine.jit.choice import workers_of
 
-    d, target, why = decide_engine(d, target, runs * d.ticks, full=full,
-                                   workers=workers_of(workers, dask_workers, executor))
+    engine, why = decide_engine(engine, d, runs * d.ticks, full=full,
+                                workers=workers_of(workers, dask_workers, executor))
+    d, target = d.set_engine(engine), replace(target, engine=engine)  # no second build
     seeds = derive_seeds(seed, runs) if run_seeds is None else [int(x) for x in run_seeds]
     started = time.perf_counter()
     parts = run_parts(d, target, seeds, SimOptions(divergence_bound, full, min(keep, runs), chunk),
@@ -414,21 +415,19 @@ def simulate(diagram: str | DiagramSpec | None = None, *, kp: float | None = Non
                             why)
 
 
-def decide_engine(d: Diagram, target: DiagramBuild, lane_ticks: int, probes: bool = True,
-                  full: tuple[str, ...] = (), workers: int = 1
-                  ) -> tuple[Diagram, DiagramBuild, str]:
-    """A job's engine decided once at its top: under ``"auto"`` the compiled or the batch
-    engine by the work to do (``lane_ticks`` over the whole job, shared by ``workers``
-    processes; :mod:`.engine.jit.choice`),
-    the diagram and its build then on that engine; with any other engine, all as it was.
-    Also returns why (empty when the engine was given)."""
-    if d.engine != "auto":
-        return d, target, ""
+def decide_engine(engine: str, d: Diagram, lane_ticks: int, probes: bool = True,
+                  full: tuple[str, ...] = (), workers: int = 1) -> tuple[str, str]:
+    """A job's engine, decided once at its top (simulate, sweep, tune), and why: ``engine``
+    itself with no reason, or under ``"auto"`` the compiled or the batch engine by the work to
+    do (``lane_ticks`` over the whole job, shared by ``workers`` processes), on the code of a
+    run of ``d`` (built with any engine) with the link probes (``probes``) and ``full`` logged
+    for every lane, as the job's runs (:mod:`.engine.jit.choice`)."""
+    if engine != "auto":
+        return engine, ""
     from .engine.jit.choice import choose_for
 
     choice = choose_for(d, lane_ticks, probes, full, workers)
-    target = replace(target, engine=choice.engine)
-    return target.build()[0], target, choice.reason
+    return choice.engine, choice.reason
 
 
 _SIMULATE = inspect.signature(simulate)  # the arguments check_simulation takes

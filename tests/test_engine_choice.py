@@ -120,3 +120,53 @@ def test_cli_json_says_why(monkeypatch: pytest.MonkeyPatch, tmp_path: object,
                  "--no-cache", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["engine"] == "batch" and "not worth compiling" in out["engine_reason"]
+
+
+def _builds(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The engine of every diagram built from a DiagramBuild (simulate's, tune's), in order."""
+    from ncs_fsm.simulate_parts import DiagramBuild
+
+    engines: list[str] = []
+    real = DiagramBuild.build
+
+    def counting(self):  # type: ignore[no-untyped-def]
+        engines.append(self.engine)
+        return real(self)
+
+    monkeypatch.setattr(DiagramBuild, "build", counting)
+    return engines
+
+
+def test_simulate_decides_on_the_diagram_it_built(monkeypatch: pytest.MonkeyPatch,
+                                                  tmp_path: object) -> None:
+    """Deciding the engine does not build the diagram again: a default simulation in this
+    process builds once (on 'auto') and runs that diagram on the engine decided, its chart
+    blocks included."""
+    pytest.importorskip("numba")
+    from ncs_fsm.simulate import simulate
+
+    _tiny_cache(monkeypatch, tmp_path)
+    engines = _builds(monkeypatch)
+    res = simulate(runs=2, horizon=0.5)
+    assert engines == ["auto"]
+    assert res.scenario["engine"] == res.diagram.engine == "batch"
+    assert {b.engine for b in res.diagram.charts.values()} == {"batch"}
+
+
+def test_cli_tune_decides_on_the_diagram_it_checked(monkeypatch: pytest.MonkeyPatch,
+                                                    tmp_path: object,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """``ncs-fsm tune`` decides the engine on the diagram it built to check its input: one
+    build on 'auto', the evaluators' on the engine decided (a small search: the batch engine)."""
+    pytest.importorskip("numba")
+    import json
+
+    from ncs_fsm.cli import main
+
+    _tiny_cache(monkeypatch, tmp_path)
+    engines = _builds(monkeypatch)
+    assert main(["tune", "--pop", "2", "--generations", "1", "--runs", "2",
+                 "--validation-runs", "2", "--horizon", "0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert engines[0] == "auto" and set(engines[1:]) == {"batch"}, engines
+    assert out["engine"] == "batch" and "not worth compiling" in out["engine_reason"]

@@ -195,7 +195,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     scenario = scenario_from(spec, overrides, engine=resolve_engine(args.engine, 2),
                              network=not args.no_network,
                              horizon=kw["horizon"], chunk=args.chunk)
-    scenario.build()  # bad overrides and limits fail here, before the search
+    built = scenario.build()  # bad overrides and limits fail here, before the search
     land_runs = args.landscape ** 2 * args.landscape_runs if args.out and args.landscape > 1 \
         else 0
     if args.out:
@@ -203,7 +203,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     with open_backend(backend) as ex:  # a cluster's start-up before the bars and their rates
         scenario, why = decided(scenario, search_realisations(args.pop, args.generations,
                                                               args.runs)
-                                + args.validation_runs + land_runs, ex.workers)
+                                + args.validation_runs + land_runs, ex.workers, built)
         phases = TunePhases(args.optimizer, args.generations + (args.optimizer == "de"),
                             args.validation_runs, args.runs)
         try:

@@ -55,6 +55,16 @@ class Diagram:
     network: bool
     charts: dict[str, ChartBlock] = field(default_factory=dict)
 
+    def set_engine(self, engine: str) -> Diagram:
+        """This diagram on ``engine`` from its next run on, as if it had been built with it
+        (the engine is only read when a run starts): a job that decides its engine after the
+        build need not build again. Returns ``self``."""
+        self.engine = engine
+        for b in self.blocks:
+            if isinstance(b, ChartBlock):
+                b.engine = engine
+        return self
+
 
 class _Builder(ParamBinder):
     def __init__(self, spec: DiagramSpec, params: dict[str, Any], block_sets: dict[str, Any],

@@ -31,6 +31,7 @@ from ..simulate import (
     CHUNK,
     LinkStats,
     check_arguments,
+    decide_engine,
     delay_steps,
     link_stats,
     load,
@@ -51,6 +52,7 @@ METRIC_FIELDS = ("IAE", "ISE", "ITAE", "ISCO", "overshoot_pct", "rise_time", "se
 LINK_FIELDS = ("sent", "dropped", "discarded", "received", "in_flight", "delay_mean_s")
 MAX_SWEEP_REALISATIONS = 100_000_000  # realisations of one sweep (runs, and searches with --tune)
 ProgressFn = Callable[[int, int, int, int], None]  # runs done, runs total, points done, total
+CHUNK_LOGS = ("y",)  # logged for every run of a chunk: the step metrics and divergence need y
 
 
 @dataclass(frozen=True)
@@ -84,7 +86,7 @@ def run_chunk(job: ChunkJob) -> ChunkResult:
     envelope)."""
     d = job.target.diagram()
     runs = len(job.seeds)
-    full, chunk = run_plan(d, runs, 0, CHUNK, ("y",))
+    full, chunk = run_plan(d, runs, 0, CHUNK, CHUNK_LOGS)
     res = run_part(SimPart(job.target, job.divergence_bound, full, job.seeds, 0, 0, chunk,
                            runs, envelopes=False), d)
     links = {name: link_stats(name, cnts, delay_steps(d)) for name, cnts in res.counts.items()}
@@ -306,8 +308,9 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     size = runs if chunk is None or tune is not None else chunk
     from ..engine.jit.choice import workers_of
 
-    run_engine, why = _decided(d, engine, len(todo) * per_point,
-                               workers_of(workers, dask_workers, executor))
+    run_engine, why = decide_engine(  # on the code of a chunk's run: probes, y of every run
+        engine, d, len(todo) * per_point * d.ticks, True,
+        run_plan(d, runs, 0, CHUNK, CHUNK_LOGS)[0], workers_of(workers, dask_workers, executor))
     # Every job carries the texts of all the charts (workers need no chart file). Measured
     # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
     # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
@@ -364,16 +367,3 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     return SweepResult(axes, [r for r in rows if r is not None], seeds, seed, len(todo),
                        len(points) - len(todo), time.perf_counter() - started,
                        "+".join(sorted(ran)) if ran else run_engine, settings, why)
-
-
-def _decided(d: Diagram, engine: str, realisations: int, workers: int) -> tuple[str, str]:
-    """The engine of the sweep's jobs, and why when the default ("auto") chose it: decided
-    once for the points to compute (as :func:`ncs_fsm.simulate.decide_engine` does), on the
-    code of a chunk's run (link probes on, ``y`` logged for every run)."""
-    if engine != "auto":
-        return engine, ""
-    from ..engine.jit.choice import choose_for
-
-    full = run_plan(d, 2, 0, CHUNK, ("y",))[0]
-    choice = choose_for(d, realisations * d.ticks, True, full, workers)
-    return choice.engine, choice.reason

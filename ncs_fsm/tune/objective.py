@@ -27,6 +27,7 @@ from ..diagram.build import Diagram
 from ..diagram.file import DiagramSpec
 from ..diagram.schedule import run
 from ..errors import ParameterError
+from ..simulate import decide_engine
 from ..simulate_parts import DiagramBuild
 
 PENALTY = DIVERGENCE_BOUND  # the score of a diverging run (1e6)
@@ -54,12 +55,8 @@ class Scenario:
     texts: tuple[tuple[str, str], ...] = ()  # charts' texts shipped to workers (path, text)
 
     def build(self) -> Diagram:
-        return self.build_noting()[0]
-
-    def build_noting(self) -> tuple[Diagram, dict[str, str]]:
-        """The diagram, its charts from :attr:`texts` where given (else from the disk), and
-        the texts of every chart it read."""
-        return self.target().build()
+        """The diagram, its charts from :attr:`texts` where given (else from the disk)."""
+        return self.target().build()[0]
 
     def target(self) -> DiagramBuild:
         """What the diagram is built from."""
@@ -177,8 +174,8 @@ class LaneEvaluator:
         kp, ki, seeds = _lanes(gains, self.seeds)
         ex = self.executor
         if self._diagram is None:  # built here once: the texts it read travel with the jobs
-            self._diagram, texts = self.scenario.build_noting()
-            self.scenario = replace(self.scenario, texts=tuple(sorted(texts.items())))
+            self._diagram, target = self.scenario.target().noted()
+            self.scenario = replace(self.scenario, texts=target.texts)
         if ex is None or ex.runs_here(min(p * m, ex.workers)):
             return lane_J(self._diagram, kp, ki, seeds, self.scenario.chunk,
                           self.progress).reshape(p, m)
@@ -210,19 +207,19 @@ class LaneEvaluator:
         self.close()
 
 
-def decided(scenario: Scenario, realisations: int, workers: int = 1) -> tuple[Scenario, str]:
+def decided(scenario: Scenario, realisations: int, workers: int = 1,
+            d: Diagram | None = None) -> tuple[Scenario, str]:
     """The scenario on the engine of a tuning job of ``realisations`` runs in all (search,
     validation, landscape) on ``workers`` processes, and why: under ``"auto"`` decided once for
-    the job by the work to do (:mod:`ncs_fsm.engine.jit.choice`, on the code of the
-    evaluations: no probes, no logs);
-    any other engine as it is, with no reason."""
+    the job by the work to do (:func:`ncs_fsm.simulate.decide_engine`, on the code of the
+    evaluations: no probes, no logs; ``d`` the scenario's diagram when the caller has built
+    it); any other engine as it is, with no reason."""
     if scenario.engine != "auto":
         return scenario, ""
-    from ..engine.jit.choice import choose_for
-
-    d = scenario.build()
-    choice = choose_for(d, realisations * d.ticks, probes=False, workers=workers)
-    return replace(scenario, engine=choice.engine), choice.reason
+    d = scenario.build() if d is None else d
+    engine, why = decide_engine("auto", d, realisations * d.ticks, probes=False,
+                                workers=workers)
+    return replace(scenario, engine=engine), why
 
 
 def scenario_from(spec: DiagramSpec, overrides: Mapping[str, Any], engine: str = "auto",
