@@ -15,23 +15,29 @@ import statistics
 import sys
 import time
 
-from ncs_fsm.diagram.build import build
+from ncs_fsm.diagram.build import Diagram
 from ncs_fsm.engine.random import derive_seeds
-from ncs_fsm.simulate import load, run_plan
+from ncs_fsm.simulate import CHUNK, load, run_plan
 from ncs_fsm.simulate_parts import DiagramBuild, SimPart, run_part
+from ncs_fsm.sweep.run import CHUNK_LOGS
 from ncs_fsm.tune.ga import tune
 from ncs_fsm.tune.objective import scenario_from
 
 
+def chunk_job(runs: int = 200) -> tuple[SimPart, Diagram]:
+    """A sweep chunk of ``runs`` runs of the paper loop on the compiled engine, as
+    ``run_chunk`` makes it, and its diagram (built once, kept as a worker keeps it)."""
+    target = DiagramBuild(load(), (), True, "compiled")
+    d = target.build()[0]
+    full, chunk = run_plan(d, runs, 0, CHUNK, CHUNK_LOGS)
+    return SimPart(target, 1e6, full, tuple(derive_seeds(1, runs)), 0, 0, chunk, runs,
+                   envelopes=False), d
+
+
 def main(rounds: int) -> None:
-    spec = load()
-    target = DiagramBuild(spec, (), True, "compiled")
-    d = build(spec, {}, engine="compiled")
-    seeds = tuple(derive_seeds(1, 200))
-    full, chunk = run_plan(d, 200, 0, 1000, ("y",))
-    job = SimPart(target, 1e6, full, seeds, 0, 0, chunk, 200, envelopes=False)
+    job, d = chunk_job()
     run_part(job, d)  # loads the code
-    scenario = scenario_from(spec, {}, engine="compiled")
+    scenario = scenario_from(job.target.spec, {}, engine="compiled")
     for _ in range(rounds):
         parts = []
         for _ in range(5):

@@ -13,20 +13,15 @@ import statistics
 import sys
 import time
 
-from ncs_fsm.diagram.build import build
+from run_overhead import chunk_job
+
 from ncs_fsm.engine.jit import run as jit_run
-from ncs_fsm.engine.random import derive_seeds, stream_key
-from ncs_fsm.simulate import load, run_plan
-from ncs_fsm.simulate_parts import DiagramBuild, SimPart, run_part
+from ncs_fsm.engine.random import stream_key
+from ncs_fsm.simulate_parts import run_part
 
 
 def main(rounds: int) -> None:
-    spec = load()
-    d = build(spec, {}, engine="compiled")
-    seeds = tuple(derive_seeds(1, 200))
-    full, chunk = run_plan(d, 200, 0, 1000, ("y",))
-    job = SimPart(DiagramBuild(spec, (), True, "compiled"), 1e6, full, seeds, 0, 0, chunk, 200,
-                  envelopes=False)
+    job, d = chunk_job()
     run_part(job, d)
     cold, warm = [], []
     def timed(clear: bool) -> float:
