@@ -104,12 +104,16 @@ def test_the_divergence_bound_reaches_the_chunks():
 
 
 def test_the_engine_reported_is_the_one_that_ran():
-    """Under the engine 'auto' a chunk reports what ran (the compiled engine when the diagram's
-    code is in the cache, loaded, else the batch engine: 'auto' never compiles), not 'auto'."""
+    """Under the engine 'auto' the sweep reports what its chunks ran, not 'auto': decided once
+    for the whole sweep (ncs_fsm/engine/jit/choice.py), the compiled engine when the diagram's
+    code is in the cache (loaded), else for a job this small the batch engine (two runs of 1 s
+    are far from paying for a compile: nothing compiles here), the same for every chunk."""
     pytest.importorskip("numba")
     res = sweep(None, (parse_axis("p_drop=0.1"),), runs=2, seed=1, horizon=1.0, engine="auto",
                 chunk=1)
-    assert res.engine in ("batch", "compiled", "batch+compiled"), res.engine
+    cached = res.engine_reason == "auto: its code is cached"
+    assert res.engine == ("compiled" if cached else "batch"), (res.engine, res.engine_reason)
+    assert cached or "not worth compiling" in res.engine_reason, res.engine_reason
 
 
 # ------------------------------------------------------------------ execution layer
