@@ -393,6 +393,24 @@ def test_parallel_lanes_equal_serial(paper: dict) -> None:
 
 
 # ------------------------------------------------------------------ the code cache
+def test_numba_imported_first_still_caches_into_our_directory(tmp_path: Path) -> None:
+    """A program (or a test run) that imports numba before this package: numba has read its
+    environment already, so the package sets numba's cache directory itself; the helpers'
+    machine code then never goes into the package's own ``__pycache__``."""
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["NCS_FSM_CACHE_DIR"] = str(tmp_path)
+    code = ("import numba, numba.core.config as c\n"
+            "assert not c.CACHE_DIR, c.CACHE_DIR\n"
+            "import ncs_fsm.engine.jit.runtime\n"
+            "print(c.CACHE_DIR)\n")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, cwd=str(tmp_path)).stdout.strip()
+    assert out == str(tmp_path / "numba")
+
+
 def test_a_tampered_cache_file_is_replaced_not_run(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     """Generated code is imported from a file of the cache only when that file holds exactly

@@ -78,10 +78,15 @@ def cache_dir() -> Path:
 
 
 def prepare_numba() -> None:
-    """Point numba's cache at :func:`cache_dir` unless the caller chose one (call before
-    numba is imported)."""
+    """Point numba's cache at :func:`cache_dir` unless the caller chose one. numba reads
+    ``$NUMBA_CACHE_DIR`` when it is imported; where a program imported numba before this
+    package, its configuration is set too (numba reads it when a cached function is defined),
+    so the package's own helpers are never cached into the package's directory."""
     if "NUMBA_CACHE_DIR" not in os.environ:
         os.environ["NUMBA_CACHE_DIR"] = str(cache_dir() / "numba")
+        config = sys.modules.get("numba.core.config")
+        if config is not None and not getattr(config, "CACHE_DIR", ""):
+            config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # type: ignore[attr-defined]
 
 
 @functools.lru_cache(maxsize=1)
