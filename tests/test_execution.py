@@ -91,7 +91,11 @@ def test_tune_on_two_workers_is_the_serial_result(serial_tune, pool) -> None:
     b = tune(SCENARIO, BOUNDS, executor=pool, **TUNE)  # type: ignore[arg-type]
     c = tune(lambda s: LaneEvaluator(SCENARIO, s), BOUNDS, **TUNE)  # type: ignore[arg-type]
     assert a.as_dict() | {"seconds": 0} == b.as_dict() | {"seconds": 0}
-    assert a.as_dict() | {"seconds": 0} == c.as_dict() | {"seconds": 0}
+    # a tune given a factory of evaluators does not choose their engine, so it reports none
+    chosen = {"engine", "engine_reason"}
+    assert chosen <= set(a.as_dict()) and not chosen & set(c.as_dict())
+    assert ({k: v for k, v in a.as_dict().items() if k not in chosen} | {"seconds": 0}
+            == c.as_dict() | {"seconds": 0})
     gains = np.array([[0.1563, 0.0939], [0.3, 0.1], [0.2, 0.05]])
     seeds = [1, 2, 3, 4, 5]
     one = LaneEvaluator(SCENARIO, seeds).evaluate(gains)
