@@ -1,6 +1,7 @@
 """simulate and tune on Dask (issue #16): a real local cluster of two worker processes, reached
 as an executor and by its scheduler's address, gives the same bits as one process; an address
-where no scheduler listens is one clear error within the connect timeout. One cluster serves the
+where no scheduler listens is one clear error at once, one where nothing answers within the
+connect timeout. One cluster serves the
 whole module. Skipped when Dask (``distributed``) is not installed (the extra ``ncs_fsm[dask]``).
 """
 
@@ -141,20 +142,73 @@ def _closed_port() -> int:
 
 
 @pytest.mark.parametrize("command", ["simulate", "tune"])
-def test_unreachable_scheduler_is_one_line_within_the_timeout(command, capsys,
-                                                              monkeypatch) -> None:
-    """The connect timeout is bounded (limit connect_timeout, docs/studies.md); 1 s here."""
-    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "1")
-    addr = f"tcp://127.0.0.1:{_closed_port()}"
+def test_a_refused_scheduler_is_one_line_at_once(command, capsys, monkeypatch) -> None:
+    """Nothing listens at the address: one plain TCP connect, refused, is the one line at once,
+    not after the connect timeout (10 s by default, kept here) that Dask's client spends
+    retrying a refused connect."""
+    monkeypatch.delenv("NCS_FSM_CONNECT_TIMEOUT", raising=False)
+    port = _closed_port()
+    addr = f"tcp://127.0.0.1:{port}"
     t0 = time.monotonic()
     assert main([command, "--horizon", "2", "--scheduler", addr]) == 2
-    assert time.monotonic() - t0 < 20
+    assert time.monotonic() - t0 < 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: --scheduler {addr}: no Dask scheduler answered: connection refused "
+                   f"by 127.0.0.1:{port}; is `dask scheduler` running there?"], err
+    t0 = time.monotonic()
+    with pytest.raises(ParameterError, match=f"^--scheduler {addr}: .*connection refused"):
+        simulate(horizon=2.0, runs=2, scheduler=addr)
+    assert time.monotonic() - t0 < 3
+
+
+def test_a_host_that_does_not_resolve_is_one_line_at_once(monkeypatch) -> None:
+    """The probe's name lookup fails (a stand-in for it: no lookup leaves this machine): one
+    ParameterError naming the address and the host, before Dask's client is started."""
+    import distributed
+
+    from ncs_fsm.analysis import execution_dask
+
+    def no_such_host(*args: object, **kw: object) -> None:
+        raise socket.gaierror(socket.EAI_NONAME, "Name or service not known")
+
+    def no_client(*args: object, **kw: object) -> None:
+        raise AssertionError("Dask's client was started")
+
+    monkeypatch.setattr(execution_dask.socket, "create_connection", no_such_host)
+    monkeypatch.setattr(distributed, "Client", no_client)
+    addr = "tcp://no-such-host.invalid:8786"
+    with pytest.raises(ParameterError) as err:
+        execution_dask.DaskExecutor(scheduler=addr)
+    assert str(err.value) == (f"--scheduler {addr}: no Dask scheduler answered: host "
+                              "'no-such-host.invalid' not found (Name or service not known)")
+
+
+def test_a_scheduler_not_answering_is_one_line_within_the_timeout(capsys,
+                                                                    monkeypatch) -> None:
+    """The address takes no connection (a listening socket whose backlog is full: the kernel
+    drops further handshakes, as a host that drops packets does): the probe gives up after
+    1 s and leaves it to Dask's client, which gives up after the connect timeout (limit
+    connect_timeout, docs/studies.md; 1 s here): one line."""
+    import contextlib
+
+    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "1")
+    with contextlib.ExitStack() as stack:
+        full = stack.enter_context(socket.socket())
+        full.bind(("127.0.0.1", 0))
+        full.listen(0)
+        addr = f"tcp://127.0.0.1:{full.getsockname()[1]}"
+        for _ in range(3):  # fill the backlog; never accepted
+            c = stack.enter_context(socket.socket())
+            c.setblocking(False)
+            c.connect_ex(full.getsockname())
+        time.sleep(0.1)
+        t0 = time.monotonic()
+        assert main(["simulate", "--horizon", "2", "--scheduler", addr]) == 2
+        assert time.monotonic() - t0 < 20
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert err[0].startswith(f"error: --scheduler {addr}: no Dask scheduler answered within 1 s "
                              "(limit connect_timeout)"), err
-    with pytest.raises(ParameterError, match="limit connect_timeout"):
-        simulate(horizon=2.0, runs=2, scheduler=addr)
 
 
 @pytest.mark.parametrize("value", ["ten", "0.1", "601", "nan"])
@@ -206,6 +260,34 @@ def test_a_worker_of_another_version_is_one_line_naming_it(cluster, monkeypatch)
     assert text.startswith(f"--scheduler {cluster.address}: Dask worker tcp://127.0.0.1:")
     assert text.endswith(f"runs ncs_fsm {theirs}, this process 0.0.0-other; install the same "
                          "version on every worker"), text
+
+
+def test_workers_running_other_code_of_the_same_version_are_one_line(cluster,
+                                                                      monkeypatch) -> None:
+    """The version stays 0.1.0 over edits: every worker reports the digest of its ncs_fsm
+    sources too, and workers whose digest differs from this process's (here: this process
+    claims another) are one ParameterError naming them all and saying what to do."""
+    import ncs_fsm
+    from ncs_fsm.analysis.execution_dask import DaskExecutor, _check_workers
+    from ncs_fsm.sweep import cache
+
+    theirs = cache.code_digest()
+    monkeypatch.setattr(cache, "code_digest", lambda: "e" * 64)
+    with pytest.raises(ParameterError) as err:
+        DaskExecutor(scheduler=cluster.address)
+    text = str(err.value)
+    workers = sorted(cluster.on_every_worker(lambda: None))
+    assert len(workers) == 2
+    assert text == (f"--scheduler {cluster.address}: 2 of 2 Dask workers run other ncs_fsm code "
+                    f"than this process (same version {ncs_fsm.__version__}, source digest "
+                    f"{theirs[:12]} "
+                    f"against eeeeeeeeeeee): {', '.join(workers)}; install the same ncs_fsm "
+                    "(the same sources) on every worker"), text
+    # a worker of older code reports its version alone: its code differs too, named alone
+    with pytest.raises(ParameterError, match=r"^w: 1 of 2 Dask workers .* digest \? against "
+                                             r"eeeeeeeeeeee\): tcp://b; install"):
+        v = ncs_fsm.__version__
+        _check_workers("w", {"tcp://a": (v, "e" * 64), "tcp://b": v})
 
 
 def test_a_client_failing_on_a_started_local_cluster_closes_it(monkeypatch) -> None:

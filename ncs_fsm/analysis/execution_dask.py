@@ -12,10 +12,14 @@ as the limit ``max_job_attempts`` (for a local cluster; an existing scheduler ap
 Reaching a scheduler is bounded by :data:`CONNECT_TIMEOUT` seconds (the limit
 ``connect_timeout``; ``$NCS_FSM_CONNECT_TIMEOUT`` changes it, 0.5 to 600 s): an address where no
 scheduler answers is one ParameterError after that time, not a hang, and so is a scheduler that
-has no worker within that time once reached. On start, every worker
-imports the simulation modules once (the cost counts as the cluster's start-up, not as a job's)
-and reports its ncs_fsm version: one that differs from this process's, or a worker that cannot
-import ncs_fsm, is one ParameterError naming the worker. A scheduler lost during a run is one
+has no worker within that time once reached. A refused ``tcp://`` address, or a host that
+does not resolve, is reported at once: one plain TCP connect is tried before Dask's client,
+which would retry until the connect timeout. On start, every worker imports the simulation
+modules once (the cost counts as the cluster's start-up, not as a job's) and reports its ncs_fsm
+version and the digest of its sources (:func:`ncs_fsm.sweep.cache.code_digest`): a worker that
+cannot import ncs_fsm or runs another version is one ParameterError naming it, and so are the
+workers whose sources differ from this process's (the version stays the same over edits). A
+scheduler lost during a run is one
 ParameterError too (``Dask scheduler ...: connection lost during the run (...)``), once the
 client has given up reconnecting (after the connect timeout); Dask's own log line of it is
 left out.
@@ -27,12 +31,13 @@ import asyncio
 import logging
 import math
 import os
+import socket
 import uuid
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from ..errors import ParameterError, limit_exceeded
-from .execution import MAX_ATTEMPTS, Executor, check_backend
+from .execution import _ADDRESS, MAX_ATTEMPTS, Executor, check_backend
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -87,29 +92,68 @@ def connect_timeout() -> float:
     return v
 
 
-def _preload() -> str:
+PROBE_TIMEOUT = 1.0  # s for the plain TCP connect before Dask's (at most connect_timeout)
+
+
+def _probe(scheduler: str, timeout: float) -> None:
+    """One plain TCP connect to a ``tcp://HOST:PORT`` scheduler before Dask's client tries: a
+    refused connection or a host that does not resolve is one ParameterError at once, not after
+    the whole connect timeout (Dask's client retries a refused connect until then). Anything
+    else (no answer within :data:`PROBE_TIMEOUT`, an unreachable network) and other schemes
+    (``tls://``) are left to Dask."""
+    m = _ADDRESS.fullmatch(scheduler)
+    if m is None or m.group(1) != "tcp":
+        return
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    try:
+        with socket.create_connection((host, port), timeout=min(PROBE_TIMEOUT, timeout)):
+            return
+    except ConnectionRefusedError:
+        why = f"connection refused by {m.group(2)}:{port}; is `dask scheduler` running there?"
+    except socket.gaierror as exc:
+        why = f"host {host!r} not found ({exc.strerror or exc})"
+    except OSError:
+        return
+    raise ParameterError(f"--scheduler {scheduler}: no Dask scheduler answered: {why}")
+
+
+def _preload() -> tuple[str, str]:
     """Run on every worker at start: the imports a job needs, done once; the worker's version
-    of ncs_fsm (compared with this one's: :func:`_check_workers`)."""
+    of ncs_fsm and the digest of its source code (compared with this one's:
+    :func:`_check_workers`)."""
     import ncs_fsm
     import ncs_fsm.simulate  # noqa: F401
     import ncs_fsm.tune.objective  # noqa: F401
+    from ncs_fsm.sweep.cache import code_digest
 
-    return str(ncs_fsm.__version__)
+    return str(ncs_fsm.__version__), code_digest()
 
 
 def _check_workers(where: str, got: dict[str, Any]) -> None:
     """One ParameterError naming the first worker that could not import ncs_fsm or runs
-    another version of it than this process (its jobs could not give the same bits)."""
+    another version of it than this process, else every worker whose ncs_fsm sources differ
+    from this process's (same version, edited code): their jobs could not give the same bits."""
     import ncs_fsm
+    from ncs_fsm.sweep import cache
 
+    digests: dict[str, str] = {}
     for addr, v in sorted(got.items()):
         if isinstance(v, BaseException):
             raise ParameterError(f"{where}: Dask worker {addr} cannot run ncs_fsm jobs: "
                                  f"{type(v).__name__}: {_first_line(v)}")
-        if v != ncs_fsm.__version__:
-            raise ParameterError(f"{where}: Dask worker {addr} runs ncs_fsm {v}, this process "
-                                 f"{ncs_fsm.__version__}; install the same version on every "
-                                 "worker")
+        version, digests[addr] = (v, "?") if isinstance(v, str) else v  # str: older code
+        if version != ncs_fsm.__version__:
+            raise ParameterError(f"{where}: Dask worker {addr} runs ncs_fsm {version}, this "
+                                 f"process {ncs_fsm.__version__}; install the same version on "
+                                 "every worker")
+    mine = cache.code_digest()
+    other = [addr for addr, d in digests.items() if d != mine]
+    if other:
+        raise ParameterError(
+            f"{where}: {len(other)} of {len(got)} Dask workers run other ncs_fsm code than this "
+            f"process (same version {ncs_fsm.__version__}, source digest "
+            f"{digests[other[0]][:12]} against {mine[:12]}): {', '.join(other)}; install the "
+            "same ncs_fsm (the same sources) on every worker")
 
 
 class DaskExecutor(Executor):
@@ -127,6 +171,7 @@ class DaskExecutor(Executor):
         self._scheduler = scheduler or "of the local cluster"
         timeout = connect_timeout()
         if scheduler is not None:
+            _probe(scheduler, timeout)
             try:
                 with dask.config.set({"distributed.comm.timeouts.connect": f"{timeout}s"}):
                     self._client: Any = Client(scheduler, timeout=timeout,
