@@ -232,6 +232,19 @@ def test_figures_mark_the_stability_boundary():
     assert fig.axes[0].get_xlabel() == "kp" and len(fig.axes[0].patches) == 3
 
 
+def test_line_figure_bands_the_interval_of_the_stable_points_only():
+    """The band of the line figure spans each stable point's 95 % interval of E[J] and leaves
+    out the diverging points (whose interval is not a cost)."""
+    fig = fig_lines(Axis("kp", (1, 2, 3)), [_row(1.0, False), _row(2.0, False), _row(1e7, True)])
+    (band,) = [c for c in fig.axes[0].collections if c.get_label() == "95 % interval of E[J]"]
+    (path,) = band.get_paths()
+    xy = path.vertices
+    for x, lo, hi in ((1, 0.0, 2.0), (2, 1.0, 3.0)):  # the stable points and their intervals
+        ys = xy[np.isclose(xy[:, 0], x), 1]
+        assert min(ys) == lo and max(ys) == hi
+    assert xy[:, 0].max() == 2.0 and xy[:, 1].max() == 3.0  # nothing of the diverging point
+
+
 def test_flat_row():
     row = {"p_drop": 0.1, "J_ci95": [1.0, 2.0], "links": {"sc": {"dropped": 3.0}},
            "lost_packets": {"q": 2, "r": 1}, "warnings": ["a", "b"]}
