@@ -122,6 +122,33 @@ def test_cli_json_says_why(monkeypatch: pytest.MonkeyPatch, tmp_path: object,
     assert out["engine"] == "batch" and "not worth compiling" in out["engine_reason"]
 
 
+def test_sweep_decides_on_the_code_of_most_of_its_work(monkeypatch: pytest.MonkeyPatch,
+                                                        tmp_path: object) -> None:
+    """A sweep at given gains decides on its chunks' code (link probes, y logged); under
+    ``--tune`` most of the work is the search, so it decides on the evaluations' code (no
+    probes, nothing logged), as ``tune`` does."""
+    pytest.importorskip("numba")
+    import ncs_fsm.sweep.run as sweep_run
+    from ncs_fsm.sweep import Axis
+    from ncs_fsm.sweep.tune_point import TuneSettings
+
+    seen: list[tuple[bool, tuple[str, ...]]] = []
+    real = sweep_run.decide_engine
+
+    def spy(engine, d, lane_ticks, probes=True, full=(), workers=1):  # type: ignore[no-untyped-def]
+        seen.append((probes, tuple(full)))
+        return real(engine, d, lane_ticks, probes, full, workers)
+
+    _tiny_cache(monkeypatch, tmp_path)
+    monkeypatch.setattr(sweep_run, "decide_engine", spy)
+    axes = (Axis("p_drop", (0.0,)),)
+    sweep_run.sweep(None, axes, runs=2, horizon=0.3)
+    sweep_run.sweep(None, axes, runs=2, horizon=0.3,
+                    tune=TuneSettings(pop_size=4, generations=1, runs=2, seed=1))
+    assert seen[0][0] is True and "y" in seen[0][1]
+    assert seen[1] == (False, ())
+
+
 def _builds(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     """The engine of every diagram built from a DiagramBuild (simulate's, tune's), in order."""
     from ncs_fsm.simulate_parts import DiagramBuild

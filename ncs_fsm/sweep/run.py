@@ -308,9 +308,12 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     size = runs if chunk is None or tune is not None else chunk
     from ..engine.jit.choice import workers_of
 
-    run_engine, why = decide_engine(  # on the code of a chunk's run: probes, y of every run
-        engine, d, len(todo) * per_point * d.ticks, True,
-        run_plan(d, runs, 0, CHUNK, CHUNK_LOGS)[0], workers_of(workers, dask_workers, executor))
+    # on the code of most of the work: a chunk's runs (probes, y of every run), under --tune
+    # the search's evaluations (no probes, no logs; tune decides on the same code)
+    probes, full = (False, ()) if tune is not None else (True, run_plan(d, runs, 0, CHUNK,
+                                                                        CHUNK_LOGS)[0])
+    run_engine, why = decide_engine(engine, d, len(todo) * per_point * d.ticks, probes, full,
+                                    workers_of(workers, dask_workers, executor))
     # Every job carries the texts of all the charts (workers need no chart file). Measured
     # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
     # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
