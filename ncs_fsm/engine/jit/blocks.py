@@ -421,14 +421,10 @@ def _chart(ks: KernelSource, b: ChartBlock, ctx: RunContext) -> tuple[list[str],
     tick = _tick_lines(ks, b, names)
 
     def slot(k: str) -> str:
-        if k in lay.dbl:
-            return f"{cD}[{lay.dbl[k]}]"
-        if k in lay.ints:
-            return f"{cI}[{lay.ints[k]}]"
-        return cA[lay.arrays[k]]
+        return lay.ref(k, names)
 
     def read(k: str) -> str:
-        return f"({slot(k)} != 0)" if k in lay.bools else slot(k)
+        return lay.read(k, names)
 
     out: list[str] = []
     present: dict[str, str] = {}  # an input event is present where its value is not 0

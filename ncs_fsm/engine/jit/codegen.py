@@ -200,18 +200,12 @@ class ChartSource(ArrayCode, EventCode, MessageCode, ExprCode):
 
     # ---------------------------------------------------------------- storage
     def load(self, key: str) -> str:
-        lay = self.lay
-        if key in lay.dbl:
-            return f"{self.nm.D}[{lay.dbl[key]}]"
-        if key in lay.ints:
-            i = lay.ints[key]
-            return f"({self.nm.I}[{i}] != 0)" if key in lay.bools else f"{self.nm.I}[{i}]"
-        raise self._unsupported("an array where a scalar is stored")
+        if key not in self.lay.dbl and key not in self.lay.ints:
+            raise self._unsupported("an array where a scalar is stored")
+        return self.lay.read(key, self.nm)
 
     def store(self, key: str) -> str:
-        lay = self.lay
-        return f"{self.nm.D}[{lay.dbl[key]}]" if key in lay.dbl else \
-            f"{self.nm.I}[{lay.ints[key]}]"
+        return self.lay.ref(key, self.nm)
 
     def put(self, key: str, value: str) -> None:
         """Emit the store of ``value`` (already of the key's kind) in scalar ``key``."""

@@ -41,13 +41,10 @@ class MsgLines:
         self.lay, self.infos, self.nm, self.tmp = lay, infos, nm, tmp
 
     def slot(self, key: str) -> str:
-        lay = self.lay
-        if key in lay.dbl:
-            return f"{self.nm.D}[{lay.dbl[key]}]"
-        return f"{self.nm.I}[{lay.ints[key]}]"
+        return self.lay.ref(key, self.nm)
 
     def read(self, key: str) -> str:
-        return f"({self.slot(key)} != 0)" if key in self.lay.bools else self.slot(key)
+        return self.lay.read(key, self.nm)
 
     def arr(self, key: str) -> str:
         return self.nm.A[self.lay.arrays[key]]

@@ -34,6 +34,19 @@ class Layout:
     n_ints: int = 0
     n_dbl: int = 0
 
+    def ref(self, key: str, nm: Names) -> str:
+        """Where ``key`` is stored, in the code of the storage named ``nm``: an element of ``D``
+        or ``I`` for a scalar, the array's name for an array."""
+        if key in self.dbl:
+            return f"{nm.D}[{self.dbl[key]}]"
+        if key in self.ints:
+            return f"{nm.I}[{self.ints[key]}]"
+        return nm.A[self.arrays[key]]
+
+    def read(self, key: str, nm: Names) -> str:
+        """The value of ``key`` (a bool, stored as an int, read back as one)."""
+        return f"({self.ref(key, nm)} != 0)" if key in self.bools else self.ref(key, nm)
+
 
 def layout_of(model: ChartModel, prog: TickProgram) -> Layout:
     lay = Layout()
