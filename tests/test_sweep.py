@@ -109,6 +109,22 @@ def test_cache_computes_only_what_is_missing(tmp_path, serial):
     assert len(files) == 3 + 1 + 3 + 3
 
 
+def test_all_cached_decides_no_engine(tmp_path, monkeypatch):
+    """A sweep whose every point is in its cache runs nothing, so it generates no code to
+    choose an engine (the auto choice would), and says so."""
+    kw = dict(runs=3, seed=3, horizon=H, cache_dir=str(tmp_path), engine="auto")
+    assert sweep(None, AXES[:1], **kw).computed == 3
+    from ncs_fsm.engine.jit import choice
+
+    def no_choice(*a, **k):
+        raise AssertionError("the engine was decided with nothing to run")
+
+    monkeypatch.setattr(choice, "choose_for", no_choice)
+    again = sweep(None, AXES[:1], **kw)
+    assert (again.computed, again.engine) == (0, "no")
+    assert again.engine_reason == "every point was read from the cache"
+
+
 def test_run_jobs_by_index():
     got: dict[int, int] = {}
     run_jobs(abs, [-3, 1, -2, 7], got.__setitem__, workers=2)

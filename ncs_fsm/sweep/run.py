@@ -312,8 +312,11 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
     # the search's evaluations (no probes, no logs; tune decides on the same code)
     probes, full = (False, ()) if tune is not None else (True, run_plan(d, runs, 0, CHUNK,
                                                                         CHUNK_LOGS)[0])
-    run_engine, why = decide_engine(engine, d, len(todo) * per_point * d.ticks, probes, full,
-                                    workers_of(workers, dask_workers, executor))
+    if todo:
+        run_engine, why = decide_engine(engine, d, len(todo) * per_point * d.ticks, probes,
+                                        full, workers_of(workers, dask_workers, executor))
+    else:  # every point read from the cache: no code to generate to decide
+        run_engine, why = "no", "every point was read from the cache"
     # Every job carries the texts of all the charts (workers need no chart file). Measured
     # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
     # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
