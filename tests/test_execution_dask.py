@@ -7,7 +7,9 @@ whole module. Skipped when Dask (``distributed``) is not installed (the extra ``
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
 import socket
 import time
 
@@ -189,8 +191,6 @@ def test_a_scheduler_not_answering_is_one_line_within_the_timeout(capsys,
     drops further handshakes, as a host that drops packets does): the probe gives up after
     1 s and leaves it to Dask's client, which gives up after the connect timeout (limit
     connect_timeout, docs/studies.md; 1 s here): one line."""
-    import contextlib
-
     monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "1")
     with contextlib.ExitStack() as stack:
         full = stack.enter_context(socket.socket())
@@ -209,6 +209,126 @@ def test_a_scheduler_not_answering_is_one_line_within_the_timeout(capsys,
     assert len(err) == 1, err
     assert err[0].startswith(f"error: --scheduler {addr}: no Dask scheduler answered within 1 s "
                              "(limit connect_timeout)"), err
+
+
+class _Peer:
+    """A loopback TCP server that is no Dask scheduler, in a thread of this process: it takes
+    every connection and then, by ``kind``, says nothing and keeps it open (``silent``),
+    answers as an HTTP server would and closes it (``http``), or closes it at once
+    (``close``). ``ended()``: every connection it kept has been closed by the other side."""
+
+    def __init__(self, kind: str) -> None:
+        import threading
+
+        self.kind, self.kept = kind, []  # type: list[socket.socket]
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.address = f"tcp://127.0.0.1:{self.sock.getsockname()[1]}"
+        threading.Thread(target=self._serve, daemon=True, name="peer").start()
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:  # closed
+                return
+            if self.kind == "silent":
+                self.kept.append(conn)
+                continue
+            if self.kind == "http":
+                with contextlib.suppress(OSError):
+                    conn.sendall(b"HTTP/1.0 200 OK\r\nContent-Length: 0\r\n\r\n")
+            conn.close()
+
+    def ended(self, within: float) -> bool:
+        deadline = time.monotonic() + within
+        for conn in self.kept:
+            while True:  # what the client wrote (its handshake), then the end
+                conn.settimeout(max(0.01, deadline - time.monotonic()))
+                try:
+                    if not conn.recv(1 << 16):
+                        break
+                except ConnectionResetError:
+                    break
+                except OSError:  # no end within the time
+                    return False
+        return True
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.shutdown(socket.SHUT_RDWR)  # wakes the accept (close alone does not)
+        self.sock.close()
+        for conn in self.kept:
+            conn.close()
+
+
+_PEERS = ["silent", "http", "close"]
+
+
+@pytest.mark.parametrize("kind", _PEERS)
+def test_a_peer_that_is_no_dask_scheduler_is_one_line_within_the_timeout(kind) -> None:
+    """The address takes the connection but no Dask scheduler speaks there: a server that
+    says nothing (Dask's client waited for its handshake for ever, far past the connect
+    timeout), one of another protocol (HTTP: Dask read its reply as a frame length and failed
+    allocating exabytes, a traceback), or one that closes at once. ``ncs-fsm simulate`` (its
+    own process, its whole stderr read) ends within connect_timeout (1 s here) and the grace
+    of docs/studies.md with one line naming the address and the limit, exit code 2."""
+    import subprocess
+    import sys
+
+    peer = _Peer(kind)
+    try:
+        env = dict(os.environ, NCS_FSM_CONNECT_TIMEOUT="1")
+        t0 = time.monotonic()
+        cli = subprocess.run([sys.executable, "-m", "ncs_fsm.cli", "simulate", "--horizon", "1",
+                              "--runs", "4", "--scheduler", peer.address], env=env,
+                             capture_output=True, text=True, timeout=30)
+        took = time.monotonic() - t0
+    finally:
+        peer.close()
+    err = cli.stderr.strip().splitlines()
+    assert cli.returncode == 2 and len(err) == 1, cli.stderr
+    assert err[0].startswith(f"error: --scheduler {peer.address}: no Dask scheduler answered "
+                             "within 1 s (limit connect_timeout): "), err
+    assert took < 15, took
+
+
+def test_a_silent_peer_leaves_no_connection_or_thread_behind(monkeypatch) -> None:
+    """In this process (as simulate(scheduler=...) is called): the ParameterError comes within
+    connect_timeout and the grace, the connection to the silent peer is closed (the peer
+    reads the end of it) and no thread that the attempt started is left running."""
+    import threading
+
+    from ncs_fsm.analysis.execution_dask import START_GRACE, DaskExecutor
+
+    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "1")
+    before = set(threading.enumerate())
+    peer = _Peer("silent")
+    raised: list[BaseException] = []
+
+    def attempt() -> None:  # in a thread: a hang fails this test, it does not hang the suite
+        try:
+            DaskExecutor(scheduler=peer.address).close()
+        except BaseException as exc:
+            raised.append(exc)
+
+    try:
+        t0 = time.monotonic()
+        runner = threading.Thread(target=attempt, daemon=True)
+        runner.start()
+        runner.join(timeout=1 + START_GRACE + 5)
+        took = time.monotonic() - t0
+        assert not runner.is_alive(), "DaskExecutor(scheduler=<silent peer>) hangs"
+        assert len(raised) == 1 and isinstance(raised[0], ParameterError), raised
+        assert re.match(rf"--scheduler {peer.address}: no Dask scheduler answered within 1 s "
+                        r"\(limit connect_timeout\): ", str(raised[0])), raised
+        assert took < 1 + START_GRACE, took
+        assert len(peer.kept) >= 1 and peer.ended(within=1.0)
+    finally:
+        peer.close()
+    left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+    assert [t for t in left if not t.daemon or t.name.startswith("ncs-fsm")] == [], left
 
 
 @pytest.mark.parametrize("value", ["ten", "0.1", "601", "nan"])
@@ -245,21 +365,55 @@ def test_a_scheduler_without_workers_is_one_line_within_the_timeout(capsys,
                    f"(limit connect_timeout); start some with `dask worker {addr}`"], err
 
 
-def test_a_worker_of_another_version_is_one_line_naming_it(cluster, monkeypatch) -> None:
-    """Every worker reports its ncs_fsm version on connecting; one that differs from this
-    process's (here: this process claims another) is one ParameterError naming the worker."""
+def test_workers_of_another_version_are_one_line_counting_them(cluster, monkeypatch) -> None:
+    """Every worker reports its ncs_fsm version on connecting; workers whose version differs
+    from this process's (here: this process claims another) are one ParameterError saying how
+    many of the workers differ and naming them (it named the first alone)."""
     import ncs_fsm
     from ncs_fsm.analysis.execution_dask import DaskExecutor
 
     theirs = ncs_fsm.__version__
+    workers = sorted(cluster.on_every_worker(lambda: None))
     monkeypatch.setattr(ncs_fsm, "__version__", "0.0.0-other")
     with pytest.raises(ParameterError) as err:
         DaskExecutor(scheduler=cluster.address)
-    text = str(err.value)
-    assert "\n" not in text
-    assert text.startswith(f"--scheduler {cluster.address}: Dask worker tcp://127.0.0.1:")
-    assert text.endswith(f"runs ncs_fsm {theirs}, this process 0.0.0-other; install the same "
-                         "version on every worker"), text
+    assert str(err.value) == (f"--scheduler {cluster.address}: 2 of 2 Dask workers run "
+                              f"ncs_fsm {theirs}, this process 0.0.0-other: "
+                              f"{', '.join(workers)}; install the same version on every "
+                              "worker"), str(err.value)
+
+
+def test_worker_checks_count_the_workers_and_name_three() -> None:
+    """Of many workers that differ, one line says how many and names the first three (by
+    address); workers that cannot import ncs_fsm come first, then another version, then other
+    sources."""
+    import ncs_fsm
+    from ncs_fsm.analysis.execution_dask import _check_workers
+    from ncs_fsm.sweep import cache
+
+    v, mine = ncs_fsm.__version__, cache.code_digest()
+    good = (v, mine)
+    got: dict[str, object] = {f"tcp://w{i}": good for i in range(7)}
+    got |= {"tcp://w1": ("0.0.1", mine), "tcp://w3": ("0.0.2", mine), "tcp://w4": ("0.0.1", mine),
+            "tcp://w6": ("0.0.1", mine), "tcp://w5": (v, "d" * 64)}
+    with pytest.raises(ParameterError) as err:
+        _check_workers("w", got)
+    assert str(err.value) == (f"w: 4 of 7 Dask workers run ncs_fsm 0.0.1, this process {v}: "
+                              "tcp://w1, tcp://w3, tcp://w4 and 1 more; install the same "
+                              "version on every worker")
+    got["tcp://w2"] = ModuleNotFoundError("No module named 'ncs_fsm'\nmore")
+    with pytest.raises(ParameterError) as err:
+        _check_workers("w", got)
+    assert str(err.value) == ("w: 1 of 7 Dask workers cannot run ncs_fsm jobs "
+                              "(ModuleNotFoundError: No module named 'ncs_fsm'): tcp://w2")
+    edited = {f"tcp://w{i}": (v, "d" * 64) for i in range(4)}
+    with pytest.raises(ParameterError) as err:
+        _check_workers("w", edited | {"tcp://w9": good})
+    assert str(err.value) == (f"w: 4 of 5 Dask workers run other ncs_fsm code than this "
+                              f"process (same version {v}, source digest dddddddddddd against "
+                              f"{mine[:12]}): tcp://w0, tcp://w1, tcp://w2 and 1 more; install "
+                              "the same ncs_fsm (the same sources) on every worker")
+    _check_workers("w", {"tcp://a": good, "tcp://b": good})  # all alike: no error
 
 
 def test_workers_running_other_code_of_the_same_version_are_one_line(cluster,

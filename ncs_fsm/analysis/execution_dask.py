@@ -12,13 +12,16 @@ as the limit ``max_job_attempts`` (for a local cluster; an existing scheduler ap
 Reaching a scheduler is bounded by :data:`CONNECT_TIMEOUT` seconds (the limit
 ``connect_timeout``; ``$NCS_FSM_CONNECT_TIMEOUT`` changes it, 0.5 to 600 s): an address where no
 scheduler answers is one ParameterError after that time, not a hang, and so is a scheduler that
-has no worker within that time once reached. A refused ``tcp://`` address, or a host that
+has no worker within that time once reached. So is an address where something else takes the
+connection and says nothing, or something that is not Dask's (the client's whole start is
+bounded, handshake included, :class:`_ClientLoop`; within connect_timeout + :data:`START_GRACE`).
+A refused ``tcp://`` address, or a host that
 does not resolve, is reported at once: one plain TCP connect is tried before Dask's client,
 which would retry until the connect timeout. On start, every worker imports the simulation
 modules once (the cost counts as the cluster's start-up, not as a job's) and reports its ncs_fsm
-version and the digest of its sources (:func:`ncs_fsm.sweep.cache.code_digest`): a worker that
-cannot import ncs_fsm or runs another version is one ParameterError naming it, and so are the
-workers whose sources differ from this process's (the version stays the same over edits). A
+version and the digest of its sources (:func:`ncs_fsm.sweep.cache.code_digest`): workers that
+cannot import ncs_fsm, run another version or other sources (the version stays the same over
+edits) are one ParameterError saying how many and naming up to three. A
 scheduler lost during a run is one
 ParameterError too (``Dask scheduler ...: connection lost during the run (...)``), once the
 client has given up reconnecting (after the connect timeout); Dask's own log line of it is
@@ -28,10 +31,12 @@ left out.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import os
 import socket
+import time
 import uuid
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
@@ -130,30 +135,48 @@ def _preload() -> tuple[str, str]:
 
 
 def _check_workers(where: str, got: dict[str, Any]) -> None:
-    """One ParameterError naming the first worker that could not import ncs_fsm or runs
-    another version of it than this process, else every worker whose ncs_fsm sources differ
-    from this process's (same version, edited code): their jobs could not give the same bits."""
+    """One ParameterError (one line) if a worker cannot run this process's jobs bit for bit:
+    workers that could not import ncs_fsm, else workers that run another version of it, else
+    workers whose ncs_fsm sources differ from this process's (same version, edited code). It
+    says how many of the workers and names up to :data:`NAMED_WORKERS` of them."""
     import ncs_fsm
     from ncs_fsm.sweep import cache
 
-    digests: dict[str, str] = {}
-    for addr, v in sorted(got.items()):
-        if isinstance(v, BaseException):
-            raise ParameterError(f"{where}: Dask worker {addr} cannot run ncs_fsm jobs: "
-                                 f"{type(v).__name__}: {_first_line(v)}")
-        version, digests[addr] = (v, "?") if isinstance(v, str) else v  # str: older code
-        if version != ncs_fsm.__version__:
-            raise ParameterError(f"{where}: Dask worker {addr} runs ncs_fsm {version}, this "
-                                 f"process {ncs_fsm.__version__}; install the same version on "
-                                 "every worker")
-    mine = cache.code_digest()
-    other = [addr for addr, d in digests.items() if d != mine]
+    failed = {a: v for a, v in sorted(got.items()) if isinstance(v, BaseException)}
+    if failed:
+        first = next(iter(failed.values()))
+        raise ParameterError(f"{where}: {_of(failed, got)} cannot run ncs_fsm jobs "
+                             f"({type(first).__name__}: {_first_line(first)}): "
+                             f"{_named(failed)}")
+    reports = {a: (v, "?") if isinstance(v, str) else v  # str: older code, no digest
+               for a, v in sorted(got.items())}
+    other = {a: v for a, (v, _) in reports.items() if v != ncs_fsm.__version__}
     if other:
+        raise ParameterError(f"{where}: {_of(other, got)} run ncs_fsm "
+                             f"{next(iter(other.values()))}, this process "
+                             f"{ncs_fsm.__version__}: {_named(other)}; install the same "
+                             "version on every worker")
+    mine = cache.code_digest()
+    edited = {a: d for a, (_, d) in reports.items() if d != mine}
+    if edited:
         raise ParameterError(
-            f"{where}: {len(other)} of {len(got)} Dask workers run other ncs_fsm code than this "
-            f"process (same version {ncs_fsm.__version__}, source digest "
-            f"{digests[other[0]][:12]} against {mine[:12]}): {', '.join(other)}; install the "
-            "same ncs_fsm (the same sources) on every worker")
+            f"{where}: {_of(edited, got)} run other ncs_fsm code than this process (same "
+            f"version {ncs_fsm.__version__}, source digest {next(iter(edited.values()))[:12]} "
+            f"against {mine[:12]}): {_named(edited)}; install the same ncs_fsm (the same "
+            "sources) on every worker")
+
+
+NAMED_WORKERS = 3  # workers named in one line of _check_workers (then "and N more")
+
+
+def _of(some: dict[str, Any], every: dict[str, Any]) -> str:
+    return f"{len(some)} of {len(every)} Dask workers"
+
+
+def _named(workers: dict[str, Any]) -> str:
+    names = ", ".join(list(workers)[:NAMED_WORKERS])
+    more = len(workers) - NAMED_WORKERS
+    return names + (f" and {more} more" if more > 0 else "")
 
 
 class DaskExecutor(Executor):
@@ -170,16 +193,22 @@ class DaskExecutor(Executor):
         self._cluster: Any = None
         self._scheduler = scheduler or "of the local cluster"
         timeout = connect_timeout()
+        self._loop: _ClientLoop | None = None
         if scheduler is not None:
+            start = time.monotonic()
             _probe(scheduler, timeout)
+            self._loop = _ClientLoop()
             try:
                 with dask.config.set({"distributed.comm.timeouts.connect": f"{timeout}s"}):
-                    self._client: Any = Client(scheduler, timeout=timeout,
-                                               set_as_default=False)
-            except (OSError, TimeoutError) as exc:
-                raise ParameterError(
-                    f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s "
-                    f"(limit connect_timeout): {_first_line(exc)}") from None
+                    self._client: Any = self._loop.start_client(
+                        scheduler, max(timeout - (time.monotonic() - start), PROBE_TIMEOUT / 2))
+            except BaseException as exc:
+                self._loop.stop()
+                if isinstance(exc, KeyboardInterrupt | SystemExit):
+                    raise
+                raise ParameterError(f"--scheduler {scheduler}: no Dask scheduler answered "
+                                     f"within {timeout:g} s (limit connect_timeout): "
+                                     f"{_why_not_started(exc)}") from None
         else:
             assert workers is not None
             with dask.config.set(LOCAL_CLUSTER_CONFIG):
@@ -259,10 +288,15 @@ class DaskExecutor(Executor):
     def close(self) -> None:
         client, self._client = getattr(self, "_client", None), None
         cluster, self._cluster = getattr(self, "_cluster", None), None
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        loop, self._loop = getattr(self, "_loop", None), None
+        try:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            if loop is not None:
+                loop.stop()
         quiet = getattr(self, "_quiet", None)
         if quiet is not None:
             logging.getLogger("distributed.client").removeFilter(quiet)
@@ -278,6 +312,85 @@ class _LostScheduler(logging.Filter):
             return False
         exc = record.exc_info[1] if record.exc_info else None
         return not isinstance(exc, (OSError, asyncio.CancelledError))  # CommClosedError too
+
+
+START_GRACE = 2.0  # s past connect_timeout that giving up a client's start may take
+CLOSE_TIMEOUT = 1.0  # s for closing a client whose start failed
+
+
+class _ClientLoop:
+    """An asyncio event loop in a daemon thread of its own, for one client of a
+    ``--scheduler``: the client is started asynchronously on it, bounded as a whole, and then
+    used from other threads, where Dask's client calls block as a synchronous client's do
+    (its ``asynchronous`` holds only on its loop's thread).
+
+    Why: ``Client(address, timeout=...)`` bounds the TCP connect only, not the handshake that
+    follows (distributed 2026.11 ``comm.core.connect`` awaits the peer's reply with no
+    timeout): a peer that takes the connection and says nothing (any server of another kind)
+    kept it waiting for ever. ``asyncio.wait_for`` around the whole start cancels that wait
+    (the connection is closed), and the thread ends with :meth:`stop`: nothing is left
+    running. The start of a local cluster's client is not affected (no such peer)."""
+
+    def __init__(self) -> None:
+        import threading
+
+        ready = threading.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._done: asyncio.Event | None = None
+
+        async def main() -> None:
+            self._loop, self._done = asyncio.get_running_loop(), asyncio.Event()
+            ready.set()
+            await self._done.wait()
+
+        self._thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True,
+                                        name="ncs-fsm dask client loop")
+        self._thread.start()
+        ready.wait()
+
+    def start_client(self, scheduler: str, timeout: float) -> Any:
+        """A started client of ``scheduler`` within ``timeout`` s (+ :data:`START_GRACE`), or
+        the error that stopped it (TimeoutError when it took longer), the client closed."""
+        from concurrent.futures import TimeoutError as Late
+
+        from distributed import Client
+
+        async def start() -> Any:
+            client = Client(scheduler, asynchronous=True, timeout=timeout,
+                            set_as_default=False)
+            try:
+                return await asyncio.wait_for(client, timeout)
+            except BaseException:
+                with contextlib.suppress(Exception, asyncio.CancelledError):
+                    await asyncio.wait_for(client.close(), CLOSE_TIMEOUT)
+                raise
+
+        assert self._loop is not None
+        started = asyncio.run_coroutine_threadsafe(start(), self._loop)
+        try:
+            return started.result(timeout + START_GRACE)
+        except Late:
+            started.cancel()
+            raise TimeoutError from None
+
+    def stop(self) -> None:
+        """Ends the loop (its tasks cancelled) and its thread, waiting at most
+        :data:`CLOSE_TIMEOUT` s (the thread is a daemon: it cannot keep the process alive)."""
+        if self._loop is not None and self._done is not None and not self._loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # closed meanwhile
+                self._loop.call_soon_threadsafe(self._done.set)
+        self._thread.join(CLOSE_TIMEOUT)
+
+
+def _why_not_started(exc: BaseException) -> str:
+    """Why a client's start failed, for the connect_timeout line."""
+    if isinstance(exc, TimeoutError) and not str(exc):  # start_client's own deadline
+        return ("the address took the connection but no Dask scheduler's reply came (is "
+                "another kind of server listening there?)")
+    if isinstance(exc, OSError):  # Dask's own: refused, reset, timed out connecting
+        return _first_line(exc)
+    return (f"what answered does not speak Dask's protocol ({type(exc).__name__}: "
+            f"{_first_line(exc)[:120]})")
 
 
 def _first_line(exc: BaseException) -> str:
