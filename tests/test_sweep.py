@@ -109,9 +109,10 @@ def test_cache_computes_only_what_is_missing(tmp_path, serial):
     assert len(files) == 3 + 1 + 3 + 3
 
 
-def test_all_cached_decides_no_engine(tmp_path, monkeypatch):
+def test_all_cached_decides_no_engine(tmp_path, monkeypatch, capsys):
     """A sweep whose every point is in its cache runs nothing, so it generates no code to
-    choose an engine (the auto choice would), and says so."""
+    choose an engine (the auto choice would), and says so: engine None (JSON null, not an
+    engine's name), "no engine (...)" in the text."""
     kw = dict(runs=3, seed=3, horizon=H, cache_dir=str(tmp_path), engine="auto")
     assert sweep(None, AXES[:1], **kw).computed == 3
     from ncs_fsm.engine.jit import choice
@@ -121,8 +122,18 @@ def test_all_cached_decides_no_engine(tmp_path, monkeypatch):
 
     monkeypatch.setattr(choice, "choose_for", no_choice)
     again = sweep(None, AXES[:1], **kw)
-    assert (again.computed, again.engine) == (0, "no")
+    assert (again.computed, again.engine) == (0, None)  # JSON null: no engine name
     assert again.engine_reason == "every point was read from the cache"
+    # the CLI, on the same cache: its header line says so, --json has "engine": null
+    cli = ["sweep", "--grid", "p_drop=0:0.4:3", "--runs", "3", "--seed", "3", "--horizon",
+           str(H), "--cache", str(tmp_path)]
+    assert main(cli) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert ", no engine (every point was read from the cache); " in head, head
+    assert main([*cli, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["engine"], out["engine_reason"], out["computed_points"]) == (
+        None, "every point was read from the cache", 0)
 
 
 def test_run_jobs_by_index():

@@ -76,7 +76,7 @@ def _table(res: Any) -> str:
                        for k in links),
                      str(sum(r["lost_packets"].values()))])
     lines = [f"{st['diagram']}: sweep of {len(res.rows)} point(s) x {res.runs} run(s), "
-             f"horizon {st['horizon']:g} s, {res.engine} engine{_why(res.engine_reason)}; "
+             f"horizon {st['horizon']:g} s, {res.engine or 'no'} engine{_why(res.engine_reason)}; "
              "common random numbers: the "
              f"same {res.runs} run seeds (from seed {res.seed}) at every point",
              f"{res.computed} point(s) computed, {res.cached} read from the cache "

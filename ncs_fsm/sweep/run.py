@@ -132,7 +132,7 @@ class SweepResult:
     computed: int  # points simulated by this call
     cached: int  # points read from the cache
     seconds: float
-    engine: str
+    engine: str | None  # what ran ("batch+compiled" for both); None: nothing ran (all cached)
     settings: dict[str, Any] = field(default_factory=dict)
     engine_reason: str = ""  # why the default engine ("auto") took the one that ran
 
@@ -316,7 +316,7 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
         run_engine, why = decide_engine(engine, d, len(todo) * per_point * d.ticks, probes,
                                         full, workers_of(workers, dask_workers, executor))
     else:  # every point read from the cache: no code to generate to decide
-        run_engine, why = "no", "every point was read from the cache"
+        run_engine, why = "", "every point was read from the cache"
     # Every job carries the texts of all the charts (workers need no chart file). Measured
     # (bench/sweep_jobs.py, paper diagram, 36 points x 200 runs, one job per point): +8.5 kB
     # of a 14.9 kB pickled job, +20 us of pickling per job, and in transfer to 2 workers
@@ -372,4 +372,4 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
                             "search_seeds": "the same at every point: search_seeds(seed, runs)"}
     return SweepResult(axes, [r for r in rows if r is not None], seeds, seed, len(todo),
                        len(points) - len(todo), time.perf_counter() - started,
-                       "+".join(sorted(ran)) if ran else run_engine, settings, why)
+                       "+".join(sorted(ran)) if ran else run_engine or None, settings, why)
