@@ -113,9 +113,10 @@ sys.exit(main([*sys.argv[3:], "--horizon", "1", "--runs", "4", "--engine", "batc
 def test_a_scheduler_lost_mid_run_is_one_line(command) -> None:
     """``dask scheduler`` killed (SIGKILL) by the job its worker runs: ``ncs-fsm simulate
     --scheduler`` (a process of its own, whose whole stderr is read: Dask's log lines too) ends
-    with the one line of docs/studies.md and exit code 2, not a traceback; the client gives up
-    reconnecting after connect_timeout (2 s here). ``sweep`` runs its jobs through the same
-    DaskExecutor.run: the same one line."""
+    with the one line of docs/studies.md and exit code 2, not a traceback (at once: the client
+    cancels the jobs out when its connection drops; connect_timeout, 2 s here, bounds its
+    reconnecting). ``sweep`` runs its jobs through the same DaskExecutor.run: the same one
+    line."""
     import subprocess
     import sys
 
@@ -329,6 +330,61 @@ def test_a_silent_peer_leaves_no_connection_or_thread_behind(monkeypatch) -> Non
         peer.close()
     left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
     assert [t for t in left if not t.daemon or t.name.startswith("ncs-fsm")] == [], left
+
+
+def test_a_peer_of_another_protocol_is_one_line_at_once(monkeypatch) -> None:
+    """A server of another protocol (HTTP) is the one line at once (docs/studies.md), not
+    after the connect timeout (10 s, the default, kept here); Dask's client read its reply as
+    a frame length, a MemoryError. (A peer that closes at once is not timed here: Dask's
+    client retries a connection closed before its handshake, with growing random pauses, up
+    to the connect timeout; measured, 16 of 25 attempts retried, one for 9.5 s.)"""
+    from ncs_fsm.analysis.execution_dask import DaskExecutor
+
+    monkeypatch.delenv("NCS_FSM_CONNECT_TIMEOUT", raising=False)
+    peer = _Peer("http")
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(ParameterError, match=f"^--scheduler {peer.address}: no Dask "
+                                                 "scheduler answered within 10 s .*does not "
+                                                 "speak Dask's protocol"):
+            DaskExecutor(scheduler=peer.address)
+        took = time.monotonic() - t0
+    finally:
+        peer.close()
+    assert took < 4, took
+
+
+def test_a_client_start_that_holds_its_loop_ends_within_the_grace(monkeypatch) -> None:
+    """Dask's client start blocks its loop thread (a stand-in: it sleeps there), so that no
+    asyncio timeout can fire: the ParameterError still comes within connect_timeout +
+    START_GRACE (0.5 + 0.5 s here, the grace made short), the loop thread being left to end
+    as the daemon it is (it was waited for CLOSE_TIMEOUT, 1 s, more)."""
+    import threading
+
+    import distributed
+
+    from ncs_fsm.analysis import execution_dask
+
+    grace = 0.5
+    monkeypatch.setattr(execution_dask, "START_GRACE", grace)
+
+    def holds_the_loop(*args: object, **kw: object) -> None:
+        time.sleep(2.0)
+        raise OSError("never started")
+
+    monkeypatch.setenv("NCS_FSM_CONNECT_TIMEOUT", "0.5")
+    monkeypatch.setattr(distributed, "Client", holds_the_loop)
+    peer = _Peer("close")  # the probe's connect is taken
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(ParameterError, match="no Dask scheduler's reply came"):
+            execution_dask.DaskExecutor(scheduler=peer.address)
+        took = time.monotonic() - t0
+    finally:
+        peer.close()
+    assert 0.5 + grace - 0.2 < took < 0.5 + grace + 0.5, took
+    loops = [t for t in threading.enumerate() if t.name.startswith("ncs-fsm")]
+    assert all(t.daemon for t in loops), loops
 
 
 @pytest.mark.parametrize("value", ["ten", "0.1", "601", "nan"])

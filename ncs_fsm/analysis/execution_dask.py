@@ -23,9 +23,9 @@ version and the digest of its sources (:func:`ncs_fsm.sweep.cache.code_digest`):
 cannot import ncs_fsm, run another version or other sources (the version stays the same over
 edits) are one ParameterError saying how many and naming up to three. A
 scheduler lost during a run is one
-ParameterError too (``Dask scheduler ...: connection lost during the run (...)``), once the
-client has given up reconnecting (after the connect timeout); Dask's own log line of it is
-left out.
+ParameterError too (``Dask scheduler ...: connection lost during the run (...)``): at once when
+the connection drops while jobs are out (the client cancels them), else once the client has
+given up reconnecting (after the connect timeout); Dask's own log line of it is left out.
 """
 
 from __future__ import annotations
@@ -203,7 +203,10 @@ class DaskExecutor(Executor):
                     self._client: Any = self._loop.start_client(
                         scheduler, max(timeout - (time.monotonic() - start), PROBE_TIMEOUT / 2))
             except BaseException as exc:
-                self._loop.stop()
+                # waited for within what is left of the grace: connect_timeout + START_GRACE
+                # in all (a loop that did not answer within it is left to its daemon thread)
+                left = start + timeout + START_GRACE - time.monotonic()
+                self._loop.stop(min(CLOSE_TIMEOUT, max(0.0, left)))
                 if isinstance(exc, KeyboardInterrupt | SystemExit):
                     raise
                 raise ParameterError(f"--scheduler {scheduler}: no Dask scheduler answered "
@@ -314,7 +317,7 @@ class _LostScheduler(logging.Filter):
         return not isinstance(exc, (OSError, asyncio.CancelledError))  # CommClosedError too
 
 
-START_GRACE = 2.0  # s past connect_timeout that giving up a client's start may take
+START_GRACE = 2.0  # s past connect_timeout for giving up a client's start, its thread's end too
 CLOSE_TIMEOUT = 1.0  # s for closing a client whose start failed
 
 
@@ -329,7 +332,8 @@ class _ClientLoop:
     timeout): a peer that takes the connection and says nothing (any server of another kind)
     kept it waiting for ever. ``asyncio.wait_for`` around the whole start cancels that wait
     (the connection is closed), and the thread ends with :meth:`stop`: nothing is left
-    running. The start of a local cluster's client is not affected (no such peer)."""
+    running (but a loop held past the grace by a blocking call, left to end in its daemon
+    thread). The start of a local cluster's client is not affected (no such peer)."""
 
     def __init__(self) -> None:
         import threading
@@ -373,13 +377,13 @@ class _ClientLoop:
             started.cancel()
             raise TimeoutError from None
 
-    def stop(self) -> None:
-        """Ends the loop (its tasks cancelled) and its thread, waiting at most
-        :data:`CLOSE_TIMEOUT` s (the thread is a daemon: it cannot keep the process alive)."""
+    def stop(self, wait: float = CLOSE_TIMEOUT) -> None:
+        """Ends the loop (its tasks cancelled) and its thread, waiting at most ``wait`` s for it
+        (the thread is a daemon: it cannot keep the process alive)."""
         if self._loop is not None and self._done is not None and not self._loop.is_closed():
             with contextlib.suppress(RuntimeError):  # closed meanwhile
                 self._loop.call_soon_threadsafe(self._done.set)
-        self._thread.join(CLOSE_TIMEOUT)
+        self._thread.join(wait)
 
 
 def _why_not_started(exc: BaseException) -> str:
