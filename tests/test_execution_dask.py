@@ -441,10 +441,10 @@ def test_workers_of_another_version_are_one_line_counting_them(cluster, monkeypa
 
 def test_worker_checks_count_the_workers_and_name_three() -> None:
     """Of many workers that differ, one line says how many and names the first three (by
-    address); workers that cannot import ncs_fsm come first, then another version, then other
-    sources."""
+    address) and what they run (each other version or digest once); workers that cannot import
+    ncs_fsm come first, then another version, then other sources."""
     import ncs_fsm
-    from ncs_fsm.analysis.execution_dask import _check_workers
+    from ncs_fsm.analysis.execution_dask import _check_workers, _either
     from ncs_fsm.sweep import cache
 
     v, mine = ncs_fsm.__version__, cache.code_digest()
@@ -454,21 +454,25 @@ def test_worker_checks_count_the_workers_and_name_three() -> None:
             "tcp://w6": ("0.0.1", mine), "tcp://w5": (v, "d" * 64)}
     with pytest.raises(ParameterError) as err:
         _check_workers("w", got)
-    assert str(err.value) == (f"w: 4 of 7 Dask workers run ncs_fsm 0.0.1, this process {v}: "
-                              "tcp://w1, tcp://w3, tcp://w4 and 1 more; install the same "
-                              "version on every worker")
+    assert str(err.value) == (f"w: 4 of 7 Dask workers run ncs_fsm 0.0.1 or 0.0.2, this process "
+                              f"{v}: tcp://w1, tcp://w3, tcp://w4 and 1 more; install the same "
+                              "version on every worker")  # w3 runs 0.0.2 (it said 0.0.1 alone)
     got["tcp://w2"] = ModuleNotFoundError("No module named 'ncs_fsm'\nmore")
     with pytest.raises(ParameterError) as err:
         _check_workers("w", got)
     assert str(err.value) == ("w: 1 of 7 Dask workers cannot run ncs_fsm jobs "
                               "(ModuleNotFoundError: No module named 'ncs_fsm'): tcp://w2")
-    edited = {f"tcp://w{i}": (v, "d" * 64) for i in range(4)}
+    edited = {f"tcp://w{i}": (v, "d" * 64) for i in range(4)} | {"tcp://w2": (v, "c" * 64)}
     with pytest.raises(ParameterError) as err:
         _check_workers("w", edited | {"tcp://w9": good})
     assert str(err.value) == (f"w: 4 of 5 Dask workers run other ncs_fsm code than this "
-                              f"process (same version {v}, source digest dddddddddddd against "
-                              f"{mine[:12]}): tcp://w0, tcp://w1, tcp://w2 and 1 more; install "
-                              "the same ncs_fsm (the same sources) on every worker")
+                              f"process (same version {v}, source digest dddddddddddd or "
+                              f"cccccccccccc against {mine[:12]}): tcp://w0, tcp://w1, tcp://w2 "
+                              "and 1 more; install the same ncs_fsm (the same sources) on every "
+                              "worker")
+    assert [_either(list("abcde")[:n]) for n in (1, 2, 3, 5)] == [
+        "a", "a or b", "a, b or c", "a, b, c or 2 more"]
+    assert _either(["x", "y", "x"]) == "x or y"  # each value once, first seen first
     _check_workers("w", {"tcp://a": good, "tcp://b": good})  # all alike: no error
 
 

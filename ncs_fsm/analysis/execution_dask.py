@@ -38,7 +38,7 @@ import os
 import socket
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TypeVar
 
 from ..errors import ParameterError, limit_exceeded
@@ -153,7 +153,7 @@ def _check_workers(where: str, got: dict[str, Any]) -> None:
     other = {a: v for a, (v, _) in reports.items() if v != ncs_fsm.__version__}
     if other:
         raise ParameterError(f"{where}: {_of(other, got)} run ncs_fsm "
-                             f"{next(iter(other.values()))}, this process "
+                             f"{_either(other.values())}, this process "
                              f"{ncs_fsm.__version__}: {_named(other)}; install the same "
                              "version on every worker")
     mine = cache.code_digest()
@@ -161,9 +161,9 @@ def _check_workers(where: str, got: dict[str, Any]) -> None:
     if edited:
         raise ParameterError(
             f"{where}: {_of(edited, got)} run other ncs_fsm code than this process (same "
-            f"version {ncs_fsm.__version__}, source digest {next(iter(edited.values()))[:12]} "
-            f"against {mine[:12]}): {_named(edited)}; install the same ncs_fsm (the same "
-            "sources) on every worker")
+            f"version {ncs_fsm.__version__}, source digest "
+            f"{_either(d[:12] for d in edited.values())} against {mine[:12]}): "
+            f"{_named(edited)}; install the same ncs_fsm (the same sources) on every worker")
 
 
 NAMED_WORKERS = 3  # workers named in one line of _check_workers (then "and N more")
@@ -171,6 +171,16 @@ NAMED_WORKERS = 3  # workers named in one line of _check_workers (then "and N mo
 
 def _of(some: dict[str, Any], every: dict[str, Any]) -> str:
     return f"{len(some)} of {len(every)} Dask workers"
+
+
+def _either(values: Iterable[str]) -> str:
+    """The distinct ``values`` (the workers' versions or digests), first seen first, up to
+    :data:`NAMED_WORKERS` of them: ``a``, ``a or b``, ``a, b or c``, ``a, b, c or 2 more``."""
+    distinct = list(dict.fromkeys(values))
+    shown, more = distinct[:NAMED_WORKERS], len(distinct) - NAMED_WORKERS
+    if more > 0:
+        return f"{', '.join(shown)} or {more} more"
+    return " or ".join([", ".join(shown[:-1]), shown[-1]] if len(shown) > 1 else shown)
 
 
 def _named(workers: dict[str, Any]) -> str:
