@@ -157,3 +157,19 @@ def test_negative_values(argv: list[str], dest: str, value: object) -> None:
 def test_an_option_after_a_negative_value_is_still_an_option() -> None:
     args = build_parser().parse_args(["tune", "--bounds", "-1,0.5,0,0.3", "--pop", "4"])
     assert args.pop == 4 and args.bounds == ((-1.0, 0.5), (0.0, 0.3))
+
+
+@pytest.mark.parametrize(("argv", "shown"), [
+    (["validate", "x.yaml", "--zz\x1b[2J\nline2"], "--zz\\x1b[2J\\nline2"),
+    (["simulate", "--kp", "\x1b[31m1"], "'\\x1b[31m1'"),
+    (["simulate", "--kp", "x" * 100_000], " ... "),
+    (["frobnicate" + "x" * 100_000], " ... "),
+])
+def test_a_value_echoed_in_an_error_is_escaped_and_shortened(argv: list[str], shown: str,
+                                                             capsys: Capture) -> None:
+    """The audit: argparse echoes what it was given; an escape sequence or a line break in it
+    reached the terminal, and a 100 000-character value made a 100 000-character line."""
+    assert main(argv) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2 and shown in lines[1], lines
+    assert all(line.isprintable() and len(line) < 1100 for line in lines)
