@@ -231,3 +231,24 @@ def test_population_is_bounded_by_max_pop(capsys) -> None:  # type: ignore[no-un
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "limit max_pop (5000) exceeded" in err[0], err
+
+
+def test_optimizer_seed_keeps_the_seeds_pymoo_and_scipy_take_and_maps_the_others() -> None:
+    from ncs_fsm.tune.ga import optimizer_seed
+
+    assert [optimizer_seed(s) for s in (0, 7, 2 ** 32 - 1)] == [0, 7, 2 ** 32 - 1]
+    for s in (-1, -(2 ** 70), 2 ** 32, 2 ** 64):
+        assert 0 <= optimizer_seed(s) < 2 ** 32
+    assert optimizer_seed(-1) != optimizer_seed(-2)
+
+
+@pytest.mark.parametrize("optimizer", ["ga", "de"])
+@pytest.mark.parametrize("seed", ["-1", str(2 ** 64)])
+def test_any_whole_seed_tunes(optimizer: str, seed: str, capsys) -> None:  # type: ignore[no-untyped-def]
+    """The audit's ``tune --seed -1`` (and --seed 2**64 with DE): a traceback from numpy."""
+    code = main(["tune", "--seed", seed, "--optimizer", optimizer, "--pop", "2",
+                 "--generations", "1", "--runs", "1", "--validation-runs", "1", "--horizon",
+                 "0.5", "--landscape", "0", "--engine", "batch", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert json.loads(out)["seed"] == int(seed)

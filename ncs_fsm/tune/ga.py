@@ -23,7 +23,7 @@ import numpy as np
 
 from ..analysis.execution import Executor, check_backend, open_executor
 from ..analysis.tables import num, text_table
-from ..engine.random import derive_seeds
+from ..engine.random import MASK, derive_seeds, mix64
 from ..errors import ParameterError, limit_exceeded
 from ..simulate import MAX_RUNS
 from .objective import PENALTY, Evaluator, LaneEvaluator, Scenario, decided
@@ -184,6 +184,13 @@ def _record(history: list[Generation], gains: np.ndarray, f: np.ndarray, tracked
         progress(gen)
 
 
+def optimizer_seed(seed: int) -> int:
+    """The seed given to pymoo and scipy, which take 0 to 2**32 - 1 only: the user's seed when
+    it is one of those (the results of every such seed stay as they were), else one derived
+    from it (a negative or larger seed is as good as any other)."""
+    return seed if 0 <= seed < 1 << 32 else mix64(seed & MASK) >> 32
+
+
 def run_ga(evaluator: Evaluator, bounds: Bounds, pop_size: int, generations: int, seed: int,
            penalty: float, progress: Callable[[Generation], None] | None = None
            ) -> tuple[np.ndarray, float, list[Generation], _Tracked]:
@@ -211,7 +218,8 @@ def run_ga(evaluator: Evaluator, bounds: Bounds, pop_size: int, generations: int
             _record(history, pop.get("X"), pop.get("F")[:, 0], tracked, progress)
 
     res = minimize(_Problem(), GA(pop_size=pop_size, eliminate_duplicates=True),
-                   ("n_gen", generations), seed=seed, callback=_Track(), verbose=False)
+                   ("n_gen", generations), seed=optimizer_seed(seed), callback=_Track(),
+                   verbose=False)
     best = np.asarray(res.X, dtype=np.float64).reshape(2)
     return best, float(np.asarray(res.F).reshape(-1)[0]), history, tracked
 
@@ -238,8 +246,8 @@ def run_de(evaluator: Evaluator, bounds: Bounds, pop_size: int, generations: int
 
     per = max(1, pop_size // 2)  # scipy's popsize is per variable
     res = differential_evolution(f, bounds=list(bounds), popsize=per, maxiter=generations,
-                                 seed=seed, vectorized=True, updating="deferred", polish=False,
-                                 tol=0.0, callback=cb)
+                                 seed=optimizer_seed(seed), vectorized=True, updating="deferred",
+                                 polish=False, tol=0.0, callback=cb)
     return np.asarray(res.x, dtype=np.float64), float(res.fun), history, tracked
 
 
