@@ -336,3 +336,14 @@ def test_json_schema_agrees_with_the_loader(tmp_path):
         if any(s in line for s in schema_checked) and "axes: {" not in text[:7] \
                 or "rnus" in text:
             assert not validator.is_valid(yaml.safe_load(text)), text
+
+
+@pytest.mark.parametrize(("name", "kind", "line"), [("packet_drop.yaml", "chart", 2),
+                                                    ("paper_loop.yaml", "diagram", 4)])
+def test_a_chart_or_diagram_given_as_a_study_is_one_line(name: str, kind: str, line: int,
+                                                         capsys) -> None:  # type: ignore[no-untyped-def]
+    """The audit: ``sweep --study charts/packet_drop.yaml`` gave a line per key of the chart."""
+    path = str(ROOT / "charts" / name)
+    assert main(["sweep", "--study", path, "--no-cache"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"{path}:{line}: this is a {kind}, not a study"), err

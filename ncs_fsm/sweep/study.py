@@ -313,6 +313,12 @@ class _StudyLoader:
         return ((float(v[0]), float(v[1])), (float(v[2]), float(v[3])))
 
     def load(self, root: Node) -> Study:
+        if isinstance(root.value, dict) and not {"study", "axes"} & set(root.value):
+            for kind, hint in (("chart", ""), ("diagram", "; give it as DIAGRAM")):
+                if kind in root.value:  # a file of another kind: one line, not one per key
+                    self.err(root.value[kind], "", f"this is a {kind}, not a study (it has a "
+                             f"top-level '{kind}:' key and no 'study:' or 'axes:'){hint}")
+                    raise LoadError(self.diags)
         top = self.mapping(root, "", STUDY_KEYS)
         simple: dict[str, Any] = {}
         for key in STUDY_KEYS:
