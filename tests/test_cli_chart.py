@@ -6,7 +6,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import re
+import time
 from pathlib import Path
 
 import pytest
@@ -234,7 +236,7 @@ def test_input_csv_with_a_bad_value_names_the_line(tmp_path: Path, capsys: Captu
     code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--input",
                          str(tmp_path / "none.csv")], capsys)
     assert code == 2
-    assert err.splitlines() == [f"error: {tmp_path / 'none.csv'}: cannot read: No such file or "
+    assert err.splitlines() == [f"{tmp_path / 'none.csv'}: cannot read file: No such file or "
                                 "directory"]
 
 
@@ -540,7 +542,7 @@ def test_input_csv_with_a_bad_value_names_the_column_and_type(
     path = _write(tmp_path, "k.yaml", KINDS)
     data = _write(tmp_path, "in.csv", f"n,x,b\n1,0.5,true\n{row}\n")
     code, out, err = _run(["chart", "run", path, "--input", data], capsys)
-    assert code == 2 and len(_rows(out)) == 1
+    assert code == 2 and out == ""  # every row is checked before the run prints its first
     assert err.splitlines() == [f"error: {data}:3: {want}"]
 
 
@@ -588,7 +590,7 @@ def test_input_csv_with_a_bad_event_cell_names_the_line(tmp_path: Path, capsys: 
     assert err.splitlines() == [
         f"error: {data}:4: column 'ring': 'yes' is not 1, 0, true, false or empty (an input "
         "event)"]
-    assert len(_rows(out)) == 2  # the rows before the bad one ran
+    assert out == ""  # the whole input is checked before the first tick runs
 
 
 def test_run_help_documents_event_columns(capsys: Capture) -> None:
@@ -645,3 +647,52 @@ def test_show_lists_events_with_scope(tmp_path: Path, capsys: Capture) -> None:
     assert code == 0
     assert "events: ring (input), knock (input), F (local)" in out.splitlines()
     assert "    on ring: rings += 1" in out.splitlines()
+
+
+# ------------------------------------------------------------ the audit of hostile inputs
+@pytest.mark.parametrize(("content", "want"), [
+    (b"inp.seq\n\xd0\x01\n", ":2: not UTF-8 text (byte 0xd0 at column 1)"),
+    (b"inp.seq\n" + b"1" * 200_000 + b"\n", ":2: not a CSV row: field larger than field limit"),
+    (b"", ":1: the file is empty (expected a header row"),
+])
+def test_an_input_csv_that_is_not_csv_text_is_one_located_line(
+        tmp_path: Path, capsys: Capture, content: bytes, want: str) -> None:
+    """The audit: a binary file, a huge cell or an open quote ended in a traceback."""
+    data = tmp_path / "in.csv"
+    data.write_bytes(content)
+    out_csv = tmp_path / "out.csv"
+    code, out, err = _run(["chart", "run", chart_path("packet_drop"), "--input", str(data),
+                           "--out", str(out_csv)], capsys)
+    assert code == 2 and out == ""
+    line, = err.splitlines()
+    assert want in line and line.startswith((f"{data}:", f"error: {data}:")), line
+    assert not out_csv.exists()  # the input is checked before the output is opened
+
+
+def test_an_input_from_a_fifo_or_dev_zero_does_not_hang(tmp_path: Path, capsys: Capture) -> None:
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    for path, want in ((str(fifo), "the file is empty"),
+                       ("/dev/zero", "limit max_input_csv_bytes (134217728) exceeded")):
+        t0 = time.monotonic()
+        code, _, err = _run(["chart", "run", chart_path("packet_drop"), "--input", path], capsys)
+        assert code == 2 and time.monotonic() - t0 < 10
+        assert len(err.splitlines()) == 1 and want in err, err
+
+
+def test_out_equal_to_an_input_is_refused_and_the_input_kept(tmp_path: Path,
+                                                             capsys: Capture) -> None:
+    """The audit: ``--out`` the same file as ``--input`` (or the chart) emptied it first."""
+    data = tmp_path / "in.csv"
+    data.write_text("inp.seq,inp.valid\n1,1\n", encoding="utf-8")
+    chart = tmp_path / "c.yaml"
+    chart.write_text(Path(chart_path("packet_drop")).read_text(encoding="utf-8"),
+                     encoding="utf-8")
+    for argv, name in ((["--input", str(data), "--out", str(data)], "--input"),
+                       (["--out", str(chart)], "FILE")):
+        before = {p: p.read_bytes() for p in (data, chart)}
+        code, _, err = _run(["chart", "run", str(chart), *argv], capsys)
+        assert code == 2
+        assert err.splitlines() == [f"error: --out {argv[-1]}: is also the input {name}; give "
+                                    "another file"]
+        assert {p: p.read_bytes() for p in (data, chart)} == before

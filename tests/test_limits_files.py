@@ -13,17 +13,26 @@ import pytest
 from ncs_fsm.chart import yamlio
 from ncs_fsm.chart.loader import load_chart
 from ncs_fsm.chart.model import MAX_ARRAY_SIZE, ChartModel
+from ncs_fsm.chart.trace import MAX_TRACE_BYTES
 from ncs_fsm.cli import main
-from ncs_fsm.diagram.values import MAX_HORIZON_STEPS
+from ncs_fsm.cli.common import MAX_OPTION_RATE_HZ, MAX_OPTION_SECONDS
+from ncs_fsm.diagram.values import MAX_HORIZON_STEPS, MIN_HORIZON_STEPS
 from ncs_fsm.engine.batch_storage import lane_params
 from ncs_fsm.engine.instance import ChartInstance
+from ncs_fsm.engine.runner import MAX_INPUT_CSV_BYTES
 from ncs_fsm.errors import Diagnostic, LoadError, NcsError, ParameterError, printable
+from ncs_fsm.testbed.logfile import MAX_LOG_BYTES
+from ncs_fsm.testbed.replay import MAX_STATUS_BYTES
+from ncs_fsm.testbed.supervise import MAX_KEY
 
 ROOT = Path(__file__).resolve().parent.parent
 CHARTS = ROOT / "charts"
 LIMITS = {"max_file_bytes": yamlio.MAX_FILE_BYTES, "max_yaml_depth": yamlio.MAX_YAML_DEPTH,
           "max_yaml_nodes": yamlio.MAX_YAML_NODES, "max_array_size": MAX_ARRAY_SIZE,
-          "max_horizon_steps": MAX_HORIZON_STEPS}
+          "max_horizon_steps": MAX_HORIZON_STEPS, "max_input_csv_bytes": MAX_INPUT_CSV_BYTES,
+          "max_trace_bytes": MAX_TRACE_BYTES, "max_key_bytes": 2 * MAX_KEY + 2,
+          "max_status_bytes": MAX_STATUS_BYTES, "max_log_bytes": MAX_LOG_BYTES,
+          "max_option_seconds": MAX_OPTION_SECONDS, "max_option_rate_hz": MAX_OPTION_RATE_HZ}
 
 
 def _chart(name: str) -> ChartModel:
@@ -140,3 +149,18 @@ def test_messages_escape_control_characters_and_terminal_sequences() -> None:
     assert printable("tab\there") == "tab\\there"
     long = str(Diagnostic("f.yaml", 1, "k" * 1000, "m" * 5000))
     assert len(long) < 1400 and " ... " in long
+
+
+@pytest.mark.parametrize("argv", [["simulate", "--horizon", "0.01"],
+                                  ["simulate", "--horizon", "1e-300"],
+                                  ["sweep", "--grid", "p_drop=0", "--horizon", "0.009",
+                                   "--no-cache"]])
+def test_a_horizon_of_less_than_two_base_steps_is_one_line(
+        argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: a horizon of one base step ran and ended in a traceback of the step metrics
+    (they need two samples)."""
+    assert MIN_HORIZON_STEPS == 2
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("error: horizon: a horizon of ") \
+        and err[0].endswith("is 1 base step of 0.01 s; give at least 2 (0.02 s)"), err

@@ -107,4 +107,52 @@ def test_linktest_to_simulate(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert res.links["sc"].stages == ("measured", "ooo_removal")
     assert np.all(res.links["sc"].sent == 30)
     assert main(["chart", "from-trace", str(tmp_path / "none.csv"), str(chart)]) == 2
-    assert "none.csv: cannot read the trace" in capsys.readouterr().err
+    assert "none.csv: cannot read file: No such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("content", "want"), [
+    (b"seq,lost,delay_s\n0,0,0.01\xd0\x01\n", ":2: not UTF-8 text (byte 0xd0 at column 9)"),
+    (b"seq,lost,delay_s\n0,0," + b"1" * 200_000 + b"\n",
+     ":2: not a CSV row: field larger than field limit"),
+    (b"seq,lost,delay_s\n0,0,0.01\n" * 200_000, "limit max_trace_bytes (4194304) exceeded"),
+])
+def test_a_trace_that_is_not_csv_text_is_one_line_and_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes, want: str) -> None:
+    """The audit: a binary trace, a huge cell or a huge file ended in a traceback."""
+    trace = tmp_path / "t.csv"
+    trace.write_bytes(content)
+    chart = tmp_path / "m.yaml"
+    assert main(["chart", "from-trace", str(trace), str(chart)]) == 2
+    line, = capsys.readouterr().err.splitlines()
+    assert str(trace) in line and want in line, line
+    assert not chart.exists()
+
+
+def test_from_trace_checks_its_output_first_and_keeps_the_trace(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    trace = tmp_path / "t.csv"
+    trace.write_text("seq,lost,delay_s\n0,0,0.01\n", encoding="utf-8")
+    assert main(["chart", "from-trace", str(trace), str(trace)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"error: OUT {trace}: is also the input CSV; give another file"]
+    assert trace.read_text(encoding="utf-8") == "seq,lost,delay_s\n0,0,0.01\n"
+    missing = tmp_path / "no" / "m.yaml"
+    assert main(["chart", "from-trace", str(tmp_path / "none.csv"), str(missing)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"error: OUT {missing}: cannot write the file: no such directory"]
+
+
+def test_from_trace_quotes_the_name_it_is_given(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: ``--name`` went into the chart's YAML as it was: a line break in it wrote
+    keys of its own into the chart."""
+    trace = tmp_path / "t.csv"
+    trace.write_text("seq,lost,delay_s\n0,0,0.01\n1,1,\n", encoding="utf-8")
+    chart = tmp_path / "m.yaml"
+    name = "m\nsample_time: 5"
+    assert main(["chart", "from-trace", str(trace), str(chart), "--name", name]) == 0
+    capsys.readouterr()
+    from ncs_fsm.chart.loader import load_chart
+
+    model = load_chart(str(chart))
+    assert model.name == name and model.sample_time == 0.01

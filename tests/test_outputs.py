@@ -288,3 +288,33 @@ def test_late_sweep_write_failure_is_the_same_one_line(capsys: pytest.CaptureFix
     assert code == 1 and "p_drop" in out and "written to" not in out
     assert err == [f"error: --out {tmp_path}: writing {tmp_path}/sweep.csv failed: is a "
                    "directory (the result above is complete; only the files are missing)"]
+
+
+def test_check_out_file_creates_nothing_and_names_the_reason(tmp_path: Path) -> None:
+    from ncs_fsm.cli.outputs import check_out_file
+
+    new = tmp_path / "new.csv"
+    assert check_out_file(str(new), "OUT") == str(new) and not new.exists()
+    (tmp_path / "f").write_text("x", encoding="utf-8")
+    for path, why in ((tmp_path, "is a directory; give a file name"),
+                      (tmp_path / "no" / "x.csv", "cannot write the file: no such directory"),
+                      (tmp_path / "f" / "x.csv", "cannot write the file: a part of the path is "
+                                                 "a file, not a directory")):
+        with pytest.raises(UsageError) as info:
+            check_out_file(str(path), "OUT")
+        assert str(info.value) == f"OUT {path}: {why}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+
+
+def test_check_not_input_compares_files_not_names(tmp_path: Path) -> None:
+    from ncs_fsm.cli.outputs import check_not_input
+
+    data = tmp_path / "in.csv"
+    data.write_text("x\n", encoding="utf-8")
+    (tmp_path / "link.csv").symlink_to(data)
+    check_not_input(str(tmp_path / "other.csv"), "--out", {"--input": str(data)})
+    check_not_input(str(data), "--out", {"--input": None})
+    with pytest.raises(UsageError) as info:
+        check_not_input(str(tmp_path / "link.csv"), "--out", {"--input": str(data)})
+    assert str(info.value) == f"--out {tmp_path / 'link.csv'}: is also the input --input; give " \
+                              "another file"

@@ -177,5 +177,83 @@ def test_a_key_file_is_read_bounded(tmp_path: Path, capsys: pytest.CaptureFixtur
         t0 = time.monotonic()
         assert main(["testbed", "run", "--key-file", path, "--horizon", "1"]) == 2
         line = _one_error_line(capsys)
-        assert line == f"error: --key-file: {path}: longer than a key of 4096 bytes (in hex)"
+        assert line == (f"error: --key-file: {path}: limit max_key_bytes (8194) exceeded: longer "
+                        "than a key of 4096 bytes (in hex)")
         assert time.monotonic() - t0 < 20.0
+
+
+# ------------------------------------------------------------ the audit of hostile inputs
+@pytest.mark.parametrize(("text", "want"), [
+    ("peer_timeout: abc\n", ":1: peer_timeout: expected a number, got 'abc'"),
+    ("peer-timeout: 1.0e+18\n", ":1: peer-timeout: limit max_option_seconds (86400) exceeded"),
+    ("flush_every: 0\n", ":1: flush_every: must be at least 1, got 0"),
+    ("clock: sundial\n", ":1: clock: expected one of wall, simulated, got 'sundial'"),
+    ("data: nowhere\n", ":1: data: expected HOST:PORT, got 'nowhere'"),
+    ("spin: [1, 2]\n", ":1: spin: expected one value"),
+    ("peer_timout: 1\n", ":1: peer_timout: not an option of a node config file; did you mean "
+                         "'peer_timeout'?"),
+    ("- 1\n", ":1: expected a mapping of option: value"),
+    ("a: !!python/object/apply:os.system [echo]\n", "the tag '!!python/object/apply:os.system'"),
+    ("a: &a [1, *a]\n", "recursive alias"),
+])
+def test_a_config_file_is_read_bounded_and_checked_as_the_options(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, want: str) -> None:
+    """The audit: --config was read with yaml.safe_load (an alias bomb, a FIFO, a binary file)
+    and its values used unchecked (a traceback at the first use of ``peer_timeout: abc``)."""
+    conf = tmp_path / "plant.yaml"
+    conf.write_text(text, encoding="utf-8")
+    assert main(["testbed", "plant", "--config", str(conf), "--out", str(tmp_path / "o")]) == 2
+    line = _one_error_line(capsys)
+    assert line.startswith(str(conf)) and want in line, line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_config_fifo_does_not_hang(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    fifo = tmp_path / "plant.yaml"
+    os.mkfifo(fifo)
+    t0 = time.monotonic()
+    assert main(["testbed", "plant", "--config", str(fifo)]) == 2
+    assert _one_error_line(capsys) == f"{fifo}:1: the file is empty"
+    assert time.monotonic() - t0 < 10
+
+
+def test_config_values_are_used_as_the_options_give_them(tmp_path: Path) -> None:
+    from ncs_fsm.cli import build_parser
+    from ncs_fsm.cli.testbed import load_config
+
+    conf = tmp_path / "plant.json"
+    conf.write_text('{"peer-timeout": 2, "data": "127.0.0.1:5000", "clock": "simulated", '
+                    '"flush_every": 3}', encoding="utf-8")
+    args = build_parser().parse_args(["testbed", "plant"])
+    assert load_config(str(conf), args.config_types) == {
+        "peer_timeout": 2.0, "data": ("127.0.0.1", 5000), "clock": "simulated",
+        "flush_every": 3}
+
+
+@pytest.mark.parametrize("argv", [
+    ["testbed", "linktest", "--duration", "1e18"],
+    ["testbed", "linktest", "--rate", "1e18"],
+    ["testbed", "stallcheck", "--duration", "1e9"],
+    ["testbed", "plant", "--start-timeout", "1e18"],
+    ["testbed", "run", "--peer-timeout", "1e18"],
+    ["testbed", "run", "--spin", "1e18"],
+])
+def test_times_and_rates_of_the_testbed_are_bounded(argv: list[str],
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: 1e18 s overflowed select()'s time_t (a traceback, in a node: a crashed node),
+    1e18 Hz a period under 1 ns, 1e9 s a stallcheck that never ends."""
+    t0 = time.monotonic()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and f"argument {argv[2]}: limit max_option_" in err[1], err
+    assert time.monotonic() - t0 < 5
+
+
+def test_linktest_trace_is_checked_before_the_packets(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    bad = "/proc/ncs-fsm-no-such-dir/link.csv"  # unwritable, even for root
+    t0 = time.monotonic()
+    assert main(["testbed", "linktest", "--duration", "30", "--trace", bad]) == 2
+    assert _one_error_line(capsys) == f"error: --trace {bad}: cannot write the file: no such " \
+                                      "directory"
+    assert time.monotonic() - t0 < 5

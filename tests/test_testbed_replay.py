@@ -147,3 +147,36 @@ def test_a_log_the_replay_does_not_reproduce(run_dir: tuple[Path, dict[str, Any]
     _edit_log(d2 / "plant.csv", "step.actuator.out", 5, "3")  # no actuator packet in step 3
     code, _, err = _replay(capsys, str(d2))
     assert code == 2 and f"{d2 / 'plant.csv'}:7: step.actuator.out = 3, but" in err
+
+
+@pytest.mark.parametrize(("damage", "want"), [
+    ("fifo", "plant.status.json: cannot read file: not a regular file"),
+    ("deep", "plant.status.json: not a status file: lists or objects nested too deep"),
+    ("latin1", "plant.status.json:1: not UTF-8 text (byte 0xe9 at column 8)"),
+    ("steps", "plant.status.json: steps: expected a whole number of steps, got 'nan'"),
+    ("cell", "plant.csv:3: y: not a number: 'abc'"),
+    ("binary", "plant.csv:1: not UTF-8 text"),
+])
+def test_a_damaged_run_directory_is_one_line(run_dir: tuple[Path, dict[str, Any]],
+                                             tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                             damage: str, want: str) -> None:
+    """The audit: a FIFO or /dev/zero as a status file or log hung; a deeply nested status file,
+    a cell that is not a number, a binary log ended in a traceback."""
+    d = _copy(run_dir, tmp_path)
+    status, log = d / "plant.status.json", d / "plant.csv"
+    if damage == "fifo":
+        status.unlink()
+        os.mkfifo(status)
+    elif damage == "deep":
+        status.write_text("[" * 100_000 + "]" * 100_000, encoding="utf-8")
+    elif damage == "latin1":
+        status.write_bytes(b'{"a": "\xe9"}')
+    elif damage == "steps":
+        st = json.loads(status.read_text(encoding="utf-8"))
+        status.write_text(json.dumps({**st, "steps": float("nan")}), encoding="utf-8")
+    elif damage == "cell":
+        _edit_log(log, "y", 1, "abc")
+    else:
+        shutil.copy("/bin/ls", log)
+    code, _, err = _replay(capsys, str(d))
+    assert code == 2 and len(err.splitlines()) == 1 and want in err, err

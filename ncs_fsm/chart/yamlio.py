@@ -24,9 +24,7 @@ flow collection (``{a: 1,\tb: 2}``), which YAML allows and PyYAML rejects.
 
 from __future__ import annotations
 
-import os
 import re
-import select
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -39,12 +37,12 @@ from yaml.events import AliasEvent, MappingStartEvent, SequenceStartEvent
 from yaml.resolver import Resolver
 
 from ..errors import Diagnostic, LoadError, limit_exceeded
+from ..userfile import read_text
 
 MAX_FILE_BYTES = 1024 * 1024  # bytes read from one chart or diagram file
 MAX_YAML_DEPTH = 64  # lists and mappings nested inside each other
 MAX_YAML_NODES = 20_000  # values (scalars, lists, mappings) after alias expansion
 MAX_REPARSE_CHARS = 256 * 1024  # a longer text keeps libyaml's wording of a syntax error
-PIPE_WAIT_SECONDS = 2.0  # a pipe given as a file is read until it is silent this long
 
 _TAG = "tag:yaml.org,2002:"
 _PLAIN_TAGS = frozenset(_TAG + t for t in ("str", "int", "float", "bool", "null", "seq", "map"))
@@ -337,51 +335,10 @@ def read_yaml(text: str, file: str) -> Node:
 
 
 def read_text_file(path: str) -> str:
-    """A file's text: at most :data:`MAX_FILE_BYTES` bytes of UTF-8, else a located error.
-
-    The file is opened without blocking, so that a pipe or a terminal given as a file cannot
-    make reading wait for ever: it is read until it ends or has given nothing for
-    :data:`PIPE_WAIT_SECONDS`."""
-    try:
-        data = _read_bounded(path, MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise LoadError([Diagnostic(path, 0, "", "cannot read file: "
-                                    f"{exc.strerror or exc}")]) from None
-    except ValueError as exc:  # a path with a NUL character
-        raise LoadError([Diagnostic(path, 0, "", f"cannot read file: {exc}")]) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise LoadError([Diagnostic(path, 0, "", limit_exceeded(
-            "max_file_bytes", MAX_FILE_BYTES, "the file is larger (a chart or diagram is a few "
-            "kilobytes)"))])
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        start = data.rfind(b"\n", 0, exc.start) + 1
-        line = data.count(b"\n", 0, start) + 1
-        col = len(data[start:exc.start].decode("utf-8", errors="replace")) + 1
-        raise LoadError([Diagnostic(path, line, "", f"not UTF-8 text (byte "
-                                    f"0x{data[exc.start]:02x} at column {col})")]) from None
-
-
-def _read_bounded(path: str, limit: int) -> bytes:
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    try:
-        parts: list[bytes] = []
-        size = 0
-        while size < limit:
-            try:
-                chunk = os.read(fd, min(limit - size, 1 << 20))
-            except BlockingIOError:  # a pipe or terminal with nothing to read yet
-                if not select.select([fd], [], [], PIPE_WAIT_SECONDS)[0]:
-                    break
-                continue
-            if not chunk:
-                break
-            parts.append(chunk)
-            size += len(chunk)
-        return b"".join(parts)
-    finally:
-        os.close(fd)
+    """A chart's, diagram's or study's text: at most :data:`MAX_FILE_BYTES` bytes of UTF-8,
+    read without blocking (:mod:`ncs_fsm.userfile`), else a located error."""
+    return read_text(path, MAX_FILE_BYTES, "max_file_bytes",
+                     "the file is larger (a chart or diagram is a few kilobytes)")
 
 
 def read_yaml_file(path: str) -> Node:

@@ -90,8 +90,10 @@ def cmd_chart_run(args: argparse.Namespace) -> int:
     every = args.every or default_every(model)
     inputs = csv_inputs(model, args.input, args.ticks) if args.input else \
         builtin_inputs(model, inst, args.ticks, every)
-    from .outputs import open_out_file
+    from .outputs import check_not_input, open_out_file
 
+    if args.out:
+        check_not_input(args.out, "--out", {"FILE": args.file, "--input": args.input})
     out = open_out_file(args.out) if args.out else sys.stdout  # checked before the run
     writer: csv.DictWriter[str] | None = None
     try:
@@ -158,15 +160,18 @@ def cmd_chart_from_trace(args: argparse.Namespace) -> int:
     import os
 
     from ..chart.trace import read_trace_csv, trace_chart_text
+    from .outputs import check_not_input, check_out_file, open_out_file, reason
 
+    check_out_file(args.out, "OUT")
+    check_not_input(args.out, "OUT", {"CSV": args.trace})
     packets = read_trace_csv(args.trace)
     name = args.name or os.path.splitext(os.path.basename(args.out))[0]
     text = trace_chart_text(packets, name, args.sample_time, os.path.basename(args.trace))
-    try:
-        with open(args.out, "w", encoding="utf-8") as f:
+    try:  # opened once the chart is made: a bad trace leaves no file behind
+        with open_out_file(args.out, "OUT") as f:
             f.write(text)
     except OSError as exc:
-        raise UsageError(f"{args.out}: cannot write the chart: {exc}") from None
+        raise UsageError(f"OUT {args.out}: cannot write the chart: {reason(exc)}") from None
     lost = sum(p.lost for p in packets)
     print(f"{args.out}: chart '{name}' replaying {len(packets)} packets ({lost} lost)")
     return EXIT_OK

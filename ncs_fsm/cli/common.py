@@ -219,6 +219,36 @@ def _number(text: str) -> float:
     return v
 
 
+# Times and rates of the test-bed options (time-outs, waits, durations, busy-wait margins, packet
+# and step rates) are bounded, so that no value overflows the system's clocks and time-outs
+# (select() takes at most a time_t) and none asks for more than a day of waiting.
+MAX_OPTION_SECONDS = 86_400  # limit max_option_seconds
+MAX_OPTION_RATE_HZ = 1_000_000  # limit max_option_rate_hz: a period of 1 microsecond
+
+
+def _bounded(v: float, limit: int, name: str, unit: str) -> float:
+    if v > limit:
+        from ..errors import limit_exceeded
+
+        raise argparse.ArgumentTypeError(limit_exceeded(name, limit, f"got {v:g} {unit}"))
+    return v
+
+
+def _seconds(text: str) -> float:
+    """A time-out, a wait or a duration: positive, at most max_option_seconds."""
+    return _bounded(_positive(text), MAX_OPTION_SECONDS, "max_option_seconds", "s")
+
+
+def _seconds0(text: str) -> float:
+    """A margin of seconds that may be 0 (``--spin``), at most max_option_seconds."""
+    return _bounded(_nonneg(text), MAX_OPTION_SECONDS, "max_option_seconds", "s")
+
+
+def _rate(text: str) -> float:
+    """A rate in Hz: positive, at most max_option_rate_hz."""
+    return _bounded(_positive(text), MAX_OPTION_RATE_HZ, "max_option_rate_hz", "Hz")
+
+
 def _probability(text: str) -> float:
     v = _number(text)
     if not 0.0 <= v <= 1.0:

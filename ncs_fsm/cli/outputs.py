@@ -19,9 +19,11 @@ import tempfile
 from collections.abc import Callable
 from typing import TextIO
 
+from ..errors import printable
 from .common import EXIT_FAIL, EXIT_OK, UsageError
 
-__all__ = ["check_out_dir", "open_out_file", "write_failure", "reason", "written"]
+__all__ = ["check_not_input", "check_out_dir", "check_out_file", "open_out_file",
+           "write_failure", "reason", "written"]
 
 _REASONS = {
     errno.EROFS: "read-only file system",
@@ -71,6 +73,41 @@ def check_out_dir(path: str, option: str = "--out") -> str:
     return path
 
 
+def check_out_file(path: str, option: str = "--out") -> str:
+    """Check, without creating it, that the file ``path`` can be written when the work is done:
+    not a directory, in an existing directory where files can be made (or an existing file that
+    can be written). Returns ``path``; raises the one-line UsageError of :func:`open_out_file`."""
+    if not path:
+        raise UsageError(f"{option}: empty path")
+    try:
+        if os.path.isdir(path):
+            raise UsageError(f"{option} {path}: is a directory; give a file name")
+        if os.path.exists(path):
+            ok, err = os.access(path, os.W_OK), errno.EACCES
+        else:
+            parent = os.path.dirname(path) or "."
+            if not os.path.isdir(parent):
+                err = errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
+                ok = False
+            else:
+                ok, err = os.access(parent, os.W_OK | os.X_OK), errno.EACCES
+    except ValueError as exc:  # a NUL in the path
+        raise UsageError(f"{option} {path}: cannot write the file: {exc}") from None
+    if not ok:
+        if err == errno.EACCES and _read_only(path):
+            err = errno.EROFS
+        raise UsageError(f"{option} {path}: cannot write the file: {_REASONS[err]}")
+    return path
+
+
+def _read_only(path: str) -> bool:
+    try:
+        st = os.statvfs(os.path.dirname(os.path.abspath(path)))
+    except OSError:
+        return False
+    return bool(st.f_flag & os.ST_RDONLY)
+
+
 def open_out_file(path: str, option: str = "--out") -> TextIO:
     """Open ``path`` for writing text (UTF-8, newline=''), or raise a one-line UsageError."""
     if not path:
@@ -83,11 +120,23 @@ def open_out_file(path: str, option: str = "--out") -> TextIO:
         raise UsageError(f"{option} {path}: cannot write the file: {reason(exc)}") from None
 
 
+def check_not_input(path: str, option: str, inputs: dict[str, str | None]) -> None:
+    """An output file must not be one of the command's inputs (``{"--input": path, ...}``):
+    opening it for writing would empty the input before it is read."""
+    for name, given in inputs.items():
+        try:
+            same = bool(given) and os.path.samefile(path, str(given))
+        except (OSError, ValueError):  # one of them does not exist (yet): not the same file
+            same = False
+        if same:
+            raise UsageError(f"{option} {path}: is also the input {name}; give another file")
+
+
 def write_failure(option: str, path: str, exc: OSError) -> str:
     """The line printed when writing outputs fails after the result has been printed."""
     where = getattr(exc, "filename", None) or path
-    return (f"error: {option} {path}: writing {where} failed: {reason(exc)} (the result above is "
-            "complete; only the files are missing)")
+    return printable(f"error: {option} {path}: writing {where} failed: {reason(exc)} (the "
+                     "result above is complete; only the files are missing)")
 
 
 def written(out: str, write: Callable[[], object], what: str, quiet: bool = False) -> int:

@@ -7,17 +7,19 @@ import json
 import sys
 from typing import Any
 
+from ..errors import LoadError
 from .common import (
     EXIT_FAIL,
     EXIT_OK,
     UsageError,
     _cpu,
-    _nonneg,
     _number,
     _Parser,
-    _positive,
     _positive_int,
+    _rate,
     _scenario_kwargs,
+    _seconds,
+    _seconds0,
     add_scenario_options,
     examples,
     json_clean,
@@ -94,19 +96,59 @@ def _auth_line(d: dict[str, Any]) -> str:
     return "authentication: none (--no-auth): forged datagrams are only bounded, not detected"
 
 
+# The options a node's --config file may give, as keys (``peer_timeout`` or ``peer-timeout``).
+CONFIG_KEYS = ("key_file", "clock", "peer_timeout", "start_timeout", "reply_timeout", "data_wait",
+               "safe_u", "flush_every", "out", "fifo", "cpu", "spin", "data", "sync",
+               "peer_data", "peer_sync")
+
+
+def config_types(p: argparse.ArgumentParser) -> dict[str, tuple[Any, Any]]:
+    """The type and choices of each option of :data:`CONFIG_KEYS`, from the parser itself: a
+    config file's values are checked as the same options on the command line are."""
+    return {a.dest: (a.type, a.choices) for a in p._actions if a.dest in CONFIG_KEYS}
+
+
+def load_config(path: str, types: dict[str, tuple[Any, Any]]) -> dict[str, Any]:
+    """A node config file (a JSON or YAML mapping ``option: value``), read bounded like every
+    file a user names; each value checked by its option's type. LoadError: file:line: key."""
+    from ..chart.yamlio import read_yaml_file
+    from ..errors import Diagnostic, did_you_mean
+
+    root = read_yaml_file(path)
+    if not isinstance(root.value, dict):
+        raise LoadError([Diagnostic(path, root.line, "", "expected a mapping of option: value "
+                                    "(a node config file)")])
+    out: dict[str, Any] = {}
+    for key, node in root.value.items():
+        name = key.replace("-", "_")
+
+        def bad(message: str, key: str = key, line: int = node.line) -> LoadError:
+            return LoadError([Diagnostic(path, line, key, message)])
+        if name not in types:
+            raise bad("not an option of a node config file" + did_you_mean(name, CONFIG_KEYS))
+        v = node.value
+        if isinstance(v, bool) or not isinstance(v, str | int | float):
+            raise bad("expected one value, as the option takes it on the command line")
+        kind, choices = types[name]
+        text = repr(v) if isinstance(v, float) else str(v)
+        try:
+            value = kind(text) if kind is not None else text
+        except argparse.ArgumentTypeError as exc:
+            raise bad(str(exc)) from None
+        if choices is not None and value not in choices:
+            raise bad(f"expected one of {', '.join(choices)}, got {text!r}")
+        if name in out:
+            raise bad(f"given twice (as {name} and {name.replace('_', '-')})")
+        out[name] = value
+    return out
+
+
 def cmd_testbed_node(args: argparse.Namespace) -> int:
     from ..testbed.clock import DEFAULT_SPIN_S
     from ..testbed.node import default_options, run_node
-    from ..testbed.run import load_config
 
-    conf: dict[str, Any] = {}
-    if args.config:
-        try:
-            conf = load_config(args.config)
-        except (OSError, ValueError) as exc:
-            raise UsageError(f"--config: {exc}") from None
-    for name in ("key_file", "clock", "peer_timeout", "start_timeout", "reply_timeout",
-                 "data_wait", "safe_u", "flush_every", "out", "fifo", "cpu", "spin"):
+    conf = load_config(args.config, args.config_types) if args.config else {}
+    for name in CONFIG_KEYS:  # the command line wins
         if getattr(args, name) is None and name in conf:
             setattr(args, name, conf[name])
     scenario, key, _ = _testbed_common(args, ".")
@@ -119,14 +161,8 @@ def cmd_testbed_node(args: argparse.Namespace) -> int:
                            spin_s=DEFAULT_SPIN_S if args.spin is None else float(args.spin))
     from dataclasses import replace
 
-    addrs: dict[str, Any] = {}
-    for name in ("data", "sync", "peer_data", "peer_sync"):
-        val = getattr(args, name) or conf.get(name)
-        try:
-            if val is not None:
-                addrs[name] = val if isinstance(val, tuple) else _hostport(str(val))
-        except argparse.ArgumentTypeError as exc:
-            raise UsageError(f"--config {name}: {exc}") from None
+    addrs = {name: getattr(args, name) for name in ("data", "sync", "peer_data", "peer_sync")
+             if getattr(args, name) is not None}
     opts = replace(opts, **addrs)
     try:
         rep = run_node(args.node, scenario, opts)
@@ -242,6 +278,11 @@ def cmd_testbed_linktest(args: argparse.Namespace) -> int:
     if args.trace and args.netns:
         raise UsageError("--trace: not available with --netns yet (the log stays in the "
                          "namespace's process)")
+    if args.trace:
+        from .outputs import check_not_input, check_out_file
+
+        check_out_file(args.trace, "--trace")  # before the packets are sent
+        check_not_input(args.trace, "--trace", {"--key-file": args.key_file})
     arrivals: list[Any] = []
     try:
         if args.netns:
@@ -384,13 +425,13 @@ def add_commands(sub: Any) -> None:
         p.add_argument("--clock", choices=("wall", "simulated"), default=None,
                        help="wall: steps paced in real time; simulated: no pacing, as fast as "
                        "the lock-step goes (default: wall)")
-        p.add_argument("--peer-timeout", type=_positive, help="peer silent this long (s): stop "
+        p.add_argument("--peer-timeout", type=_seconds, help="peer silent this long (s): stop "
                        "(default: 1)")
-        p.add_argument("--start-timeout", type=_positive, help="wait for the peer at start (s) "
+        p.add_argument("--start-timeout", type=_seconds, help="wait for the peer at start (s) "
                        "(default: 20)")
-        p.add_argument("--reply-timeout", type=_positive, help="plant: wait for the reply "
+        p.add_argument("--reply-timeout", type=_seconds, help="plant: wait for the reply "
                        "this long (s) after the deadline (default: half a step)")
-        p.add_argument("--data-wait", type=_positive, help="controller: wait for the data of "
+        p.add_argument("--data-wait", type=_seconds, help="controller: wait for the data of "
                        "a pulse at most this long (s) (default: half a step)")
         p.add_argument("--safe-u", type=_number, help="plant: input held when the controller "
                        "is lost (default: its last value)")
@@ -400,12 +441,13 @@ def add_commands(sub: Any) -> None:
         p.add_argument("--fifo", type=_positive_int, metavar="PRIO",
                        help="run with SCHED_FIFO priority PRIO (needs root)")
         p.add_argument("--cpu", type=_cpu, metavar="N", help="pin the node to CPU N")
-        p.add_argument("--spin", type=_nonneg, metavar="SECONDS", help=SPIN_HELP)
+        p.add_argument("--spin", type=_seconds0, metavar="SECONDS", help=SPIN_HELP)
         p.add_argument("--no-network", action="store_true", help="links replaced by wires")
         p.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
         p.add_argument("--key-fd", type=_fd, metavar="N", help="read the HMAC key (raw bytes) "
                        "from inherited file descriptor N, to its end (how testbed run hands "
                        "each node its key)")
+        p.set_defaults(config_types=config_types(p))
     r = tsub.add_parser("run", help="run both nodes here, merge the logs, compute J",
                         epilog=examples(
         ("ncs-fsm testbed run --seed 3 --out out/rt", "the paper loop in real time"),
@@ -417,9 +459,9 @@ def add_commands(sub: Any) -> None:
                    "joined by a veth pair (needs root)")
     r.add_argument("--clock", choices=("wall", "simulated"), default="wall",
                    help="simulated: no pacing, as fast as the lock-step goes")
-    r.add_argument("--peer-timeout", type=_positive, default=1.0,
+    r.add_argument("--peer-timeout", type=_seconds, default=1.0,
                    help="a node whose peer is silent this long (s) stops")
-    r.add_argument("--reply-timeout", type=_positive, default=None,
+    r.add_argument("--reply-timeout", type=_seconds, default=None,
                    help="plant: wait for the reply this long (s) after the deadline (default: "
                    "half a step)")
     r.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY; "
@@ -428,7 +470,7 @@ def add_commands(sub: Any) -> None:
                    "docs/testbed.md for what that leaves open)")
     r.add_argument("--fifo", type=_positive_int, metavar="PRIO",
                    help="both nodes with SCHED_FIFO priority PRIO (needs root)")
-    r.add_argument("--spin", type=_nonneg, metavar="SECONDS", help=SPIN_HELP)
+    r.add_argument("--spin", type=_seconds0, metavar="SECONDS", help=SPIN_HELP)
     r.add_argument("--pin", action=argparse.BooleanOptionalAction, default=True,
                    help="pin the plant node to the last CPU and the controller node to the "
                    "first, where there are two or more")
@@ -446,8 +488,8 @@ def add_commands(sub: Any) -> None:
         ("ncs-fsm testbed linktest --rate 100 --duration 10", "over loopback"),
         ("ncs-fsm testbed linktest --netns --json", "across a veth pair (root), as JSON"),
         ("ncs-fsm testbed linktest --trace link.csv", "per packet, for chart from-trace")))
-    lt.add_argument("--rate", type=_positive, default=100.0, help="packets per second")
-    lt.add_argument("--duration", type=_positive, default=5.0, help="seconds")
+    lt.add_argument("--rate", type=_rate, default=100.0, help="packets per second")
+    lt.add_argument("--duration", type=_seconds, default=5.0, help="seconds")
     lt.add_argument("--mode", choices=("thread", "process"), default="process",
                     help="where the receiver runs: a thread of this process or a process of "
                     "its own")
@@ -461,8 +503,8 @@ def add_commands(sub: Any) -> None:
                          "the floor under any real-time step", epilog=examples(
         ("ncs-fsm testbed stallcheck --duration 10", "every CPU, alone then together"),
         ("ncs-fsm testbed stallcheck --alone --rate 1000 --json", "each CPU alone, 1 kHz step")))
-    sc.add_argument("--duration", type=_positive, default=10.0, help="seconds per check")
-    sc.add_argument("--rate", type=_positive, default=100.0,
+    sc.add_argument("--duration", type=_seconds, default=10.0, help="seconds per check")
+    sc.add_argument("--rate", type=_rate, default=100.0,
                     help="step rate whose period the gaps are compared with (Hz)")
     sc.add_argument("--cpu", type=_cpu, action="append", metavar="N",
                     help="check CPU N (repeatable; default: every CPU available)")

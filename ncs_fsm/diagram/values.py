@@ -28,6 +28,7 @@ from .file import PARAM_KINDS, DiagramSpec, finite, shown
 TOL = 1e-9
 
 MAX_HORIZON_STEPS = 1_000_000  # base steps of one run (horizon / base step); dead time too
+MIN_HORIZON_STEPS = 2  # base steps of one run at least: the step metrics need two samples
 
 _WANT = {"real": "a finite number", "time": "a finite number of seconds >= 0",
          "period": "a finite number of seconds > 0", "weight": "a finite number >= 0"}
@@ -233,4 +234,10 @@ def horizon_ticks(spec: DiagramSpec, h: float, horizon: float, from_file: bool) 
     ticks = int(round(x))
     if abs(ticks * h - horizon) > TOL * horizon:
         ticks = math.ceil(x)
+    if ticks < MIN_HORIZON_STEPS:  # a step response needs two samples
+        msg = (f"a horizon of {horizon:g} s is {ticks} base step{'s' if ticks != 1 else ''} of "
+               f"{h:g} s; give at least {MIN_HORIZON_STEPS} ({MIN_HORIZON_STEPS * h:g} s)")
+        if from_file:
+            raise LoadError([Diagnostic(spec.file, spec.horizon_line, "horizon", msg)])
+        raise ParameterError(f"horizon: {msg}")
     return ticks

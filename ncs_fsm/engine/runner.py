@@ -16,6 +16,7 @@ empty while it is inactive: Stateflow's "child activity"), then the outputs.
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -109,14 +110,31 @@ def builtin_inputs(model: ChartModel, inst: ChartInstance, ticks: int,
 _TRUE, _FALSE = ("1", "true"), ("", "0", "false")
 
 
+# bytes of a ``chart run --input`` CSV (limit max_input_csv_bytes): a million ticks of a few
+# columns; read without blocking, like every file a user names (ncs_fsm/userfile.py)
+MAX_INPUT_CSV_BYTES = 128 * 1024 * 1024
+
+
 def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[TickInput]:
+    """The inputs of the first ``ticks`` rows of a CSV file. The file is read and every one of
+    those rows checked before this returns (a bad file fails before the run writes anything);
+    they are parsed again one by one as the run takes them (memory does not grow with ticks)."""
+    from ..userfile import read_text
+
+    text = read_text(path, MAX_INPUT_CSV_BYTES, "max_input_csv_bytes",
+                     "the input CSV is larger")
+    for _ in _csv_inputs(model, text, path, ticks):
+        pass
+    return _csv_inputs(model, text, path, ticks)
+
+
+def _csv_inputs(model: ChartModel, text: str, path: str, ticks: int) -> Iterator[TickInput]:
+    reader = csv.DictReader(io.StringIO(text, newline=""))
     try:
-        fh = open(path, newline="", encoding="utf-8")  # noqa: SIM115 - closed by the with below
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    with fh:
-        reader = csv.DictReader(fh)
-        _check_header(model, reader.fieldnames or [], path)
+        if not reader.fieldnames:
+            raise InputError(f"{path}:1: the file is empty (expected a header row naming the "
+                             "inputs, then a row per tick)")
+        _check_header(model, reader.fieldnames, path)
         events = [e for e in model.events if e in (reader.fieldnames or [])]
         for lineno, line in enumerate(reader, start=2):
             if lineno - 2 >= ticks:
@@ -127,6 +145,8 @@ def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[TickInput]:
                 raise InputError(f"{path}:{lineno}: {exc}") from None
             yield TickInput(_parse_row(model, line, path, lineno),
                             _parse_events(events, line, path, lineno), msgs)
+    except csv.Error as exc:  # an unterminated quote, a cell over the csv module's limit
+        raise InputError(f"{path}:{max(1, reader.reader.line_num)}: not a CSV row: {exc}") from None
 
 
 def _check_header(model: ChartModel, fieldnames: Sequence[str], path: str) -> None:

@@ -95,20 +95,46 @@ class StepLog:
         self.close()
 
 
+# bytes of one node log read back (limit max_log_bytes): a run of max_horizon_steps steps of a
+# few dozen columns
+MAX_LOG_BYTES = 1024 * 1024 * 1024
+
+
 def read_log(path: str) -> dict[str, np.ndarray]:
-    """Columns of a node log as float arrays (empty cells and ``nan`` are NaN)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        text = fh.read()
+    """Columns of a node log as float arrays (empty cells and ``nan`` are NaN). The file is read
+    as every file a user names is (:mod:`ncs_fsm.userfile`: a regular file, at most
+    :data:`MAX_LOG_BYTES`); a cell that is not a number is a LoadError at its line."""
+    from ..errors import Diagnostic, LoadError
+    from ..userfile import read_text
+
+    text = read_text(path, MAX_LOG_BYTES, "max_log_bytes", "the log is larger", regular=True)
     complete = text if text.endswith("\n") else text[: text.rfind("\n") + 1]
-    rows = list(csv.reader(complete.splitlines()))
+    try:
+        rows = list(csv.reader(complete.splitlines()))
+    except csv.Error as exc:
+        raise LoadError([Diagnostic(path, 0, "", f"not a node log: {exc}")]) from None
     if not rows:
         return {}
-    names, data = rows[0], [r for r in rows[1:] if len(r) == len(rows[0])]
+    names, data = rows[0], [(i, r) for i, r in enumerate(rows[1:], start=2)
+                            if len(r) == len(rows[0])]
     out = {}
-    for i, n in enumerate(names):
-        out[n] = np.array([float(r[i]) if r[i] != "" else np.nan for r in data],
-                          dtype=np.float64)
+    for j, n in enumerate(names):
+        try:
+            out[n] = np.array([float(r[j]) if r[j] != "" else np.nan for _, r in data],
+                              dtype=np.float64)
+        except ValueError:
+            line, cell = next((ln, r[j]) for ln, r in data if not _number(r[j]))
+            raise LoadError([Diagnostic(path, line, n, f"not a number: {cell[:40]!r}")]) \
+                from None
     return out
+
+
+def _number(cell: str) -> bool:
+    try:
+        float(cell or "nan")
+    except ValueError:
+        return False
+    return True
 
 
 def write_mat(path: str, tables: Mapping[str, Mapping[str, np.ndarray]],

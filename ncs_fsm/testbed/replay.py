@@ -125,14 +125,21 @@ def _close(a: float, b: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= 1e-9
 
 
+MAX_STATUS_BYTES = 16 * 1024 * 1024  # bytes of a node's status file (limit max_status_bytes)
+
+
 def _json(path: str) -> dict[str, Any]:
+    from ..userfile import read_text
+
+    text = read_text(path, MAX_STATUS_BYTES, "max_status_bytes", "the status file is larger",
+                     regular=True)
     try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ReplayError(f"{path}:{exc.lineno}: not a status file: {exc.msg}") from None
-    except OSError as exc:
-        raise ReplayError(f"{path}: cannot read: {exc.strerror}") from None
+    except RecursionError:
+        raise ReplayError(f"{path}: not a status file: lists or objects nested too deep") \
+            from None
     if not isinstance(data, dict):
         raise ReplayError(f"{path}:1: not a status file: expected a JSON object")
     return data
@@ -184,7 +191,10 @@ def read_run(out_dir: str) -> RunFiles:
         if not os.path.exists(path):
             raise ReplayError(f"{out_dir}: not a test-bed run directory (no {np_.name}.csv)")
         log = read_log(path)
-        steps = int(status[np_.name].get("steps", -1))
+        steps = status[np_.name].get("steps", -1)
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ReplayError(f"{paths[np_.name]}: steps: expected a whole number of steps, "
+                              f"got {str(steps)[:40]!r}")
         rows = len(log.get("k", ()))
         if rows != steps:
             raise ReplayError(f"{path}:{rows + 2}: truncated: {rows} steps logged, the status "

@@ -148,10 +148,13 @@ class TestbedResult:
 def read_key(path: str | None) -> bytes | None:
     """The HMAC key from ``path`` (hex text or raw bytes), else from ``$NCS_FSM_KEY`` (hex)."""
     if path:
-        with open(path, "rb") as fh:  # bounded: /dev/zero is not a key
-            raw = fh.read(2 * MAX_KEY + 3)
-        if len(raw) > 2 * MAX_KEY + 2:
-            raise ValueError(f"{path}: longer than a key of {MAX_KEY} bytes (in hex)")
+        from ..userfile import read_bytes
+
+        try:  # bounded and unblocking: /dev/zero and a FIFO are not keys
+            raw = read_bytes(path, 2 * MAX_KEY + 2, "max_key_bytes",
+                             f"longer than a key of {MAX_KEY} bytes (in hex)")
+        except LoadError as exc:
+            raise ValueError(str(exc)) from None
         text = raw.strip()
         try:
             key = bytes.fromhex(text.decode("ascii"))
@@ -167,17 +170,6 @@ def read_key(path: str | None) -> bytes | None:
     if not 16 <= len(key) <= MAX_KEY:
         raise ValueError(f"the HMAC key must be 16 to {MAX_KEY} bytes, got {len(key)}")
     return key
-
-
-def load_config(path: str) -> dict[str, Any]:
-    """A node config file (JSON or YAML mapping; keys like the options: ``peer_data``...)."""
-    import yaml
-
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a mapping of option: value")
-    return {str(k).replace("-", "_"): v for k, v in data.items()}
 
 
 def free_ports(n: int, host: str = LOOPBACK) -> list[int]:

@@ -1,0 +1,59 @@
+"""The bounded reader of every file a user names (ncs_fsm/userfile.py): a FIFO does not hang,
+/dev/zero stops at the limit, a directory, a missing file and bytes that are not UTF-8 are one
+located line each, a byte-order mark is dropped."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from ncs_fsm.errors import LoadError
+from ncs_fsm.userfile import read_bytes, read_text
+
+
+def _message(call: object) -> str:
+    with pytest.raises(LoadError) as info:
+        call()  # type: ignore[operator]
+    assert len(info.value.diagnostics) == 1
+    return str(info.value)
+
+
+def test_a_fifo_without_a_writer_is_read_at_once(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    t0 = time.monotonic()
+    assert read_bytes(str(fifo), 100, "max_x") == b""
+    assert time.monotonic() - t0 < 1.0
+
+
+def test_a_fifo_is_refused_where_a_regular_file_is_wanted(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    assert _message(lambda: read_bytes(str(fifo), 100, "max_x", regular=True)) == \
+        f"{fifo}: cannot read file: not a regular file"
+
+
+def test_dev_zero_stops_at_the_limit() -> None:
+    assert _message(lambda: read_bytes("/dev/zero", 1000, "max_x", "too long")) == \
+        "/dev/zero: limit max_x (1000) exceeded: too long"
+    assert len(read_bytes(__file__, 10 ** 6, "max_x")) == os.path.getsize(__file__)
+
+
+def test_a_directory_a_missing_file_and_a_nul_are_one_line(tmp_path: Path) -> None:
+    assert _message(lambda: read_bytes(str(tmp_path), 100, "max_x")) == \
+        f"{tmp_path}: cannot read file: Is a directory"
+    assert _message(lambda: read_bytes(str(tmp_path / "no"), 100, "max_x")) == \
+        f"{tmp_path / 'no'}: cannot read file: No such file or directory"
+    assert "embedded null byte" in _message(lambda: read_bytes("a\0b", 100, "max_x"))
+
+
+def test_text_is_utf8_without_its_byte_order_mark(tmp_path: Path) -> None:
+    p = tmp_path / "t.csv"
+    p.write_bytes(b"\xef\xbb\xbfa,b\n1,2\n")
+    assert read_text(str(p), 100, "max_x") == "a,b\n1,2\n"
+    p.write_bytes(b"a,b\n1,\xe9\n")
+    assert _message(lambda: read_text(str(p), 100, "max_x")) == \
+        f"{p}:2: not UTF-8 text (byte 0xe9 at column 3)"
