@@ -63,6 +63,8 @@ class LoadError(NcsError):
     diagnostics: list[Diagnostic] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        # the same problem found twice (a bad chart used by two links) is reported once
+        self.diagnostics = list(dict.fromkeys(self.diagnostics))
         super().__init__(str(self))
 
     def __str__(self) -> str:

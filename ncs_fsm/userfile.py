@@ -13,17 +13,22 @@ much memory or end in a traceback:
   its line and column;
 - every problem (missing, unreadable, a directory, a symlink loop, a NUL in the path, the
   limit) is a :class:`~ncs_fsm.errors.LoadError` of one located line.
+
+An output file is opened with :func:`open_text_for_writing`, which refuses a FIFO that no
+process reads instead of waiting for one.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import select
 import stat
+from typing import TextIO
 
 from .errors import Diagnostic, LoadError, limit_exceeded
 
-__all__ = ["PIPE_WAIT_SECONDS", "read_bytes", "read_text"]
+__all__ = ["PIPE_WAIT_SECONDS", "open_text_for_writing", "read_bytes", "read_text"]
 
 PIPE_WAIT_SECONDS = 2.0  # a pipe given as a file is read until it is silent this long
 
@@ -82,3 +87,17 @@ def read_text(path: str, limit: int, limit_name: str, detail: str = "",
               regular: bool = False) -> str:
     """The UTF-8 text of ``path``, read as :func:`read_bytes` reads it."""
     return decode(read_bytes(path, limit, limit_name, detail, regular), path)
+
+
+def open_text_for_writing(path: str) -> TextIO:
+    """``path`` opened for writing UTF-8 text (newline='', truncated or created). A FIFO that
+    no process reads is refused at once (OSError ENXIO) instead of waiting for a reader for
+    ever; one that is read (``--out >(gzip > x.gz)``) is written as a file is."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NONBLOCK, 0o666)
+    try:
+        flags = fcntl.fcntl(fd, fcntl.F_GETFL)
+        fcntl.fcntl(fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
+        return open(fd, "w", newline="", encoding="utf-8")  # noqa: SIM115 - the caller closes
+    except BaseException:
+        os.close(fd)
+        raise

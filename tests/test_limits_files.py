@@ -164,3 +164,18 @@ def test_a_horizon_of_less_than_two_base_steps_is_one_line(
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("error: horizon: a horizon of ") \
         and err[0].endswith("is 1 base step of 0.01 s; give at least 2 (0.02 s)"), err
+
+
+def test_the_same_problem_found_twice_is_reported_once(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: a diagram whose two links use one unreadable chart printed its line twice."""
+    d = Diagnostic("a.yaml", 3, "x", "bad")
+    assert LoadError([d, Diagnostic("a.yaml", 4, "x", "bad"), d]).diagnostics == \
+        [d, Diagnostic("a.yaml", 4, "x", "bad")]
+    (tmp_path / "dir").mkdir()
+    diagram = tmp_path / "loop.yaml"
+    diagram.write_text((CHARTS / "paper_loop.yaml").read_text(encoding="utf-8").replace(
+        "chart: packet_drop.yaml", f"chart: {tmp_path / 'dir'}"), encoding="utf-8")
+    assert main(["simulate", str(diagram), "--horizon", "0.5"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"{tmp_path / 'dir'}: cannot read file: Is a directory"]

@@ -318,3 +318,18 @@ def test_check_not_input_compares_files_not_names(tmp_path: Path) -> None:
         check_not_input(str(tmp_path / "link.csv"), "--out", {"--input": str(data)})
     assert str(info.value) == f"--out {tmp_path / 'link.csv'}: is also the input --input; give " \
                               "another file"
+
+
+def test_an_output_fifo_that_nobody_reads_is_one_line(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: ``chart from-trace ... FIFO`` (or ``chart run --out FIFO``) waited for ever."""
+    fifo = tmp_path / "out.csv"
+    os.mkfifo(fifo)
+    trace = tmp_path / "t.csv"
+    trace.write_text("seq,lost,delay_s\n0,0,0.01\n", encoding="utf-8")
+    for argv, option in ((["chart", "from-trace", str(trace), str(fifo)], "OUT"),
+                         (["chart", "run", "charts/packet_drop.yaml", "--out", str(fifo)],
+                          "--out")):
+        assert main(argv) == 2
+        assert capsys.readouterr().err.splitlines() == [
+            f"error: {option} {fifo}: cannot write the file: a FIFO that no process reads"]

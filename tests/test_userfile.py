@@ -57,3 +57,19 @@ def test_text_is_utf8_without_its_byte_order_mark(tmp_path: Path) -> None:
     p.write_bytes(b"a,b\n1,\xe9\n")
     assert _message(lambda: read_text(str(p), 100, "max_x")) == \
         f"{p}:2: not UTF-8 text (byte 0xe9 at column 3)"
+
+
+def test_an_output_fifo_without_a_reader_is_refused_at_once(tmp_path: Path) -> None:
+    import errno
+
+    from ncs_fsm.userfile import open_text_for_writing
+
+    fifo = tmp_path / "out"
+    os.mkfifo(fifo)
+    t0 = time.monotonic()
+    with pytest.raises(OSError) as info:
+        open_text_for_writing(str(fifo))
+    assert info.value.errno == errno.ENXIO and time.monotonic() - t0 < 1.0
+    with open_text_for_writing(str(tmp_path / "f.csv")) as fh:
+        fh.write("a\r\nb\n")
+    assert (tmp_path / "f.csv").read_bytes() == b"a\r\nb\n"

@@ -51,7 +51,9 @@ def trace_from_arrivals(seqs: Sequence[int], latencies_ns: Sequence[int],
 
 
 def write_trace_csv(path: str, packets: Iterable[TracePacket]) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as f:
+    from ..userfile import open_text_for_writing
+
+    with open_text_for_writing(path) as f:  # a FIFO nobody reads: an error, not a hang
         w = csv.writer(f)
         w.writerow(HEADER)
         for p in packets:

@@ -35,6 +35,7 @@ _REASONS = {
     errno.EDQUOT: "disk quota exceeded",
     errno.ENAMETOOLONG: "file name too long",
     errno.ENOENT: "no such directory",
+    errno.ENXIO: "a FIFO that no process reads",
 }
 
 
@@ -114,8 +115,10 @@ def open_out_file(path: str, option: str = "--out") -> TextIO:
         raise UsageError(f"{option}: empty path")
     if os.path.isdir(path):
         raise UsageError(f"{option} {path}: is a directory; give a file name")
+    from ..userfile import open_text_for_writing
+
     try:
-        return open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        return open_text_for_writing(path)
     except OSError as exc:
         raise UsageError(f"{option} {path}: cannot write the file: {reason(exc)}") from None
 
