@@ -553,3 +553,17 @@ def test_shared_chart_models_are_thread_safe(monkeypatch: pytest.MonkeyPatch) ->
     for t in threads:
         t.join()
     assert not errors, errors
+
+
+def test_a_base_step_given_that_divides_no_rate_is_one_line() -> None:
+    """The audit: ``simulate --base-step 0.003`` printed nine located lines, one per block,
+    for one bad option value."""
+    spec = load_diagram_spec(str(PAPER))
+    with pytest.raises(ParameterError) as info:
+        build(spec, base_step=0.003, horizon=1.0)
+    assert str(info.value) == ("base_step: 0.003 s is not a divisor of every sample time: "
+                               "blocks.actuator.period (paper_loop.yaml:24) is 0.1 s, and 8 more")
+    with pytest.raises(ParameterError) as info:
+        build(spec, base_step=0.02, horizon=1.0)
+    assert str(info.value).endswith("blocks.ca.charts[0].sample_time (paper_loop.yaml:28) is "
+                                    "0.01 s, and 3 more")

@@ -24,8 +24,14 @@ case with ``signal.setitimer``. The parent gives the child an overall timeout, s
 code is seen too. Case ``i`` is generated from ``random.Random(SEED + i)``: a failure is
 reproduced from its number alone (``python tests/test_fuzz_loaders.py --child 0 N --only I``).
 
+The other files a command reads get a case in seven of each period (after its chart and diagram
+cases, so that their numbers stay as they were): an input CSV of ``chart run`` (read and run),
+a link trace of ``chart from-trace`` (read, and its chart made and loaded) and a test-bed
+node's ``--config`` file (each value checked by its option's type), mutated from
+:data:`FILE_SEEDS` with the same mutations and cells over the csv module's field limit.
+
 ``NCS_FUZZ_SCALE=20`` runs twenty times as many cases (the default is sized for about 30 s on
-one core, 1,800 cases).
+one core, 2,100 cases).
 """
 
 from __future__ import annotations
@@ -71,6 +77,10 @@ SEED = 20_111
 CASE_SECONDS = 5.0  # CPU seconds one case may take (the machine may be busy: not wall time)
 MEMORY_MARGIN = 768 * 1024 * 1024  # bytes of address space a case may add
 CHART_CASES, DIAGRAM_CASES = 1300, 500  # per scale unit
+# the other files a command reads (after the chart and diagram cases of each period): an input
+# CSV of chart run, a link trace of chart from-trace, a test-bed node's --config file
+FILE_CASES = 300  # per scale unit
+PERIOD = CHART_CASES + DIAGRAM_CASES + FILE_CASES
 # one diagram in BUILD_EVERY is built; one chart in VALIDATE_EVERY and one diagram in
 # DIAGRAM_VALIDATE_EVERY goes through the CLI (a diagram's validate builds it: 0.15 s)
 BUILD_EVERY, VALIDATE_EVERY, DIAGRAM_VALIDATE_EVERY = 15, 12, 30
@@ -273,10 +283,20 @@ MUTATORS: tuple[Mutator, ...] = (
 )
 
 
-def mutate(r: random.Random, data: bytes) -> tuple[bytes, list[str]]:
+def long_cell(r: random.Random, data: bytes) -> bytes:
+    """A cell over the csv module's field limit (131072 characters), or an open quote."""
+    piece = r.choice((b"1" * 200_000, b'"', b'"a,b', b"9" * 5000, b"1e309", b"nan"))
+    return _insert(r, data, piece)
+
+
+FILE_MUTATORS: tuple[Mutator, ...] = (*MUTATORS, long_cell, long_cell)
+
+
+def mutate(r: random.Random, data: bytes,
+           mutators: tuple[Mutator, ...] = MUTATORS) -> tuple[bytes, list[str]]:
     names = []
     for _ in range(r.choice((1, 1, 2, 3))):
-        m = r.choice(MUTATORS)
+        m = r.choice(mutators)
         data = m(r, data)
         names.append(m.__name__)
     return data, names
@@ -381,11 +401,49 @@ def _target_cli(path: str) -> None:
         raise AssertionError(f"exit {code} with stderr {err.getvalue()[-200:]!r}")
 
 
+FILE_SEEDS: dict[str, bytes] = {
+    "input.csv": b"inp.value,inp.stamp,inp.seq,inp.valid\n1.5,0,0,1\n2.5,0.01,1,true\n,,,\n"
+                 b"3,0.02,2,0\n",
+    "trace.csv": b"seq,lost,delay_s\n0,0,0.012\n1,1,\n2,0,0.3\n3,false,0.05\n",
+    "node.yaml": b"peer_timeout: 2\nstart-timeout: 5\ndata: 127.0.0.1:47110\nclock: wall\n"
+                 b"flush_every: 3\nspin: 0.0005\nkey_file: key.hex\n",
+}
+
+
+def _target_file(name: str, path: str) -> None:
+    """An input CSV through chart run's reader and a run; a trace through from-trace's reader
+    and the chart it makes; a node config through the option types (ncs_fsm.cli.testbed)."""
+    if name == "input.csv":
+        from ncs_fsm.chart.loader import load_chart
+        from ncs_fsm.engine.instance import ChartInstance
+        from ncs_fsm.engine.runner import csv_inputs, run_chart
+
+        model = load_chart(str(CHARTS_DIR / "packet_drop.yaml"))
+        for _ in run_chart(ChartInstance(model, seed=1), csv_inputs(model, path, 20)):
+            pass
+    elif name == "trace.csv":
+        from ncs_fsm.chart.loader import load_chart_text
+        from ncs_fsm.chart.trace import read_trace_csv, trace_chart_text
+
+        load_chart_text(trace_chart_text(read_trace_csv(path), "t"), "t.yaml")
+    else:
+        from ncs_fsm.cli import build_parser
+        from ncs_fsm.cli.testbed import load_config
+
+        load_config(path, build_parser().parse_args(["testbed", "plant"]).config_types)
+
+
 def make_case(i: int, work: Path, seeds: dict[str, bytes]) -> tuple[str, Callable[[], None],
                                                                         list[str]]:
     """Case ``i``: its description, the call to make, and the mutations applied."""
     r = random.Random(SEED + i)
-    if i % (CHART_CASES + DIAGRAM_CASES) < CHART_CASES:
+    if i % PERIOD >= CHART_CASES + DIAGRAM_CASES:
+        name = r.choice(sorted(FILE_SEEDS))
+        data, how = mutate(r, FILE_SEEDS[name], FILE_MUTATORS)
+        path = work / f"case{i}_{name}"
+        path.write_bytes(data)
+        return f"file {name}", lambda: _target_file(name, str(path)), how
+    if i % PERIOD < CHART_CASES:
         name = r.choice(CHART_SEEDS)
         data, how = mutate(r, seeds[name])
         path = work / f"case{i}_{name}"
@@ -421,6 +479,7 @@ def run_cases(first: int, count: int, only: int | None = None) -> dict[str, Any]
     """Run cases ``first .. first + count - 1`` here; one JSON line per failure on stdout."""
     import resource
 
+    import ncs_fsm.chart.trace  # noqa: F401
     import ncs_fsm.cli  # noqa: F401 - imported before the memory limit is set
     import ncs_fsm.diagram.build  # noqa: F401
 
@@ -492,7 +551,7 @@ LINUX = Path("/proc/self/statm").exists()  # the memory bound reads the process 
 
 @pytest.mark.skipif(not LINUX, reason="needs /proc/self/statm")
 def test_mutated_charts_and_diagrams_give_only_our_errors() -> None:
-    count = (CHART_CASES + DIAGRAM_CASES) * SCALE
+    count = PERIOD * SCALE
     timeout = 120 * SCALE + 60
     env = dict(os.environ, PYTHONHASHSEED="0")
     proc = subprocess.Popen([sys.executable, __file__, "--child", "0", str(count)],

@@ -5,6 +5,7 @@ port checked, and the execution order sorted from direct-feedthrough dependencie
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -87,6 +88,7 @@ class _Builder(ParamBinder):
         self.probes: dict[str, LinkProbe] = {}
         self.links: dict[str, tuple[str, ...]] = {}
         self.probe_stages: dict[str, list[str]] = {}
+        self.mismatches: list[tuple[int, str, float]] = []  # (line, place, s) not a whole h
 
     def ticks_of(self, seconds: float, h: float, line: int, place: str, zero_ok: bool) -> int:
         x = seconds / h
@@ -97,6 +99,7 @@ class _Builder(ParamBinder):
         if abs(x - n) > TOL * max(1.0, abs(x)) or n < (0 if zero_ok else 1):
             self.err(line, place, f"rate mismatch: {seconds} s is not a whole number of base "
                                   f"steps ({h:g} s)")
+            self.mismatches.append((line, place, seconds))
             return max(1, n)
         return int(n)
 
@@ -152,6 +155,8 @@ class _Builder(ParamBinder):
                         self.err(b.line_of("dead_time"), f"{place}.dead_time",
                                  str(exc).split("; ")[0].rstrip(".")
                                  + "; set 'allow_rounding: true' in the block to round it")
+                        self.mismatches.append((b.line_of("dead_time"), f"{place}.dead_time",
+                                                x["dead_time"]))
                         return
                 self.add(blk)
             elif b.type == "packetize":
@@ -475,6 +480,13 @@ def build(spec: DiagramSpec, overrides: Mapping[str, Any] | None = None, *,
             producers = [feeder, *bld.probe_stages[probe.name]]
             probe.rates = tuple(bld.blocks[n].sample for n in producers)
     order = bld.sort() if not bld.diags else []
+    if base_step is not None and bld.diags and len(bld.mismatches) == len(bld.diags):
+        # one cause, the base step given: one line naming it, not a line per block
+        line, place, secs = min(bld.mismatches)
+        more = len(bld.mismatches) - 1
+        raise ParameterError(f"base_step: {h:g} s is not a divisor of every sample time: "
+                             f"{place} ({os.path.basename(spec.file)}:{line}) is {secs:g} s"
+                             + (f", and {more} more" if more else ""))
     if bld.diags:
         raise LoadError(sorted(bld.diags, key=lambda d: d.line))
     sids: dict[tuple[str, str], int] = {}
