@@ -42,7 +42,8 @@ class Diagnostic:
 
     def __str__(self) -> str:
         """One line; names and values from the file are shown escaped (see :func:`printable`)."""
-        where = f"{self.file}:{self.line}" if self.line > 0 else self.file
+        file = shorten(self.file, MAX_PLACE_CHARS)  # a path of 100 000 characters
+        where = f"{file}:{self.line}" if self.line > 0 else file
         place = shorten(self.place, MAX_PLACE_CHARS)
         head = f"{where}: {place}: " if place else f"{where}: "
         tag = "warning: " if self.severity == "warning" else ""

@@ -179,3 +179,12 @@ def test_the_same_problem_found_twice_is_reported_once(tmp_path: Path,
     assert main(["simulate", str(diagram), "--horizon", "0.5"]) == 2
     assert capsys.readouterr().err.splitlines() == [
         f"{tmp_path / 'dir'}: cannot read file: Is a directory"]
+
+
+def test_a_very_long_file_name_is_shortened_in_its_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: ``validate`` of a 100 000-character path printed a 100 000-character line."""
+    path = "a" * 100_000
+    assert main(["validate", path]) == 2
+    line, = capsys.readouterr().err.splitlines()
+    assert len(line) < 400 and line.startswith("aaa") and " ... " in line, line
+    assert line.endswith(": cannot read file: File name too long"), line
