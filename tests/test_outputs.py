@@ -296,14 +296,18 @@ def test_check_out_file_creates_nothing_and_names_the_reason(tmp_path: Path) -> 
     new = tmp_path / "new.csv"
     assert check_out_file(str(new), "OUT") == str(new) and not new.exists()
     (tmp_path / "f").write_text("x", encoding="utf-8")
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
     for path, why in ((tmp_path, "is a directory; give a file name"),
                       (tmp_path / "no" / "x.csv", "cannot write the file: no such directory"),
                       (tmp_path / "f" / "x.csv", "cannot write the file: a part of the path is "
-                                                 "a file, not a directory")):
+                                                 "a file, not a directory"),
+                      (tmp_path / ("a" * 300), "cannot write the file: file name too long"),
+                      (tmp_path / "loop", "cannot write the file: too many levels of symbolic "
+                                          "links")):
         with pytest.raises(UsageError) as info:
             check_out_file(str(path), "OUT")
         assert str(info.value) == f"OUT {path}: {why}"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f", "loop"]
 
 
 def test_check_not_input_compares_files_not_names(tmp_path: Path) -> None:

@@ -188,7 +188,8 @@ def test_a_key_file_is_read_bounded(tmp_path: Path, capsys: pytest.CaptureFixtur
     ("peer-timeout: 1.0e+18\n", ":1: peer-timeout: limit max_option_seconds (86400) exceeded"),
     ("flush_every: 0\n", ":1: flush_every: must be at least 1, got 0"),
     ("clock: sundial\n", ":1: clock: expected one of wall, simulated, got 'sundial'"),
-    ("data: nowhere\n", ":1: data: expected HOST:PORT, got 'nowhere'"),
+    ("data: nowhere\n", ":1: data: expected HOST:PORT (an IPv4 address or a host name, a port "
+                        "from 0 to 65535), got 'nowhere'"),
     ("spin: [1, 2]\n", ":1: spin: expected one value"),
     ("peer_timout: 1\n", ":1: peer_timout: not an option of a node config file; did you mean "
                          "'peer_timeout'?"),
@@ -257,3 +258,22 @@ def test_linktest_trace_is_checked_before_the_packets(tmp_path: Path,
     assert _one_error_line(capsys) == f"error: --trace {bad}: cannot write the file: no such " \
                                       "directory"
     assert time.monotonic() - t0 < 5
+
+
+@pytest.mark.parametrize("argv", [
+    ["testbed", "plant", "--data", "[::1]:80"],
+    ["testbed", "plant", "--peer-sync", "\udcff:80"],
+    ["testbed", "controller", "--sync", "127.0.0.1:\uff11\uff12"],
+    ["testbed", "run", "--key-file", ""],
+    ["testbed", "plant", "--config", ""],
+    ["testbed", "linktest", "--trace", ""],
+    ["chart", "run", "charts/packet_drop.yaml", "--input", ""],
+    ["sweep", "--grid", "p_drop=0", "--study", ""],
+])
+def test_addresses_and_paths_are_checked_as_options(argv: list[str],
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit: a host that is not ASCII was a traceback in bind(); an empty --key-file,
+    --config, --input, --study or --trace silently meant none."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and f"argument {argv[-2]}: expected " in err[1], err

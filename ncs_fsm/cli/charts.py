@@ -206,7 +206,7 @@ def add_commands(sub: Any) -> None:
                    help="ticks to run (at most max_horizon_steps, 1000000)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
     r.add_argument("--seed", type=int, default=0, help="seed of the chart's random stream")
-    r.add_argument("--input", metavar="CSV",
+    r.add_argument("--input", metavar="CSV", type=_path,
                    help="inputs per tick, one row per tick: a column per scalar input, "
                         "NAME.FIELD per packet field, and a column per input event (1 or true: "
                         "present at that tick; 0, false or empty: absent); default: built-in "

@@ -181,7 +181,7 @@ def _cpu(text: str) -> int:
 
 
 def _path(text: str) -> str:
-    """An output path: not empty (an empty one would silently mean none)."""
+    """A path, read or written: not empty (an empty one would silently mean none)."""
     if not text:
         raise argparse.ArgumentTypeError("expected a path, got an empty one")
     return text

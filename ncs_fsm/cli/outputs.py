@@ -83,22 +83,34 @@ def check_out_file(path: str, option: str = "--out") -> str:
     try:
         if os.path.isdir(path):
             raise UsageError(f"{option} {path}: is a directory; give a file name")
+        parent = os.path.dirname(path) or "."
         if os.path.exists(path):
             ok, err = os.access(path, os.W_OK), errno.EACCES
+        elif os.path.lexists(path):  # a symbolic link to nowhere, or a loop of them
+            ok, err = False, _stat_errno(path)
+        elif not os.path.isdir(parent):
+            err = errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
+            ok = False
+        elif len(os.fsencode(os.path.basename(path))) > os.pathconf(parent, "PC_NAME_MAX"):
+            ok, err = False, errno.ENAMETOOLONG
         else:
-            parent = os.path.dirname(path) or "."
-            if not os.path.isdir(parent):
-                err = errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
-                ok = False
-            else:
-                ok, err = os.access(parent, os.W_OK | os.X_OK), errno.EACCES
+            ok, err = os.access(parent, os.W_OK | os.X_OK), errno.EACCES
     except ValueError as exc:  # a NUL in the path
         raise UsageError(f"{option} {path}: cannot write the file: {exc}") from None
     if not ok:
         if err == errno.EACCES and _read_only(path):
             err = errno.EROFS
-        raise UsageError(f"{option} {path}: cannot write the file: {_REASONS[err]}")
+        why = _REASONS.get(err) or os.strerror(err).lower()
+        raise UsageError(f"{option} {path}: cannot write the file: {why}")
     return path
+
+
+def _stat_errno(path: str) -> int:
+    try:
+        os.stat(path)
+    except OSError as exc:
+        return exc.errno or errno.ENOENT
+    return errno.ENOENT
 
 
 def _read_only(path: str) -> bool:

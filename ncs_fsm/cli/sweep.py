@@ -144,7 +144,7 @@ def add_commands(sub: Any) -> None:
         ("ncs-fsm sweep --grid p_drop=0:0.5:6 --runs 200 --workers 2", "two processes")))
     add_scenario_options(sw)
     _add_link_option(sw)
-    sw.add_argument("--study", metavar="STUDY.yaml", default=None,
+    sw.add_argument("--study", metavar="STUDY.yaml", default=None, type=_path,
                     help="a study file (axes, fixed overrides, runs, gains or tune settings, "
                     "links, outputs); options given here win over the file's")
     sw.add_argument("--grid", action="append", metavar="NAME=START:STOP:COUNT|NAME=V1,V2,...",

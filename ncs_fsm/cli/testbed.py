@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from typing import Any
 
@@ -15,6 +16,7 @@ from .common import (
     _cpu,
     _number,
     _Parser,
+    _path,
     _positive_int,
     _rate,
     _scenario_kwargs,
@@ -32,10 +34,17 @@ def _fd(text: str) -> int:
     return int(text)
 
 
+_HOST = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9.-]{0,252})$")  # an IPv4 address or a host name
+
+
 def _hostport(text: str) -> tuple[str, int]:
+    """``HOST:PORT``: an IPv4 address or a host name (the test-bed's sockets are IPv4), and a
+    port from 0 to 65535."""
     host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    if not sep or not _HOST.match(host) or not (port.isascii() and port.isdigit()) \
+            or len(port) > 5 or not 0 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT (an IPv4 address or a host name, "
+                                         f"a port from 0 to 65535), got {text!r}")
     return host, int(port)
 
 
@@ -418,7 +427,8 @@ def add_commands(sub: Any) -> None:
              "start the other node the same way; `testbed run` does both")))
         add_scenario_options(p)
         p.set_defaults(func=cmd_testbed_node, node=node)
-        p.add_argument("--config", metavar="FILE", help="JSON/YAML file with these options")
+        p.add_argument("--config", metavar="FILE", type=_path,
+                       help="JSON/YAML file with these options")
         for opt in ("data", "sync", "peer-data", "peer-sync"):
             p.add_argument(f"--{opt}", type=_hostport, metavar="HOST:PORT",
                            help=f"{opt.replace('-', ' ')} socket (default 127.0.0.1, fixed port)")
@@ -443,7 +453,8 @@ def add_commands(sub: Any) -> None:
         p.add_argument("--cpu", type=_cpu, metavar="N", help="pin the node to CPU N")
         p.add_argument("--spin", type=_seconds0, metavar="SECONDS", help=SPIN_HELP)
         p.add_argument("--no-network", action="store_true", help="links replaced by wires")
-        p.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
+        p.add_argument("--key-file", type=_path,
+                       help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
         p.add_argument("--key-fd", type=_fd, metavar="N", help="read the HMAC key (raw bytes) "
                        "from inherited file descriptor N, to its end (how testbed run hands "
                        "each node its key)")
@@ -464,7 +475,8 @@ def add_commands(sub: Any) -> None:
     r.add_argument("--reply-timeout", type=_seconds, default=None,
                    help="plant: wait for the reply this long (s) after the deadline (default: "
                    "half a step)")
-    r.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY; "
+    r.add_argument("--key-file", type=_path, help="shared HMAC key (hex or raw; else "
+                   "$NCS_FSM_KEY; "
                    "default: a fresh random key for this run)")
     r.add_argument("--no-auth", action="store_true", help="run keyless: no HMAC tags (see "
                    "docs/testbed.md for what that leaves open)")
@@ -494,9 +506,10 @@ def add_commands(sub: Any) -> None:
                     help="where the receiver runs: a thread of this process or a process of "
                     "its own")
     lt.add_argument("--netns", action="store_true", help="across a veth between namespaces")
-    lt.add_argument("--key-file", help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
+    lt.add_argument("--key-file", type=_path,
+                    help="shared HMAC key (hex or raw; else $NCS_FSM_KEY)")
     lt.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    lt.add_argument("--trace", metavar="CSV", help="write one row per packet sent here "
+    lt.add_argument("--trace", metavar="CSV", type=_path, help="write one row per packet sent here "
                     "(seq,lost,delay_s), for ncs-fsm chart from-trace")
     lt.set_defaults(func=cmd_testbed_linktest)
     sc = tsub.add_parser("stallcheck", help="how long the machine holds a busy CPU off: "
