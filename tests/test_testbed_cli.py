@@ -277,3 +277,26 @@ def test_addresses_and_paths_are_checked_as_options(argv: list[str],
     assert main(argv) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2 and f"argument {argv[-2]}: expected " in err[1], err
+
+
+def test_a_full_disk_after_the_run_keeps_the_printed_result(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The audit: ``testbed run --out`` on a full file system ended in a traceback from the
+    figures and printed nothing of the run it had made."""
+    import errno
+
+    import ncs_fsm.testbed.run as tb_run
+
+    def full(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "rt" / "y.png"))
+
+    monkeypatch.setattr(tb_run, "write_results", full)
+    out = tmp_path / "rt"
+    code = main(["testbed", "run", "--clock", "simulated", "--horizon", "0.3", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert code == 1
+    assert cap.out.startswith("J = ") and "written to" not in cap.out
+    assert cap.err.strip().splitlines() == [
+        f"error: --out {out}: writing {out / 'y.png'} failed: no space left on the device (the "
+        "result above is complete; only the files are missing)"]

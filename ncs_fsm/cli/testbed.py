@@ -216,13 +216,19 @@ def cmd_testbed_run(args: argparse.Namespace) -> int:
         return EXIT_FAIL
     finally:
         bar.close()
+    _print_run(res, args)  # first: the files written after it cannot lose the result
     late = Forwarder()  # a signal while the files are written: recorded, they are finished
+    wrote = EXIT_OK
     with installed(late):
         if args.out and res.t.size:
-            write_results(res, args.out, PAPER_J, title=f"real-time test-bed, "
-                          f"Kp={res.scenario.get('kp')}, Ki={res.scenario.get('ki')}")
-    _print_run(res, args)
-    return res.exit_code if late.exit_code is None or res.exit_code else late.exit_code
+            from .outputs import written
+
+            wrote = written(args.out, lambda: write_results(
+                res, args.out, PAPER_J, title=f"real-time test-bed, Kp={res.scenario.get('kp')}, "
+                f"Ki={res.scenario.get('ki')}"), "logs and figures", quiet=args.json)
+        elif args.out and not args.json:
+            print(f"logs written to {args.out}")
+    return res.exit_code or wrote or (late.exit_code or EXIT_OK)
 
 
 class _StepBar:
@@ -269,8 +275,6 @@ def _print_run(res: Any, args: argparse.Namespace) -> None:
               f"received, {u['late']} late, {u['lost']} lost")
     print(_rejected_line(d))
     print(_auth_line(d))
-    if args.out:
-        print(f"logs and figures written to {args.out}")
 
 
 def cmd_testbed_linktest(args: argparse.Namespace) -> int:
