@@ -337,3 +337,18 @@ def test_an_output_fifo_that_nobody_reads_is_one_line(tmp_path: Path,
         assert main(argv) == 2
         assert capsys.readouterr().err.splitlines() == [
             f"error: {option} {fifo}: cannot write the file: a FIFO that no process reads"]
+
+
+def test_a_nul_in_an_output_path_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """The audit, through the API (a command line cannot hold a NUL): ``main(["simulate",
+    "--out", "a\\0b"])`` raised ValueError from os.makedirs."""
+    from ncs_fsm.cli.outputs import check_out_file
+
+    for check in (check_out_dir, open_out_file, check_out_file):
+        with pytest.raises(UsageError, match="a path cannot hold a NUL character"):
+            check("a\0b", "--out")  # type: ignore[operator]
+    for argv in (["simulate", "--out", "a\0b"], ["testbed", "linktest", "--trace", "a\0b"],
+                 ["chart", "from-trace", "t.csv", "a\0b"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 2 and "a path cannot hold a NUL character, got 'a\\x00b'" in err[1]

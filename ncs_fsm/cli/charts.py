@@ -239,8 +239,8 @@ def add_commands(sub: Any) -> None:
          "link.csv from ncs-fsm testbed linktest --trace link.csv"),
         ("ncs-fsm chart from-trace link.csv measured.yaml --sample-time 0.001",
          "delays on a 1 ms grid")))
-    ft.add_argument("trace", metavar="CSV", help="seq,lost,delay_s per packet")
-    ft.add_argument("out", metavar="OUT", help="the chart file to write")
+    ft.add_argument("trace", metavar="CSV", type=_path, help="seq,lost,delay_s per packet")
+    ft.add_argument("out", metavar="OUT", type=_path, help="the chart file to write")
     ft.add_argument("--name", help="the chart's name (default: OUT's stem)")
     ft.add_argument("--sample-time", type=_positive, default=0.01,
                     help="the chart's sample time (s); delays are quantised to it")

@@ -184,6 +184,8 @@ def _path(text: str) -> str:
     """A path, read or written: not empty (an empty one would silently mean none)."""
     if not text:
         raise argparse.ArgumentTypeError("expected a path, got an empty one")
+    if "\0" in text:  # only from the API: a command line cannot hold one
+        raise argparse.ArgumentTypeError(f"a path cannot hold a NUL character, got {text!r}")
     return text
 
 

@@ -53,6 +53,8 @@ def check_out_dir(path: str, option: str = "--out") -> str:
     """
     if not path:
         raise UsageError(f"{option}: empty path")
+    if "\0" in path:
+        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
     if os.path.exists(path) and not os.path.isdir(path):
         raise UsageError(f"{option} {path}: exists and is not a directory")
     try:
@@ -80,6 +82,8 @@ def check_out_file(path: str, option: str = "--out") -> str:
     can be written). Returns ``path``; raises the one-line UsageError of :func:`open_out_file`."""
     if not path:
         raise UsageError(f"{option}: empty path")
+    if "\0" in path:
+        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
     try:
         if os.path.isdir(path):
             raise UsageError(f"{option} {path}: is a directory; give a file name")
@@ -125,6 +129,8 @@ def open_out_file(path: str, option: str = "--out") -> TextIO:
     """Open ``path`` for writing text (UTF-8, newline=''), or raise a one-line UsageError."""
     if not path:
         raise UsageError(f"{option}: empty path")
+    if "\0" in path:
+        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
     if os.path.isdir(path):
         raise UsageError(f"{option} {path}: is a directory; give a file name")
     from ..userfile import open_text_for_writing

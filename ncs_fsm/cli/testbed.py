@@ -496,7 +496,7 @@ def add_commands(sub: Any) -> None:
                          epilog=examples(
         ("ncs-fsm testbed replay out/rt", "J replayed, ideal J, late packets per link"),
         ("ncs-fsm testbed replay out/rt --json", "as one JSON object (J_mean as simulate)")))
-    rp.add_argument("dir", metavar="DIR", help="the --out directory of a testbed run")
+    rp.add_argument("dir", metavar="DIR", type=_path, help="the --out directory of a testbed run")
     rp.add_argument("--json", action="store_true", help="print the result as one JSON object")
     rp.set_defaults(func=cmd_testbed_replay)
     lt = tsub.add_parser("linktest", help="continuous packets: loss, one-way latency, jitter",
