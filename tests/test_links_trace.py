@@ -156,3 +156,19 @@ def test_from_trace_quotes_the_name_it_is_given(tmp_path: Path,
 
     model = load_chart(str(chart))
     assert model.name == name and model.sample_time == 0.01
+
+
+@pytest.mark.parametrize("sample_time", ["1e-05", "1e+300", "0.001"])
+def test_from_trace_writes_a_sample_time_that_reads_back_as_a_number(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], sample_time: str) -> None:
+    """The audit: ``--sample-time 1e-05`` was written as ``sample_time: 1e-05``, which YAML
+    reads as a string: the chart written did not load. And the name printed was not escaped."""
+    from ncs_fsm.chart.loader import load_chart
+
+    trace = tmp_path / "t.csv"
+    trace.write_text("seq,lost,delay_s\n0,0,0.01\n1,1,\n", encoding="utf-8")
+    chart = tmp_path / "m.yaml"
+    assert main(["chart", "from-trace", str(trace), str(chart), "--sample-time", sample_time,
+                 "--name", "a\x1b[2Jb"]) == 0
+    assert capsys.readouterr().out == f"{chart}: chart 'a\\x1b[2Jb' replaying 2 packets (1 lost)\n"
+    assert load_chart(str(chart)).sample_time == float(sample_time)

@@ -123,6 +123,12 @@ def _table_functions(packets: Sequence[TracePacket]) -> list[str]:
     return lines
 
 
+def _yaml_float(x: float) -> str:
+    """``x`` as YAML reads back as a float: ``1e-05`` is a string to YAML 1.1 (it wants a dot)."""
+    text = repr(float(x))
+    return text.replace("e", ".0e", 1) if "e" in text and "." not in text else text
+
+
 def trace_chart_text(packets: Sequence[TracePacket], name: str = "trace_replay",
                      sample_time: float = 0.01, source: str = "") -> str:
     """The YAML text of a chart replaying ``packets`` (see the module)."""
@@ -143,7 +149,7 @@ description: >
   row says so, else it leaves after the row's delay, quantised down to whole chart steps
   (floor(d / sample_time + 1e-9)), in a frame of the packets leaving at this tick. Put it first
   in a link, before out-of-order removal.
-sample_time: {sample_time!r}
+sample_time: {_yaml_float(sample_time)}
 data:
   inp:        {{scope: input, type: packet, description: a new seq is a new packet}}
   out:        {{scope: output, type: packet, size: out_width}}

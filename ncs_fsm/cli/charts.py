@@ -167,13 +167,17 @@ def cmd_chart_from_trace(args: argparse.Namespace) -> int:
     packets = read_trace_csv(args.trace)
     name = args.name or os.path.splitext(os.path.basename(args.out))[0]
     text = trace_chart_text(packets, name, args.sample_time, os.path.basename(args.trace))
+    from ..chart.loader import load_chart_text
+
+    load_chart_text(text, args.out)  # what is written loads (a located error otherwise)
     try:  # opened once the chart is made: a bad trace leaves no file behind
         with open_out_file(args.out, "OUT") as f:
             f.write(text)
     except OSError as exc:
         raise UsageError(f"OUT {args.out}: cannot write the chart: {reason(exc)}") from None
     lost = sum(p.lost for p in packets)
-    print(f"{args.out}: chart '{name}' replaying {len(packets)} packets ({lost} lost)")
+    print(printable(f"{args.out}: chart '{shorten(name, 80)}' replaying {len(packets)} packets "
+                    f"({lost} lost)"))
     return EXIT_OK
 
 
