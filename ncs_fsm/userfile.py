@@ -5,8 +5,10 @@ Every such file is read the same way, so that no file can make a command hang, r
 much memory or end in a traceback:
 
 - it is opened without blocking, so a FIFO or a terminal given as a file cannot make reading
-  wait for ever: it is read until it ends or has given nothing for :data:`PIPE_WAIT_SECONDS`
-  (``regular=True``: anything but a regular file is refused at once);
+  wait for ever: it is read until it ends; one that gives nothing for :data:`PIPE_WAIT_SECONDS`
+  before it ends is refused naming the limit ``pipe_wait_seconds`` (what came so far may be
+  only part of the file: it is not taken as the whole of it); ``regular=True``: anything but a
+  regular file is refused at once;
 - at most ``limit`` bytes are read (``limit + 1`` to tell that there are more): a larger file,
   ``/dev/zero`` included, is refused with the name of the limit;
 - text must be UTF-8 (a byte-order mark is dropped); the first byte that is not is reported at
@@ -30,7 +32,8 @@ from .errors import Diagnostic, LoadError, limit_exceeded
 
 __all__ = ["PIPE_WAIT_SECONDS", "open_text_for_writing", "read_bytes", "read_text"]
 
-PIPE_WAIT_SECONDS = 2.0  # a pipe given as a file is read until it is silent this long
+# limit pipe_wait_seconds: a pipe given as a file is silent at most this long before it ends
+PIPE_WAIT_SECONDS: float = 2
 
 
 def _fail(path: str, message: str, line: int = 0) -> LoadError:
@@ -56,7 +59,10 @@ def read_bytes(path: str, limit: int, limit_name: str, detail: str = "",
                 chunk = os.read(fd, min(limit + 1 - size, 1 << 20))
             except BlockingIOError:  # a pipe or terminal with nothing to read yet
                 if not select.select([fd], [], [], PIPE_WAIT_SECONDS)[0]:
-                    break
+                    raise _fail(path, limit_exceeded(
+                        "pipe_wait_seconds", PIPE_WAIT_SECONDS, f"the pipe or terminal sent "
+                        f"nothing for {PIPE_WAIT_SECONDS:g} s after {size} bytes, and did not "
+                        "end (a slow writer: write to a file first)")) from None
                 continue
             except OSError as exc:  # a directory (EISDIR), an I/O error
                 raise _fail(path, f"cannot read file: {exc.strerror or exc}") from None

@@ -24,6 +24,7 @@ from ncs_fsm.errors import Diagnostic, LoadError, NcsError, ParameterError, prin
 from ncs_fsm.testbed.logfile import MAX_LOG_BYTES
 from ncs_fsm.testbed.replay import MAX_STATUS_BYTES
 from ncs_fsm.testbed.supervise import MAX_KEY
+from ncs_fsm.userfile import PIPE_WAIT_SECONDS
 
 ROOT = Path(__file__).resolve().parent.parent
 CHARTS = ROOT / "charts"
@@ -32,7 +33,8 @@ LIMITS = {"max_file_bytes": yamlio.MAX_FILE_BYTES, "max_yaml_depth": yamlio.MAX_
           "max_horizon_steps": MAX_HORIZON_STEPS, "max_input_csv_bytes": MAX_INPUT_CSV_BYTES,
           "max_trace_bytes": MAX_TRACE_BYTES, "max_key_bytes": 2 * MAX_KEY + 2,
           "max_status_bytes": MAX_STATUS_BYTES, "max_log_bytes": MAX_LOG_BYTES,
-          "max_option_seconds": MAX_OPTION_SECONDS, "max_option_rate_hz": MAX_OPTION_RATE_HZ}
+          "max_option_seconds": MAX_OPTION_SECONDS, "max_option_rate_hz": MAX_OPTION_RATE_HZ,
+          "pipe_wait_seconds": PIPE_WAIT_SECONDS}
 
 
 def _chart(name: str) -> ChartModel:
@@ -42,7 +44,7 @@ def _chart(name: str) -> ChartModel:
 def test_every_limit_is_in_the_docs_with_its_value() -> None:
     text = (ROOT / "docs" / "chart-format.md").read_text(encoding="utf-8")
     section = text[text.index("\n## Limits\n"):]
-    rows = dict(re.findall(r"^\| `(max_\w+)` \| (\d+)", section, re.MULTILINE))
+    rows = dict(re.findall(r"^\| `(\w+)` \| (\d+)", section, re.MULTILINE))
     for name, value in LIMITS.items():
         assert rows.get(name) == str(value), name
 

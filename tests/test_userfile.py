@@ -73,3 +73,28 @@ def test_an_output_fifo_without_a_reader_is_refused_at_once(tmp_path: Path) -> N
     with open_text_for_writing(str(tmp_path / "f.csv")) as fh:
         fh.write("a\r\nb\n")
     assert (tmp_path / "f.csv").read_bytes() == b"a\r\nb\n"
+
+
+def test_a_pipe_silent_before_it_ends_is_refused_naming_the_limit(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The re-read: a pipe whose writer paused for PIPE_WAIT_SECONDS was taken as ended, so a
+    slow ``producer | ncs-fsm chart from-trace /dev/stdin`` read part of its input (or none:
+    'expected the header') as if it were the whole file."""
+    from ncs_fsm import userfile
+
+    monkeypatch.setattr(userfile, "PIPE_WAIT_SECONDS", 0.05)
+    r, w = os.pipe()
+    try:
+        os.write(w, b"seq,lost,delay_s\n0,0,0.01\n")  # the writer is still open: not ended
+        path = f"/dev/fd/{r}"
+        assert _message(lambda: read_bytes(path, 100, "max_x")) == (
+            f"{path}: limit pipe_wait_seconds (0.05) exceeded: the pipe or terminal sent nothing "
+            "for 0.05 s after 26 bytes, and did not end (a slow writer: write to a file first)")
+        os.write(w, b"1,1,\n")  # more, then the end: what was not read yet, and no error
+        os.close(w)
+        w = -1
+        assert read_bytes(path, 100, "max_x") == b"1,1,\n"
+    finally:
+        os.close(r)
+        if w >= 0:
+            os.close(w)
