@@ -352,3 +352,17 @@ def test_a_nul_in_an_output_path_is_one_line(capsys: pytest.CaptureFixture[str])
         assert main(argv) == 2
         err = capsys.readouterr().err.splitlines()
         assert len(err) == 2 and "a path cannot hold a NUL character, got 'a\\x00b'" in err[1]
+
+
+def test_a_lone_surrogate_in_an_output_path_is_one_line(capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    """The re-read, through the API as the NUL above: ``chart from-trace t.csv '\\ud800.yaml'``
+    was a UnicodeEncodeError traceback from check_out_file."""
+    for argv, option in ((["chart", "from-trace", "t.csv", "\ud800.yaml"], "OUT"),
+                         (["chart", "run", "charts/packet_drop.yaml", "--out", "\ud800.csv"],
+                          "--out"),
+                         (["simulate", "--out", "\ud800"], "--out")):
+        assert main(argv) == 2
+        line, = capsys.readouterr().err.splitlines()
+        assert line.startswith(f"error: {option} \\ud800") and line.endswith(
+            ": not a file name: surrogates not allowed (character '\\ud800')"), line

@@ -46,15 +46,26 @@ def reason(exc: OSError) -> str:
     return (exc.strerror or str(exc)).lower()
 
 
+def _check_path(path: str, option: str) -> None:
+    """Not empty (it would silently mean none), and a name the system can take: no NUL and no
+    lone surrogate (both only from the API's main([...]); a command line holds neither)."""
+    if not path:
+        raise UsageError(f"{option}: empty path")
+    if "\0" in path:
+        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
+    try:
+        os.fsencode(path)
+    except UnicodeEncodeError as exc:
+        raise UsageError(f"{option} {path}: not a file name: {exc.reason} (character "
+                         f"{exc.object[exc.start]!r})") from None
+
+
 def check_out_dir(path: str, option: str = "--out") -> str:
     """Create ``path`` (and its parents) if needed and check that files can be written there.
 
     Returns ``path``. Raises :class:`UsageError` ``"{option} {path}: {reason}"`` otherwise.
     """
-    if not path:
-        raise UsageError(f"{option}: empty path")
-    if "\0" in path:
-        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
+    _check_path(path, option)
     if os.path.exists(path) and not os.path.isdir(path):
         raise UsageError(f"{option} {path}: exists and is not a directory")
     try:
@@ -80,27 +91,21 @@ def check_out_file(path: str, option: str = "--out") -> str:
     """Check, without creating it, that the file ``path`` can be written when the work is done:
     not a directory, in an existing directory where files can be made (or an existing file that
     can be written). Returns ``path``; raises the one-line UsageError of :func:`open_out_file`."""
-    if not path:
-        raise UsageError(f"{option}: empty path")
-    if "\0" in path:
-        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
-    try:
-        if os.path.isdir(path):
-            raise UsageError(f"{option} {path}: is a directory; give a file name")
-        parent = os.path.dirname(path) or "."
-        if os.path.exists(path):
-            ok, err = os.access(path, os.W_OK), errno.EACCES
-        elif os.path.lexists(path):  # a symbolic link to nowhere, or a loop of them
-            ok, err = False, _stat_errno(path)
-        elif not os.path.isdir(parent):
-            err = errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
-            ok = False
-        elif len(os.fsencode(os.path.basename(path))) > os.pathconf(parent, "PC_NAME_MAX"):
-            ok, err = False, errno.ENAMETOOLONG
-        else:
-            ok, err = os.access(parent, os.W_OK | os.X_OK), errno.EACCES
-    except ValueError as exc:  # a NUL in the path
-        raise UsageError(f"{option} {path}: cannot write the file: {exc}") from None
+    _check_path(path, option)
+    if os.path.isdir(path):
+        raise UsageError(f"{option} {path}: is a directory; give a file name")
+    parent = os.path.dirname(path) or "."
+    if os.path.exists(path):
+        ok, err = os.access(path, os.W_OK), errno.EACCES
+    elif os.path.lexists(path):  # a symbolic link to nowhere, or a loop of them
+        ok, err = False, _stat_errno(path)
+    elif not os.path.isdir(parent):
+        err = errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
+        ok = False
+    elif len(os.fsencode(os.path.basename(path))) > os.pathconf(parent, "PC_NAME_MAX"):
+        ok, err = False, errno.ENAMETOOLONG
+    else:
+        ok, err = os.access(parent, os.W_OK | os.X_OK), errno.EACCES
     if not ok:
         if err == errno.EACCES and _read_only(path):
             err = errno.EROFS
@@ -127,10 +132,7 @@ def _read_only(path: str) -> bool:
 
 def open_out_file(path: str, option: str = "--out") -> TextIO:
     """Open ``path`` for writing text (UTF-8, newline=''), or raise a one-line UsageError."""
-    if not path:
-        raise UsageError(f"{option}: empty path")
-    if "\0" in path:
-        raise UsageError(f"{option} {path}: a path cannot hold a NUL character")
+    _check_path(path, option)
     if os.path.isdir(path):
         raise UsageError(f"{option} {path}: is a directory; give a file name")
     from ..userfile import open_text_for_writing
