@@ -49,9 +49,11 @@ class NodeScenario:
                 "engine": self.engine, "digest": self.digest()}
 
     def digest(self) -> int:
-        spec = load(self.diagram)
-        with open(spec.file, "rb") as fh:
-            text = hashlib.sha256(fh.read()).hexdigest()
+        from ..chart.yamlio import MAX_FILE_BYTES
+        from ..userfile import read_bytes
+
+        spec = load(self.diagram)  # its bytes read again as the loader read them: bounded
+        text = hashlib.sha256(read_bytes(spec.file, MAX_FILE_BYTES, "max_file_bytes")).hexdigest()
         blob = json.dumps([text, [[k, str(v)] for k, v in self.overrides], self.network,
                            self.seed, self.horizon, self.engine])
         return int.from_bytes(hashlib.sha256(blob.encode()).digest()[:7], "big")
