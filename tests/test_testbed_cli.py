@@ -264,6 +264,7 @@ def test_linktest_trace_is_checked_before_the_packets(tmp_path: Path,
     ["testbed", "plant", "--data", "[::1]:80"],
     ["testbed", "plant", "--peer-sync", "\udcff:80"],
     ["testbed", "controller", "--sync", "127.0.0.1:\uff11\uff12"],
+    ["testbed", "plant", "--data", "127.0.0.1\n:47999"],  # '$' matched before the line break
     ["testbed", "run", "--key-file", ""],
     ["testbed", "plant", "--config", ""],
     ["testbed", "linktest", "--trace", ""],

@@ -34,14 +34,14 @@ def _fd(text: str) -> int:
     return int(text)
 
 
-_HOST = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9.-]{0,252})$")  # an IPv4 address or a host name
+_HOST = re.compile(r"[A-Za-z0-9][A-Za-z0-9.-]{0,252}")  # an IPv4 address or a host name
 
 
 def _hostport(text: str) -> tuple[str, int]:
     """``HOST:PORT``: an IPv4 address or a host name (the test-bed's sockets are IPv4), and a
     port from 0 to 65535."""
     host, sep, port = text.rpartition(":")
-    if not sep or not _HOST.match(host) or not (port.isascii() and port.isdigit()) \
+    if not sep or not _HOST.fullmatch(host) or not (port.isascii() and port.isdigit()) \
             or len(port) > 5 or not 0 <= int(port) <= 65535:
         raise argparse.ArgumentTypeError(f"expected HOST:PORT (an IPv4 address or a host name, "
                                          f"a port from 0 to 65535), got {text!r}")
