@@ -180,3 +180,21 @@ def test_a_damaged_run_directory_is_one_line(run_dir: tuple[Path, dict[str, Any]
         shutil.copy("/bin/ls", log)
     code, _, err = _replay(capsys, str(d))
     assert code == 2 and len(err.splitlines()) == 1 and want in err, err
+
+
+@pytest.mark.parametrize(("module", "limit", "file"), [
+    ("ncs_fsm.testbed.replay", "MAX_STATUS_BYTES", "plant.status.json"),
+    ("ncs_fsm.testbed.logfile", "MAX_LOG_BYTES", "plant.csv")])
+def test_the_size_limits_of_a_run_directory_are_reported_by_name(
+        run_dir: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch, module: str, limit: str, file: str) -> None:
+    """The re-read: max_status_bytes and max_log_bytes are in the docs' limit table; a file over
+    one is one line naming it (the limits lowered here: the real ones are 16 MiB and 1 GiB)."""
+    import importlib
+
+    monkeypatch.setattr(importlib.import_module(module), limit, 100)
+    d = _copy(run_dir, tmp_path)
+    code, _, err = _replay(capsys, str(d))
+    assert code == 2 and err.splitlines() == [
+        f"{d / file}: limit {limit.lower()} (100) exceeded: the "
+        f"{'status file' if 'status' in file else 'log'} is larger"], err
