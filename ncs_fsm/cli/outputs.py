@@ -94,24 +94,30 @@ def check_out_file(path: str, option: str = "--out") -> str:
     _check_path(path, option)
     if os.path.isdir(path):
         raise UsageError(f"{option} {path}: is a directory; give a file name")
-    parent = os.path.dirname(path) or "."
-    if os.path.exists(path):
-        ok, err = os.access(path, os.W_OK), errno.EACCES
-    elif os.path.lexists(path):  # a symbolic link to nowhere, or a loop of them
-        ok, err = False, _stat_errno(path)
-    elif not os.path.isdir(parent):
-        err = errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
-        ok = False
-    elif len(os.fsencode(os.path.basename(path))) > os.pathconf(parent, "PC_NAME_MAX"):
-        ok, err = False, errno.ENAMETOOLONG
-    else:
-        ok, err = os.access(parent, os.W_OK | os.X_OK), errno.EACCES
-    if not ok:
-        if err == errno.EACCES and _read_only(path):
-            err = errno.EROFS
+    if not os.path.exists(path) and _stat_errno(path) == errno.ELOOP:
+        err = errno.ELOOP  # a loop of symbolic links
+    else:  # a link to no file yet is opened as the file it names: that one is checked
+        err = _unwritable(os.path.realpath(path))
+    if err:
         why = _REASONS.get(err) or os.strerror(err).lower()
         raise UsageError(f"{option} {path}: cannot write the file: {why}")
     return path
+
+
+def _unwritable(path: str) -> int:
+    """0 if the file ``path`` (no link to nowhere) can be opened for writing, else why not."""
+    parent = os.path.dirname(path) or "."
+    if os.path.exists(path):
+        return 0 if os.access(path, os.W_OK) else _denied(path)
+    if not os.path.isdir(parent):
+        return errno.ENOTDIR if os.path.exists(parent) else errno.ENOENT
+    if len(os.fsencode(os.path.basename(path))) > os.pathconf(parent, "PC_NAME_MAX"):
+        return errno.ENAMETOOLONG
+    return 0 if os.access(parent, os.W_OK | os.X_OK) else _denied(path)
+
+
+def _denied(path: str) -> int:
+    return errno.EROFS if _read_only(path) else errno.EACCES
 
 
 def _stat_errno(path: str) -> int:
