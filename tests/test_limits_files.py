@@ -21,6 +21,7 @@ from ncs_fsm.engine.batch_storage import lane_params
 from ncs_fsm.engine.instance import ChartInstance
 from ncs_fsm.engine.runner import MAX_INPUT_CSV_BYTES
 from ncs_fsm.errors import Diagnostic, LoadError, NcsError, ParameterError, printable
+from ncs_fsm.sweep.cache import MAX_CACHE_ENTRY_BYTES
 from ncs_fsm.testbed.logfile import MAX_LOG_BYTES
 from ncs_fsm.testbed.replay import MAX_STATUS_BYTES
 from ncs_fsm.testbed.supervise import MAX_KEY
@@ -34,7 +35,7 @@ LIMITS = {"max_file_bytes": yamlio.MAX_FILE_BYTES, "max_yaml_depth": yamlio.MAX_
           "max_trace_bytes": MAX_TRACE_BYTES, "max_key_bytes": 2 * MAX_KEY + 2,
           "max_status_bytes": MAX_STATUS_BYTES, "max_log_bytes": MAX_LOG_BYTES,
           "max_option_seconds": MAX_OPTION_SECONDS, "max_option_rate_hz": MAX_OPTION_RATE_HZ,
-          "pipe_wait_seconds": PIPE_WAIT_SECONDS}
+          "pipe_wait_seconds": PIPE_WAIT_SECONDS, "max_cache_entry_bytes": MAX_CACHE_ENTRY_BYTES}
 
 
 def _chart(name: str) -> ChartModel:

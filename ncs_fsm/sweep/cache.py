@@ -6,7 +6,9 @@ the run seeds, the engine, the options of the run, the ncs_fsm version and the d
 source code (:func:`code_digest`: the version is not raised for every change of an engine, and a
 result computed by other engine code is not the same result). The entry is the point's row as
 JSON, written atomically (a temporary file renamed), so a sweep that is stopped leaves whole
-entries or none. The default directory is ``$XDG_CACHE_HOME/ncs_fsm/sweep``
+entries or none. An entry that cannot be read back (missing, not a regular file, over
+:data:`MAX_CACHE_ENTRY_BYTES`, not the JSON of an entry) is a miss: the point is computed again
+and its entry rewritten. The default directory is ``$XDG_CACHE_HOME/ncs_fsm/sweep``
 (``~/.cache/ncs_fsm/sweep``).
 """
 
@@ -20,7 +22,15 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PointCache", "code_digest", "content_key", "default_cache_dir"]
+from ..errors import LoadError
+from ..userfile import read_bytes
+
+__all__ = ["MAX_CACHE_ENTRY_BYTES", "PointCache", "code_digest", "content_key",
+           "default_cache_dir"]
+
+# limit max_cache_entry_bytes: a cache entry larger than this is computed again (a point's row
+# is a few kB)
+MAX_CACHE_ENTRY_BYTES = 16 * 1024 * 1024
 
 
 @functools.cache
@@ -58,11 +68,11 @@ class PointCache:
     def get(self, key: str) -> dict[str, Any] | None:
         if self.directory is None:
             return None
-        try:
-            with open(self._path(key), encoding="utf-8") as f:
-                entry = json.load(f)
-        except (OSError, ValueError):
-            return None  # absent or unreadable: computed again
+        try:  # read as a user's file (the directory is the user's): no FIFO hangs it
+            entry = json.loads(read_bytes(self._path(key), MAX_CACHE_ENTRY_BYTES,
+                                          "max_cache_entry_bytes", regular=True))
+        except (LoadError, ValueError, RecursionError):
+            return None  # absent, unreadable, too large, not JSON, nested too deep: computed again
         row = entry.get("row") if isinstance(entry, dict) else None
         return row if isinstance(row, dict) and entry.get("key") == key else None
 
