@@ -47,7 +47,7 @@ def test_a_fifo_entry_is_a_miss_at_once(tmp_path):
 @pytest.mark.parametrize("content", [
     "[" * 100_000 + "]" * 100_000,  # a RecursionError in json before
     '{"key": "other", "row": {"J_mean": 1}}',  # another key's entry
-    '{"key": "%s", "row": [1]}' % KEY,  # not a row
+    json.dumps({"key": KEY, "row": [1]}),  # not a row
     "not json", "\udcff", "",
 ])
 def test_an_entry_that_is_no_entry_is_a_miss(tmp_path, content):
