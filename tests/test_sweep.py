@@ -153,6 +153,22 @@ def test_grid_value_errors_are_located():
         sweep(None, (parse_axis("p_drop=0,0.1"),), runs=2, horizon=H, p_drop=0.2)
 
 
+def test_a_name_no_value_can_have_is_one_line(capsys):
+    """An axis whose every value has the same error (its name is not a parameter) is one line
+    naming ``--grid NAME``, not a line per value; values with errors of their own keep one line
+    each, and other axes' lines follow."""
+    assert main(["sweep", "--grid", "nosuch=0,1,2", "--no-cache", "--horizon", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: --grid nosuch: diagram 'paper_loop' has no parameter 'nosuch'; "
+                   "allowed: delay_law, delay_max, delay_mean, ki, kp, ooo_period, p_drop, "
+                   "packet_period, ratio"], err
+    assert main(["sweep", "--grid", "p_drop=2,3", "--grid", "nosuch=1,2", "--no-cache",
+                 "--horizon", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert [e.split(":", 1)[0] for e in err] == ["--grid p_drop=2", "--grid p_drop=3",
+                                                 "--grid nosuch"], err
+
+
 def test_grid_values_the_diagram_rejects_name_the_grid(capsys):
     """A value the diagram's loader rejects (LoadError, located in the diagram file) is still
     attributed to ``--grid NAME=VALUE``: one line per bad value, all of them, exit 2."""

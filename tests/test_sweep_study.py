@@ -305,6 +305,8 @@ def test_study_errors_are_collected_in_one_pass(tmp_path):
     ("axes:\n  sc.packet_drop.p: [0, 2]\n",
      "2: axes.sc.packet_drop.p: value 2: parameter 'p' is 2.0, outside its declared range "
      "[0, 1]"),
+    ("axes:\n  nosuch: [0, 1]\n", "2: axes.nosuch: every value: diagram 'paper_loop' has no "
+     "parameter 'nosuch'"),
     ("axes: {p_drop: [0]}\nset:\n  plant.dead_time: -1\n", "3: set.plant.dead_time: "),
     ("axes: {p_drop: [0]}\nlink:\n  sc: [nosuch.yaml]\n", "3: link.sc: no chart file "
                                                           "'nosuch.yaml'"),

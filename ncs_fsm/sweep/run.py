@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -169,20 +169,28 @@ def _located(where: Where, name: str, msg: str) -> LoadError:
     return LoadError([Diagnostic(file, line, place, msg)])
 
 
-def _grid_error(axis: str, value: Any, exc: NcsError, where: Where) -> Diagnostic:
-    """One line for a bad grid value: ``--grid NAME=VALUE: ...``, or located at the axis of a
-    study file; a diagram's own located error (LoadError) is kept after that prefix."""
+def _error_text(axis: str, exc: NcsError) -> str:
+    """The message of a grid value's error: a diagram's own located error (LoadError) kept,
+    without the ``--set NAME=VALUE: `` the build puts before it."""
     if isinstance(exc, LoadError) and exc.diagnostics:
         more = len(exc.diagnostics) - 1
         msg = str(exc.diagnostics[0]) + (f" (and {more} more)" if more else "")
     else:
         msg = str(exc)
     head = f"--set {axis}="
-    inner = msg.split(": ", 1)[1] if msg.startswith(head) and ": " in msg else msg
+    return msg.split(": ", 1)[1] if msg.startswith(head) and ": " in msg else msg
+
+
+def _grid_error(axis: str, values: Sequence[Any], text: str, where: Where) -> Diagnostic:
+    """One line for the bad ``values`` of an axis that have error ``text``: one value
+    (``--grid NAME=VALUE: ...``), or every value of the axis when each has the same error (an
+    unknown name: ``--grid NAME: ...``); located at the axis of a study file if it has one."""
+    one = len(values) == 1
     if axis in where:
         file, line, place = where[axis]
-        return Diagnostic(file, line, place, f"value {value}: {inner}")
-    return Diagnostic(f"--grid {axis}={value}", 0, "", inner)
+        return Diagnostic(file, line, place,
+                          f"{f'value {values[0]}' if one else 'every value'}: {text}")
+    return Diagnostic(f"--grid {axis}={values[0]}" if one else f"--grid {axis}", 0, "", text)
 
 
 def _fixed_error(exc: ParameterError, where: Where) -> NcsError:
@@ -277,11 +285,16 @@ def sweep(diagram: str | DiagramSpec | None, axes: tuple[Axis, ...], *, runs: in
             raise _fixed_error(exc, where) from None
         bad = []  # one line per bad value, all of them in one pass
         for a in axes:
+            errs = []
             for v in a.values:
                 try:
                     check({**fixed, a.name: v})
                 except (ParameterError, LoadError) as exc:
-                    bad.append(_grid_error(a.name, v, exc, where))
+                    errs.append((v, _error_text(a.name, exc)))
+            if len(errs) > 1 and len(errs) == len(a.values) and len({t for _, t in errs}) == 1:
+                bad.append(_grid_error(a.name, a.values, errs[0][1], where))  # the name's
+            else:
+                bad.extend(_grid_error(a.name, (v,), t, where) for v, t in errs)
     if len(bad) == 1 and bad[0].line == 0:
         raise ParameterError(str(bad[0]))
     if bad:
