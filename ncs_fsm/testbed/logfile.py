@@ -30,6 +30,7 @@ killed while writing, is dropped); :func:`write_mat` converts logs to a MATLAB .
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -110,7 +111,9 @@ def read_log(path: str) -> dict[str, np.ndarray]:
     text = read_text(path, MAX_LOG_BYTES, "max_log_bytes", "the log is larger", regular=True)
     complete = text if text.endswith("\n") else text[: text.rfind("\n") + 1]
     try:
-        rows = list(csv.reader(complete.splitlines()))
+        # lines end at \n, \r or \r\n only (str.splitlines also splits at \x0c, \u2028 and
+        # others, which cut a row in two: a cell read as empty, the rest dropped)
+        rows = list(csv.reader(io.StringIO(complete, newline="")))
     except csv.Error as exc:
         raise LoadError([Diagnostic(path, 0, "", f"not a node log: {exc}")]) from None
     if not rows:
