@@ -121,9 +121,8 @@ def test_python_tags_are_not_constructed(tmp_path: Path) -> None:
     marker = tmp_path / "hacked"
     msg = _error(f"x: !!python/object/apply:os.system ['touch {marker}']\n"
                  "y: !!python/name:os.system\n")
-    assert msg == ("f.yaml:1: x: the tag '!!python/object/apply:os.system' is not allowed; a "
-                   "chart or diagram holds only strings, numbers, booleans, null, lists and "
-                   "mappings")
+    assert msg == ("f.yaml:1: x: the tag '!!python/object/apply:os.system' is not allowed (only "
+                   "strings, numbers, booleans, null, lists and mappings are)")
     assert not marker.exists()
 
 

@@ -232,9 +232,8 @@ class _Converter:
     def convert(self, node: yaml.Node, path: str = "") -> Node:
         line = node.start_mark.line + 1
         if node.tag not in _PLAIN_TAGS:
-            raise self.fail(node, path, f"the tag {_short_tag(node.tag)!r} is not allowed; a "
-                            "chart or diagram holds only strings, numbers, booleans, null, "
-                            "lists and mappings")
+            raise self.fail(node, path, f"the tag {_short_tag(node.tag)!r} is not allowed (only "
+                            "strings, numbers, booleans, null, lists and mappings are)")
         if isinstance(node, yaml.MappingNode):
             if node.tag != _TAG + "map":
                 raise self.fail(node, path, f"a mapping cannot have the tag "
