@@ -528,3 +528,38 @@ def test_a_client_failing_on_a_started_local_cluster_closes_it(monkeypatch) -> N
     with pytest.raises(OSError, match="no client today"):
         DaskExecutor(workers=2)
     assert closed == [True]
+
+
+def test_a_worker_with_other_code_than_at_the_start_runs_no_job(monkeypatch) -> None:
+    """Workers are checked at the start; one that joins later (here: the in-process worker,
+    whose sources now give another digest) was not, and would give other bits: each job checks
+    its worker, and the run stops with one line naming it, not with its results."""
+    import logging
+
+    from distributed import LocalCluster
+
+    import ncs_fsm
+    from ncs_fsm.analysis.execution_dask import DaskExecutor
+    from ncs_fsm.sweep import cache
+
+    with LocalCluster(n_workers=1, processes=False, protocol="tcp", host="127.0.0.1",
+                      scheduler_port=0, dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as lc:
+        addr = lc.scheduler_address
+        worker = next(iter(lc.scheduler_info["workers"]))
+        ex = DaskExecutor(scheduler=addr)
+        try:
+            got: dict[int, int] = {}
+            ex.run(abs, [-1, 2], got.__setitem__)
+            assert got == {0: 1, 1: 2}  # the same code: jobs run
+            mine = cache.code_digest()
+            monkeypatch.setattr(cache, "code_digest", lambda: "e" * 64)  # the worker's, now
+            with pytest.raises(ParameterError) as err:
+                ex.run(abs, [-3, 4], got.__setitem__)
+        finally:
+            ex.close()
+    assert str(err.value) == (
+        f"--scheduler {addr}: Dask worker {worker} joined after the start with other ncs_fsm "
+        f"code ({ncs_fsm.__version__}, source digest eeeeeeeeeeee) than this process "
+        f"({ncs_fsm.__version__}, {mine[:12]}); install the same ncs_fsm on every worker")
+    assert got == {0: 1, 1: 2}  # no job of the second run gave a result

@@ -21,8 +21,8 @@ which would retry until the connect timeout. On start, every worker imports the 
 modules once (the cost counts as the cluster's start-up, not as a job's) and reports its ncs_fsm
 version and the digest of its sources (:func:`ncs_fsm.sweep.cache.code_digest`): workers that
 cannot import ncs_fsm, run another version or other sources (the version stays the same over
-edits) are one ParameterError saying how many and naming up to three. A
-scheduler lost during a run is one
+edits) are one ParameterError saying how many and naming up to three; a worker that joins later
+is checked by every job it runs (:func:`_checked_job`). A scheduler lost during a run is one
 ParameterError too (``Dask scheduler ...: connection lost during the run (...)``): at once when
 the connection drops while jobs are out (the client cancels them), else once the client has
 given up reconnecting (after the connect timeout); Dask's own log line of it is left out.
@@ -169,6 +169,24 @@ def _check_workers(where: str, got: dict[str, Any]) -> None:
 NAMED_WORKERS = 3  # workers named in one line of _check_workers (then "and N more")
 
 
+class _OtherCode(Exception):
+    """A job's worker runs other ncs_fsm code than was checked at the start: its address, its
+    version and its source digest."""
+
+
+def _checked_job(expected: tuple[str, str], fn: Callable[[J], R], job: J) -> R:
+    """``fn(job)`` on a worker, if the worker runs the ncs_fsm ``expected`` (version, source
+    digest: this process's, as every worker at the start was checked to run). A worker that
+    joined the cluster later was never checked; it could give other bits, so it runs no job:
+    :class:`_OtherCode` instead. The check costs a cached digest per job."""
+    got = _preload()
+    if got != expected:
+        from distributed import get_worker
+
+        raise _OtherCode(get_worker().address, *got)
+    return fn(job)
+
+
 def _of(some: dict[str, Any], every: dict[str, Any]) -> str:
     return f"{len(some)} of {len(every)} Dask workers"
 
@@ -202,6 +220,9 @@ class DaskExecutor(Executor):
 
         self._cluster: Any = None
         self._scheduler = scheduler or "of the local cluster"
+        self._where = f"--scheduler {scheduler}" if scheduler is not None else \
+            "local Dask cluster"
+        self._code = _preload()  # what every worker must run (checked at start and per job)
         timeout = connect_timeout()
         self._loop: _ClientLoop | None = None
         if scheduler is not None:
@@ -239,8 +260,7 @@ class DaskExecutor(Executor):
         try:
             if scheduler is not None:
                 self._wait_for_a_worker(scheduler, timeout)
-            _check_workers(f"--scheduler {scheduler}" if scheduler is not None else
-                           "local Dask cluster", self._client.run(_preload, on_error="return"))
+            _check_workers(self._where, self._client.run(_preload, on_error="return"))
         except BaseException:
             self.close()
             raise
@@ -277,13 +297,21 @@ class DaskExecutor(Executor):
         from distributed.scheduler import KilledWorker
 
         tag = uuid.uuid4().hex
-        futures = [self._client.submit(fn, job, key=f"ncs-job-{tag}-{i}", pure=False)
+        futures = [self._client.submit(_checked_job, self._code, fn, job,
+                                       key=f"ncs-job-{tag}-{i}", pure=False)
                    for i, job in enumerate(jobs)]
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for f in as_completed(futures, loop=self._client.loop):
                 try:
                     result = f.result()
+                except _OtherCode as exc:
+                    addr, version, digest = exc.args
+                    raise ParameterError(
+                        f"{self._where}: Dask worker {addr} joined after the start with other "
+                        f"ncs_fsm code ({version}, source digest {digest[:12]}) than this "
+                        f"process ({self._code[0]}, {self._code[1][:12]}); install the same "
+                        "ncs_fsm on every worker") from None
                 except KilledWorker:
                     raise ParameterError(limit_exceeded(
                         "max_job_attempts", MAX_ATTEMPTS, f"job {index[f.key]} was running "
