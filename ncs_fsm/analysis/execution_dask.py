@@ -23,10 +23,11 @@ version and the digest of its sources (:func:`ncs_fsm.sweep.cache.code_digest`):
 cannot import ncs_fsm, run another version or other sources (the version stays the same over
 edits) are one ParameterError saying how many and naming up to three; a worker that joins later
 is checked by every job it runs (:func:`_checked_job`), if it can load the job at all (an older
-ncs_fsm cannot: it dies on the job and the run waits, a known gap). A scheduler lost during a run is one
-ParameterError too (``Dask scheduler ...: connection lost during the run (...)``): at once when
-the connection drops while jobs are out (the client cancels them), else once the client has
-given up reconnecting (after the connect timeout); Dask's own log line of it is left out.
+ncs_fsm cannot: it dies on the job and the run waits, a known gap). A scheduler lost during a
+run is one ParameterError too (``Dask scheduler ...: connection lost during the run (...)``):
+at once when the connection drops while jobs are out (the client cancels them), else once the
+client has given up reconnecting (after the connect timeout); Dask's own log line of it is left
+out.
 """
 
 from __future__ import annotations
