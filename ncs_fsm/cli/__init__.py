@@ -9,8 +9,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..engine.interp import ChartRuntimeError
-from ..engine.runner import InputError
-from ..errors import MAX_MESSAGE_CHARS, LoadError, NcsError, ParameterError, printable, shorten
+from ..errors import MAX_MESSAGE_CHARS, LoadError, NcsError, printable, shorten
 from . import charts, sim, testbed
 from . import sweep as sweep_cli
 from .common import (
@@ -56,13 +55,6 @@ def build_parser() -> _Parser:
     return p
 
 
-def _line(exc: BaseException) -> str:
-    """The one line of an error: a value echoed from the command line (a 100 000-character
-    option, an escape sequence, a line break, bytes that are not UTF-8) is shortened and
-    escaped like every message from a file (:func:`ncs_fsm.errors.printable`)."""
-    return printable(shorten(str(exc), MAX_MESSAGE_CHARS))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
@@ -73,23 +65,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         expand_file_matches(args)
         return int(args.func(args))
     except UsageError as exc:
+        # a value echoed from the command line (a 100 000-character option, an escape sequence,
+        # a line break) is shortened and escaped as an NcsError's message is (errors.printable)
         if exc.usage:  # argparse's: the usage line(s) of the (sub)command, then the error
             print(printable(shorten(exc.usage.rstrip("\n"), MAX_MESSAGE_CHARS)),
                   file=sys.stderr)
-        print(f"error: {_line(exc)}", file=sys.stderr)
+        print(f"error: {printable(shorten(str(exc), MAX_MESSAGE_CHARS))}", file=sys.stderr)
         return EXIT_USAGE
     except LoadError as exc:
         for d in exc.diagnostics:
             print(d, file=sys.stderr)
         return EXIT_USAGE
-    except (InputError, ParameterError) as exc:
-        print(f"error: {_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
     except ChartRuntimeError as exc:
-        print(f"error: chart failed at run time: {_line(exc)}", file=sys.stderr)
+        print(f"error: chart failed at run time: {exc}", file=sys.stderr)
         return EXIT_FAIL
-    except NcsError as exc:
-        print(f"error: {_line(exc)}", file=sys.stderr)
+    except NcsError as exc:  # InputError, ParameterError, ...: str() is one escaped line
+        print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
