@@ -57,7 +57,6 @@ class EventCode(BroadcastCode):
         self.local_no = {e: k + 1 for k, e in enumerate(self.model.events_of("local"))}
         self.bc_name: str | None = None
         self.bc_units: list[Any] | None = None
-        self.bc_depth = "0"  # the broadcast nesting of the code being generated
         self.bc_cases: dict[str, int] = {}  # dispatch sub -> case of the helper
         shapes: dict[tuple[int, ...], int] = {}
         self.bc_bodies: list[tuple[ir.Stmt, ...]] = []
@@ -90,8 +89,8 @@ class EventCode(BroadcastCode):
             want = tuple(id(x) for x in body)
             at = next((i for i in range(len(ids) - m + 1) if ids[i:i + m] == want), None)
             if m and at is not None and self.units is not self.bc_units:
-                self._flat(stmts[:at])
-                self.emit(f"{self.broadcaster()}({self.nm.args}, {n + 1}, {self.bc_depth})")
+                self._flat(stmts[:at])  # then the case, at depth 0 (outside the helper)
+                self.emit(f"{self.broadcaster()}({self.nm.args}, {n + 1}, 0)")
                 self._flat(stmts[at + m:])
                 return
         self._flat(stmts)
@@ -131,7 +130,7 @@ class EventCode(BroadcastCode):
         if not self.units[0].inline:
             raise self._unsupported(f"{x.label} inside loops nested more than {MAX_NEST - 2} "
                                     "deep (MAX_NEST)")
-        name, d = self.broadcaster(), self.bc_depth
+        name, d = self.broadcaster(), "0"  # outside the helper (nested ones are its frames)
         self.broadcast_limits(d)
         old, ev = self.tmp(), self._int(EV_KEY)
         self.emit(f"{old} = {ev}")
