@@ -131,11 +131,12 @@ def csv_inputs(model: ChartModel, path: str, ticks: int) -> Iterator[TickInput]:
 def _csv_inputs(model: ChartModel, text: str, path: str, ticks: int) -> Iterator[TickInput]:
     reader = csv.DictReader(io.StringIO(text, newline=""))
     try:
-        if not reader.fieldnames:
+        fields = reader.fieldnames  # reads the header row
+        if not fields:
             raise InputError(f"{path}:1: the file is empty (expected a header row naming the "
                              "inputs, then a row per tick)")
-        _check_header(model, reader.fieldnames, path)
-        events = [e for e in model.events if e in (reader.fieldnames or [])]
+        _check_header(model, fields, path)
+        events = [e for e in model.events if e in fields]
         for lineno, line in enumerate(reader, start=2):
             if lineno - 2 >= ticks:
                 return
